@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.18)
+project(semnav VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(SEMNAV_BUILD_TESTS "Build the GoogleTest unit tests" ON)
+option(SEMNAV_BUILD_PYTHON "Build the nanobind module semnav._core" OFF)
+option(SEMNAV_SANITIZE "Build with -fsanitize=<value> (address, thread)" "")
+
+if(SEMNAV_SANITIZE)
+  add_compile_options(-fsanitize=${SEMNAV_SANITIZE} -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${SEMNAV_SANITIZE})
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+find_package(Threads REQUIRED)
+
+if(SEMNAV_BUILD_TESTS)
+  enable_testing()
+endif()
+add_subdirectory(cpp)
+
+if(SEMNAV_BUILD_PYTHON)
+  add_subdirectory(python/bindings)
+endif()
+
+if(SEMNAV_BUILD_PYTHON)
+  install(DIRECTORY configs/ DESTINATION semnav/configs)
+endif()

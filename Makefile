@@ -1,0 +1,60 @@
+# semnav: `make demo` and `make test` do all set-up themselves on Debian 12 / Ubuntu.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+APT_PACKAGES := g++ make pkg-config python3-dev python3-venv libopencv-dev libeigen3-dev \
+                libceres-dev libgtest-dev libbenchmark-dev
+PY_DEPS := "scikit-build-core>=0.10" "nanobind>=2.0" "cmake>=3.24" ninja numpy "pydantic>=2" \
+           pyyaml "typer>=0.12" rich "evo>=1.28" matplotlib scipy pytest
+CPP_SOURCES := $(shell find cpp python/bindings -type f 2>/dev/null) CMakeLists.txt pyproject.toml
+BUILD_DIR = $(firstword $(wildcard build/cp3*))
+
+.PHONY: demo test setup system-packages ctest pytest clean tsan asan
+
+demo: setup
+	$(VENV)/bin/semnav run data/sample --out outputs/demo
+	@echo "demo outputs: $(CURDIR)/outputs/demo"
+
+test: setup ctest pytest
+
+setup: system-packages $(VENV)/.built
+
+system-packages:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" != 0 ]; then \
+	    echo "missing system packages:$$missing"; \
+	    echo "run: sudo apt-get update && sudo apt-get install -y --no-install-recommends$$missing"; exit 1; \
+	  fi; \
+	  echo "installing system packages:$$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+$(VENV)/.deps: pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q $(PY_DEPS)
+	@touch $@
+
+$(VENV)/.built: $(VENV)/.deps $(CPP_SOURCES)
+	$(PIP) install -q --no-build-isolation --no-deps -e .
+	@touch $@
+
+ctest: setup
+	ctest --test-dir $(BUILD_DIR) --output-on-failure -j2
+
+pytest: setup
+	$(PY) -m pytest -q
+
+# C++-only builds under sanitizers, running the unit tests and a short real sequence.
+asan tsan: system-packages $(VENV)/.deps
+	$(eval SAN := $(if $(filter asan,$@),address,thread))
+	$(VENV)/bin/cmake -S . -B build/$@ -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMNAV_SANITIZE=$(SAN)
+	$(VENV)/bin/cmake --build build/$@
+	ctest --test-dir build/$@ --output-on-failure
+	build/$@/cpp/semnav_run_tum data/sample 585 585 320 240 5000 60
+
+clean:
+	rm -rf build outputs $(VENV)

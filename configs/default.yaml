@@ -1,0 +1,24 @@
+# semnav defaults; every key can be overridden by a --config file with the same layout.
+orb:
+  num_features: 1000
+  num_levels: 8
+  scale_factor: 1.2
+  fast_threshold: 20
+  fast_min_threshold: 7
+depth:
+  min_depth: 0.2
+  max_depth: 6.0
+  edge_tolerance: 0.02
+tracking:
+  min_init_features: 500
+  min_inliers: 30
+  min_inliers_after_relocal: 50
+  close_depth_factor: 40.0
+  max_frames_between_keyframes: 30
+  keyframe_tracked_ratio: 0.75
+  local_keyframes: 80
+  projection_radius: 7.0
+  local_radius: 3.0
+  relocalization_keyframes: 8
+  seed: 42
+deterministic: false

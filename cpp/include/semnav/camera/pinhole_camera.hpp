@@ -1,0 +1,38 @@
+#pragma once
+#include <array>
+#include <vector>
+
+#include "semnav/core/se3.hpp"
+
+namespace semnav {
+
+/// Pinhole RGB-D camera with OpenCV radial-tangential distortion (k1 k2 p1 p2 k3).
+/// Keypoints are undistorted once at extraction; everything downstream is ideal pinhole.
+struct PinholeCamera {
+    int width = 640;
+    int height = 480;
+    double fx = 525.0, fy = 525.0, cx = 319.5, cy = 239.5;
+    std::array<double, 5> distortion{0, 0, 0, 0, 0};
+    /// Virtual stereo baseline (m) used to turn a depth into a right-image coordinate, as
+    /// ORB-SLAM does for RGB-D; ~8 cm for Kinect-like sensors.
+    double baseline = 0.08;
+
+    /// Checks the values are usable; throws InputError naming the bad field.
+    void validate() const;
+    bool has_distortion() const;
+    double bf() const { return baseline * fx; }
+
+    Vec2 project(const Vec3& p_c) const { return {fx * p_c.x() / p_c.z() + cx, fy * p_c.y() / p_c.z() + cy}; }
+    Vec3 unproject(double u, double v, double depth) const {
+        return {(u - cx) / fx * depth, (v - cy) / fy * depth, depth};
+    }
+    bool in_image(const Vec2& uv, double border = 0.0) const {
+        return uv.x() >= border && uv.y() >= border && uv.x() < width - border &&
+               uv.y() < height - border;
+    }
+
+    /// Undistorts pixel coordinates (in place). No-op without distortion.
+    void undistort(std::vector<Vec2>& pixels) const;
+};
+
+}  // namespace semnav

@@ -1,0 +1,30 @@
+#pragma once
+#include <vector>
+
+namespace semnav {
+
+/// Parameters of the ORB front end (defaults as in ORB-SLAM).
+struct OrbConfig {
+    int num_features = 1000;
+    int num_levels = 8;
+    double scale_factor = 1.2;
+    int fast_threshold = 20;      ///< initial FAST threshold per grid cell
+    int fast_min_threshold = 7;   ///< fallback where a cell has no corner at the initial one
+
+    void validate() const;
+};
+
+/// Scale of every pyramid level and the squared-sigma used to weight residuals.
+struct ScalePyramid {
+    std::vector<double> scale;         ///< scale_factor^level
+    std::vector<double> sigma2;        ///< scale^2 (pixel noise grows with the level)
+    std::vector<double> inv_sigma2;
+    double log_scale_factor = 0.0;
+
+    explicit ScalePyramid(const OrbConfig& config = {});
+    int levels() const { return static_cast<int>(scale.size()); }
+    /// Level at which a point seen at `distance` (with max_distance at level 0) is predicted.
+    int predict_level(double distance, double max_distance) const;
+};
+
+}  // namespace semnav

@@ -1,0 +1,33 @@
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "semnav/map/frame_features.hpp"
+
+namespace semnav {
+
+class MapPoint;
+class KeyFrame;
+
+/// The frame being tracked: shared features plus the matches and pose tracking finds.
+struct Frame {
+    uint64_t id = 0;
+    double timestamp = 0;
+    std::shared_ptr<const FrameFeatures> features;
+    std::vector<std::shared_ptr<MapPoint>> points;  ///< matched landmark per keypoint or null
+    std::vector<bool> outlier;
+    SE3 T_c_w = SE3::Identity();
+    KeyFrame* reference_keyframe = nullptr;
+
+    Frame() = default;
+    Frame(uint64_t id, double timestamp, std::shared_ptr<const FrameFeatures> features);
+
+    size_t size() const { return features->size(); }
+    /// World position of keypoint `i` from its depth, or nullopt-like false without depth.
+    bool unproject(size_t i, const PinholeCamera& camera, Vec3& p_w) const;
+    int num_matches() const;
+    void clear_matches();
+};
+
+}  // namespace semnav

@@ -1,0 +1,49 @@
+#pragma once
+#include <memory>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "semnav/camera/pinhole_camera.hpp"
+#include "semnav/features/orb_extractor.hpp"
+
+namespace semnav {
+
+/// Depth sampling rules for keypoints of an RGB-D frame.
+struct DepthConfig {
+    double min_depth = 0.2;   ///< metres; closer readings are sensor noise
+    double max_depth = 6.0;   ///< metres; farther readings are too noisy to use
+    /// A keypoint whose 5x5 depth neighbourhood spans more than this (plus 3% of its depth)
+    /// lies on a depth edge; where colour and depth are not registered exactly (7-Scenes) its
+    /// depth may belong to the other side, so it is used as a 2D observation only.
+    double edge_tolerance = 0.02;
+};
+
+/// Immutable per-image features shared by a Frame and the KeyFrame made from it:
+/// undistorted keypoints, descriptors, metric depth, and a grid for radius queries.
+struct FrameFeatures {
+    std::vector<cv::KeyPoint> keypoints;  ///< undistorted, level-0 pixel coordinates
+    cv::Mat descriptors;                  ///< N x 32, CV_8U
+    std::vector<float> depth;             ///< metres, 0 where unknown
+    std::vector<float> u_right;           ///< virtual right-camera u (ORB-SLAM RGB-D), <0 unknown
+
+    static constexpr int kGridCols = 64;
+    static constexpr int kGridRows = 48;
+    std::vector<std::vector<int>> grid;  ///< kGridCols * kGridRows cells of keypoint indices
+    double grid_scale_x = 0, grid_scale_y = 0;
+
+    size_t size() const { return keypoints.size(); }
+    const uint8_t* descriptor(size_t i) const { return descriptors.ptr<uint8_t>(static_cast<int>(i)); }
+
+    /// Indices of keypoints within `radius` of (u, v) whose level is in [min_level, max_level]
+    /// (negative: no bound).
+    std::vector<int> in_area(double u, double v, double radius, int min_level = -1,
+                             int max_level = -1) const;
+
+    /// Extracts ORB from `gray`, undistorts, samples `depth_m` (CV_32F metres, same size).
+    static std::shared_ptr<const FrameFeatures> build(const cv::Mat& gray, const cv::Mat& depth_m,
+                                                      const PinholeCamera& camera,
+                                                      const OrbExtractor& extractor,
+                                                      const DepthConfig& depth_config);
+};
+
+}  // namespace semnav

@@ -1,0 +1,72 @@
+#pragma once
+#include <cstdint>
+#include <map>
+#include <opencv2/core.hpp>
+
+#include "semnav/core/se3.hpp"
+#include "semnav/features/orb_config.hpp"
+
+namespace semnav {
+
+class KeyFrame;
+
+/// Orders keyframes by id, not address, so that iteration is the same in every run.
+struct KeyFrameIdLess {
+    bool operator()(const KeyFrame* a, const KeyFrame* b) const;
+};
+using Observations = std::map<KeyFrame*, size_t, KeyFrameIdLess>;
+
+/// A 3D landmark in world coordinates. Owned by Map (shared_ptr); keyframes that observe it
+/// are referenced without ownership, since the Map owns those too.
+class MapPoint {
+public:
+    /// A new point observed by `reference` at keypoint `keypoint_index`.
+    MapPoint(uint64_t id, const Vec3& p_w, KeyFrame* reference, size_t keypoint_index,
+             const ScalePyramid& pyramid);
+
+    uint64_t id() const { return id_; }
+    const Vec3& position() const { return p_w_; }
+    void set_position(const Vec3& p_w) { p_w_ = p_w; }
+    const cv::Mat& descriptor() const { return descriptor_; }
+    const Vec3& normal() const { return normal_; }
+    double min_distance() const { return 0.8 * min_distance_; }
+    double max_distance() const { return 1.2 * max_distance_; }
+    KeyFrame* reference_keyframe() const { return reference_; }
+
+    const Observations& observations() const { return observations_; }
+    void add_observation(KeyFrame* keyframe, size_t index);
+    void erase_observation(KeyFrame* keyframe);
+    size_t num_observations() const { return observations_.size(); }
+
+    /// The observation descriptor with the least median distance to the others.
+    void update_descriptor();
+    /// Mean viewing direction and the distance range over which ORB can detect the point.
+    void update_normal_and_depth(const ScalePyramid& pyramid);
+    int predict_level(double distance, const ScalePyramid& pyramid) const {
+        return pyramid.predict_level(distance, max_distance_);
+    }
+
+    // Counters for the "found / visible" ratio used to judge a point's quality.
+    void increase_visible(int n = 1) { visible_ += n; }
+    void increase_found(int n = 1) { found_ += n; }
+    double found_ratio() const { return static_cast<double>(found_) / visible_; }
+
+    // Per-frame scratch used by tracking (written only by the tracking thread).
+    uint64_t last_frame_seen = 0;
+    uint64_t local_map_frame = 0;
+    bool in_view = false;
+    double proj_u = 0, proj_v = 0, proj_u_right = 0, view_cos = 0;
+    int predicted_level = 0;
+
+private:
+    uint64_t id_;
+    Vec3 p_w_;
+    cv::Mat descriptor_;
+    Vec3 normal_ = Vec3::Zero();
+    double min_distance_ = 0, max_distance_ = 0;
+    KeyFrame* reference_;
+    Observations observations_;
+    int visible_ = 1, found_ = 1;
+};
+
+}  // namespace semnav

@@ -1,0 +1,74 @@
+#pragma once
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "semnav/core/timing.hpp"
+#include "semnav/features/orb_extractor.hpp"
+#include "semnav/io/trajectory.hpp"
+#include "semnav/map/map.hpp"
+#include "semnav/tracking/tracker.hpp"
+
+namespace semnav {
+
+struct SystemConfig {
+    PinholeCamera camera;
+    OrbConfig orb;
+    DepthConfig depth;
+    TrackingConfig tracking;
+    /// Single-threaded with fixed seeds: identical inputs give identical outputs.
+    bool deterministic = false;
+
+    void validate() const;
+};
+
+/// Per-frame record: where the frame was, relative to its reference keyframe so that later
+/// keyframe corrections move it too.
+struct FrameRecord {
+    uint64_t frame_id;
+    double timestamp;
+    TrackingState state;
+    const KeyFrame* reference;  ///< null when not tracked
+    SE3 T_c_r;
+};
+
+struct RunStats {
+    size_t frames = 0, tracked = 0, lost = 0, not_initialized = 0, skipped = 0;
+    size_t keyframes = 0, map_points = 0;
+    std::map<std::string, std::vector<double>> timings_ms;
+};
+
+/// The facade: owns the map, the ORB extractor and the tracker; feeds frames through them
+/// and keeps the trajectory.
+class System {
+public:
+    explicit System(const SystemConfig& config);
+
+    /// Tracks one RGB-D frame: `rgb` CV_8UC3 (RGB order), `depth_m` CV_32FC1 metres, both the
+    /// camera's size. Timestamps must increase strictly. Throws InputError on bad input.
+    TrackResult track(double timestamp, const cv::Mat& rgb, const cv::Mat& depth_m);
+    /// Records a frame the source could not deliver (corrupt file) so the report counts it.
+    void skip_frame(double timestamp);
+
+    std::vector<StampedPose> trajectory() const;           ///< tracked frames only
+    std::vector<StampedPose> keyframe_trajectory() const;
+    const std::vector<FrameRecord>& frames() const { return records_; }
+    RunStats stats() const;
+    const SystemConfig& config() const { return config_; }
+    std::shared_ptr<const Map> map() const { return map_; }
+
+private:
+    SystemConfig config_;
+    OrbExtractor extractor_;
+    ScalePyramid pyramid_;
+    std::shared_ptr<Map> map_;
+    std::unique_ptr<Tracker> tracker_;
+    std::vector<FrameRecord> records_;
+    StageTimings timings_;
+    uint64_t next_frame_id_ = 0;
+    size_t skipped_ = 0;
+    double last_timestamp_ = -1e300;
+};
+
+}  // namespace semnav

@@ -1,0 +1,71 @@
+#pragma once
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "semnav/core/timing.hpp"
+#include "semnav/map/frame.hpp"
+#include "semnav/map/map.hpp"
+#include "semnav/matching/matcher.hpp"
+#include "semnav/tracking/tracking_config.hpp"
+
+namespace semnav {
+
+enum class TrackingState { NotInitialized, Ok, Lost };
+const char* to_string(TrackingState state);
+
+/// Outcome of tracking one frame.
+struct TrackResult {
+    TrackingState state = TrackingState::NotInitialized;
+    SE3 T_w_c = SE3::Identity();  ///< valid when state == Ok
+    bool new_keyframe = false;
+    int inliers = 0;
+    std::string reason;  ///< why the frame is not tracked, empty when Ok
+};
+
+/// Frame-to-map RGB-D tracking: constant-velocity prediction and projection search, a
+/// reference-keyframe descriptor search as fallback, local-map tracking, the keyframe
+/// decision and new map points from depth at each keyframe, relocalisation against recent
+/// keyframes when lost.
+class Tracker {
+public:
+    Tracker(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
+            const TrackingConfig& config);
+
+    /// Tracks a frame whose features are already built. `timings` receives stage times.
+    TrackResult track(Frame frame, StageTimings& timings);
+
+    TrackingState state() const { return state_; }
+    const Frame& last_frame() const { return last_; }
+    /// Reference keyframe and relative pose of the last tracked frame.
+    KeyFrame* reference_keyframe() const { return reference_; }
+
+private:
+    bool initialize(Frame& frame);
+    bool track_with_motion_model(Frame& frame);
+    bool track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing);
+    bool track_local_map(Frame& frame, int min_inliers);
+    void update_local_map(Frame& frame);
+    bool need_keyframe(const Frame& frame) const;
+    void create_keyframe(Frame& frame);
+    int discard_outliers(Frame& frame);
+
+    std::shared_ptr<Map> map_;
+    const PinholeCamera& camera_;
+    const ScalePyramid& pyramid_;
+    TrackingConfig config_;
+    Matcher matcher_;
+
+    TrackingState state_ = TrackingState::NotInitialized;
+    Frame last_;
+    std::optional<SE3> velocity_;  ///< T_c_last: last frame to current
+    KeyFrame* reference_ = nullptr;
+    KeyFrame* last_keyframe_ = nullptr;
+    uint64_t last_keyframe_frame_ = 0;
+    uint64_t last_relocalization_frame_ = 0;
+    int inliers_ = 0;
+    std::vector<KeyFrame*> local_keyframes_;
+    std::vector<std::shared_ptr<MapPoint>> local_points_;
+};
+
+}  // namespace semnav

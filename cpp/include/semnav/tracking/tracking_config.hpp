@@ -1,0 +1,23 @@
+#pragma once
+#include <cstdint>
+
+namespace semnav {
+
+/// Tracking parameters (defaults follow ORB-SLAM2's RGB-D mode).
+struct TrackingConfig {
+    int min_init_features = 500;       ///< features with depth needed to start the map
+    int min_inliers = 30;              ///< local-map inliers for a frame to count as tracked
+    int min_inliers_after_relocal = 50;
+    double close_depth_factor = 40.0;  ///< "close" points: depth < factor * baseline
+    int max_frames_between_keyframes = 30;
+    double keyframe_tracked_ratio = 0.75;  ///< new keyframe when inliers < ratio * reference
+    int local_keyframes = 80;
+    double projection_radius = 7.0;    ///< motion-model search window (pixels at level 0)
+    double local_radius = 3.0;         ///< local-map search window
+    int relocalization_keyframes = 8;  ///< recent keyframes tried when lost
+    uint32_t seed = 42;
+
+    void validate() const;
+};
+
+}  // namespace semnav

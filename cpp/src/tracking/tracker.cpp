@@ -1,0 +1,313 @@
+#include "semnav/tracking/tracker.hpp"
+
+#include <algorithm>
+#include <set>
+
+#include "semnav/core/log.hpp"
+#include "semnav/geometry/rigid_alignment.hpp"
+#include "semnav/optimization/pose_optimizer.hpp"
+
+namespace semnav {
+
+const char* to_string(TrackingState state) {
+    switch (state) {
+        case TrackingState::NotInitialized: return "not_initialized";
+        case TrackingState::Ok: return "ok";
+        default: return "lost";
+    }
+}
+
+Tracker::Tracker(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
+                 const TrackingConfig& config)
+    : map_(std::move(map)), camera_(camera), pyramid_(pyramid), config_(config), matcher_(camera, pyramid) {
+    config_.validate();
+}
+
+TrackResult Tracker::track(Frame frame, StageTimings& timings) {
+    TrackResult result;
+    if (state_ == TrackingState::NotInitialized) {
+        ScopedTimer timer(timings, "initialize");
+        if (initialize(frame)) {
+            state_ = TrackingState::Ok;
+            result.new_keyframe = true;
+            result.inliers = frame.num_matches();
+        } else {
+            result.reason = "not enough features with valid depth to start the map";
+        }
+        result.state = state_;
+        result.T_w_c = frame.T_c_w.inverse();
+        last_ = std::move(frame);
+        return result;
+    }
+
+    bool ok = false;
+    std::string reason;
+    const bool recently_relocalized =
+        last_relocalization_frame_ > 0 && frame.id < last_relocalization_frame_ + config_.max_frames_between_keyframes;
+    if (state_ == TrackingState::Ok) {
+        {
+            ScopedTimer timer(timings, "track_motion");
+            ok = velocity_ && track_with_motion_model(frame);
+            if (!ok) ok = track_reference_keyframe(frame, reference_, false);
+        }
+        if (ok) {
+            ScopedTimer timer(timings, "track_local_map");
+            ok = track_local_map(frame, recently_relocalized ? config_.min_inliers_after_relocal : config_.min_inliers);
+        }
+        if (!ok) reason = "too few inliers against the local map";
+    }
+    if (!ok) {
+        // Relocalise against the most recent keyframes (descriptor matching + 3D-3D RANSAC).
+        ScopedTimer timer(timings, "relocalize");
+        std::vector<std::shared_ptr<KeyFrame>> keyframes = map_->keyframes();
+        std::reverse(keyframes.begin(), keyframes.end());
+        if (keyframes.size() > static_cast<size_t>(config_.relocalization_keyframes))
+            keyframes.resize(config_.relocalization_keyframes);
+        for (const auto& kf : keyframes) {
+            if (track_reference_keyframe(frame, kf.get(), true) &&
+                track_local_map(frame, config_.min_inliers_after_relocal)) {
+                ok = true;
+                last_relocalization_frame_ = frame.id;
+                if (state_ == TrackingState::Lost)
+                    log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against keyframe " +
+                                            std::to_string(kf->id()));
+                break;
+            }
+        }
+        if (!ok) reason += std::string(reason.empty() ? "" : "; ") + "relocalisation failed against " +
+                           std::to_string(keyframes.size()) + " recent keyframes";
+    }
+
+    if (ok) {
+        velocity_ = frame.T_c_w * last_.T_c_w.inverse();
+        state_ = TrackingState::Ok;
+        if (need_keyframe(frame)) {
+            ScopedTimer timer(timings, "keyframe");
+            create_keyframe(frame);
+            result.new_keyframe = true;
+        }
+        frame.reference_keyframe = reference_;
+    } else {
+        if (state_ == TrackingState::Ok)
+            log(LogLevel::Warning, "frame " + std::to_string(frame.id) + ": tracking lost (" + reason + ")");
+        state_ = TrackingState::Lost;
+        velocity_.reset();
+        result.reason = reason;
+    }
+    discard_outliers(frame);
+    result.state = state_;
+    result.T_w_c = frame.T_c_w.inverse();
+    result.inliers = ok ? inliers_ : 0;
+    if (ok) last_ = std::move(frame);
+    return result;
+}
+
+bool Tracker::initialize(Frame& frame) {
+    int with_depth = 0;
+    for (float d : frame.features->depth)
+        if (d > 0) ++with_depth;
+    if (with_depth < config_.min_init_features) return false;
+    frame.T_c_w = SE3::Identity();  // the world frame is the first camera's
+    auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features);
+    for (size_t i = 0; i < frame.size(); ++i) {
+        Vec3 p_w;
+        if (!frame.unproject(i, camera_, p_w)) continue;
+        auto point = map_->create_point(p_w, kf.get(), i, pyramid_);
+        kf->set_point(i, point);
+        frame.points[i] = point;
+    }
+    reference_ = last_keyframe_ = kf.get();
+    last_keyframe_frame_ = frame.id;
+    frame.reference_keyframe = kf.get();
+    local_keyframes_ = {kf.get()};
+    inliers_ = with_depth;
+    log(LogLevel::Info, "map initialised with " + std::to_string(with_depth) + " points");
+    return true;
+}
+
+int Tracker::discard_outliers(Frame& frame) {
+    int kept = 0;
+    for (size_t i = 0; i < frame.size(); ++i) {
+        if (!frame.points[i]) continue;
+        if (frame.outlier[i]) {
+            frame.points[i] = nullptr;
+            frame.outlier[i] = false;
+        } else {
+            ++kept;
+        }
+    }
+    return kept;
+}
+
+bool Tracker::track_with_motion_model(Frame& frame) {
+    frame.T_c_w = *velocity_ * last_.T_c_w;
+    frame.clear_matches();
+    int matches = matcher_.search_by_projection(frame, last_, config_.projection_radius, true);
+    if (matches < 20) {  // wider window before giving up
+        frame.clear_matches();
+        matches = matcher_.search_by_projection(frame, last_, 2 * config_.projection_radius, true);
+    }
+    if (matches < 20) return false;
+    optimize_pose(frame, camera_, pyramid_);
+    return discard_outliers(frame) >= 10;
+}
+
+bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing) {
+    if (!keyframe) return false;
+    frame.clear_matches();
+    std::vector<std::pair<int, int>> pairs;
+    const int matches = matcher_.search_by_descriptors(*keyframe, frame, 0.7f, &pairs);
+    if (matches < 15) return false;
+    // Initial pose from 3D-3D correspondences (the current frame has depth), which copes with
+    // large motion where the last pose is a poor starting point.
+    std::vector<Vec3> world, camera;
+    std::vector<double> tolerance;
+    for (const auto& [kf_index, index] : pairs) {
+        const float z = frame.features->depth[index];
+        if (z <= 0) continue;
+        const cv::Point2f& pt = frame.features->keypoints[index].pt;
+        world.push_back(keyframe->point(kf_index)->position());
+        camera.push_back(camera_.unproject(pt.x, pt.y, z));
+        tolerance.push_back(0.03 + 0.02 * z);  // Kinect depth noise grows with distance
+    }
+    const RigidRansacResult ransac = ransac_rigid(world, camera, tolerance, 200, 10, config_.seed + frame.id);
+    if (ransac.success) {
+        frame.T_c_w = ransac.T_dst_src;
+    } else if (relocalizing) {
+        return false;
+    } else {
+        frame.T_c_w = last_.T_c_w;
+    }
+    optimize_pose(frame, camera_, pyramid_);
+    return discard_outliers(frame) >= 10;
+}
+
+void Tracker::update_local_map(Frame& frame) {
+    // Keyframes that observe the frame's points, weighted by how many they share.
+    std::map<KeyFrame*, int, KeyFrameIdLess> counts;
+    for (size_t i = 0; i < frame.size(); ++i) {
+        if (!frame.points[i] || frame.outlier[i]) continue;
+        for (const auto& [kf, index] : frame.points[i]->observations()) ++counts[kf];
+    }
+    if (counts.empty()) return;
+    local_keyframes_.clear();
+    KeyFrame* best = nullptr;
+    int best_count = 0;
+    for (const auto& [kf, count] : counts) {
+        local_keyframes_.push_back(kf);
+        kf->local_map_frame = frame.id;
+        if (count > best_count) {
+            best_count = count;
+            best = kf;
+        }
+    }
+    // Their best covisible neighbours widen the window (ORB-SLAM's local keyframes).
+    const size_t direct = local_keyframes_.size();
+    for (size_t k = 0; k < direct && local_keyframes_.size() < static_cast<size_t>(config_.local_keyframes); ++k) {
+        for (KeyFrame* neighbour : local_keyframes_[k]->best_covisible(10)) {
+            if (neighbour->local_map_frame == frame.id) continue;
+            neighbour->local_map_frame = frame.id;
+            local_keyframes_.push_back(neighbour);
+            if (local_keyframes_.size() >= static_cast<size_t>(config_.local_keyframes)) break;
+        }
+    }
+    if (best) {
+        reference_ = best;
+        frame.reference_keyframe = best;
+    }
+    local_points_.clear();
+    for (KeyFrame* kf : local_keyframes_) {
+        for (const auto& point : kf->points()) {
+            if (!point || point->local_map_frame == frame.id) continue;
+            point->local_map_frame = frame.id;
+            local_points_.push_back(point);
+        }
+    }
+}
+
+bool Tracker::track_local_map(Frame& frame, int min_inliers) {
+    update_local_map(frame);
+    for (size_t i = 0; i < frame.size(); ++i) {
+        if (!frame.points[i]) continue;
+        frame.points[i]->last_frame_seen = frame.id;
+        frame.points[i]->increase_visible();
+    }
+    int to_match = 0;
+    for (const auto& point : local_points_) {
+        point->in_view = false;
+        if (point->last_frame_seen == frame.id) continue;
+        if (matcher_.is_in_frustum(*point, frame, 0.5)) {
+            point->increase_visible();
+            ++to_match;
+        }
+    }
+    if (to_match > 0) matcher_.search_local_points(frame, local_points_, config_.local_radius);
+    optimize_pose(frame, camera_, pyramid_);
+    inliers_ = 0;
+    for (size_t i = 0; i < frame.size(); ++i) {
+        if (!frame.points[i] || frame.outlier[i]) continue;
+        frame.points[i]->increase_found();
+        ++inliers_;
+    }
+    return inliers_ >= min_inliers;
+}
+
+bool Tracker::need_keyframe(const Frame& frame) const {
+    const size_t keyframes = map_->num_keyframes();
+    if (last_relocalization_frame_ > 0 &&
+        frame.id < last_relocalization_frame_ + config_.max_frames_between_keyframes &&
+        keyframes > static_cast<size_t>(config_.max_frames_between_keyframes))
+        return false;
+    const size_t min_observations = keyframes <= 2 ? 2 : 3;
+    const int reference_matches = reference_ ? reference_->tracked_points(min_observations) : 0;
+    const double close_depth = config_.close_depth_factor * camera_.baseline;
+    int tracked_close = 0, untracked_close = 0;
+    for (size_t i = 0; i < frame.size(); ++i) {
+        const float z = frame.features->depth[i];
+        if (z <= 0 || z > close_depth) continue;
+        if (frame.points[i] && !frame.outlier[i]) ++tracked_close;
+        else ++untracked_close;
+    }
+    const bool need_close = tracked_close < 100 && untracked_close > 70;
+    const double ratio = keyframes < 2 ? 0.4 : config_.keyframe_tracked_ratio;
+    const bool timeout = frame.id >= last_keyframe_frame_ + config_.max_frames_between_keyframes;
+    const bool weak = inliers_ < 0.25 * reference_matches || need_close;
+    const bool mapper_idle = true;  // tracking-only mode: nothing queues behind us
+    const bool coverage = (inliers_ < ratio * reference_matches || need_close) && inliers_ > 15;
+    return (timeout || mapper_idle || weak) && coverage;
+}
+
+void Tracker::create_keyframe(Frame& frame) {
+    auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features);
+    for (size_t i = 0; i < frame.size(); ++i) {
+        const auto& point = frame.points[i];
+        if (!point || frame.outlier[i]) continue;
+        kf->set_point(i, point);
+        point->add_observation(kf.get(), i);
+        point->update_normal_and_depth(pyramid_);
+        point->update_descriptor();
+    }
+    // New points from depth, nearest first: all close ones, and at least 100 (ORB-SLAM).
+    std::vector<std::pair<float, size_t>> by_depth;
+    for (size_t i = 0; i < frame.size(); ++i)
+        if (frame.features->depth[i] > 0) by_depth.emplace_back(frame.features->depth[i], i);
+    std::sort(by_depth.begin(), by_depth.end());
+    const double close_depth = config_.close_depth_factor * camera_.baseline;
+    int considered = 0;
+    for (const auto& [z, i] : by_depth) {
+        if (!frame.points[i] || frame.outlier[i]) {
+            Vec3 p_w;
+            frame.unproject(i, camera_, p_w);
+            auto point = map_->create_point(p_w, kf.get(), i, pyramid_);
+            kf->set_point(i, point);
+            frame.points[i] = point;
+            frame.outlier[i] = false;
+        }
+        if (++considered > 100 && z > close_depth) break;
+    }
+    kf->update_connections();
+    reference_ = last_keyframe_ = kf.get();
+    last_keyframe_frame_ = frame.id;
+}
+
+}  // namespace semnav

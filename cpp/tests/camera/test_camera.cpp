@@ -1,0 +1,54 @@
+#include <gtest/gtest.h>
+
+#include <opencv2/calib3d.hpp>
+
+#include "semnav/camera/pinhole_camera.hpp"
+#include "semnav/core/error.hpp"
+
+using namespace semnav;
+
+TEST(PinholeCamera, ProjectUnprojectRoundTrip) {
+    PinholeCamera cam;
+    cam.fx = 585;
+    cam.fy = 585;
+    cam.cx = 320;
+    cam.cy = 240;
+    const Vec3 p = cam.unproject(100.5, 400.25, 2.5);
+    const Vec2 uv = cam.project(p);
+    EXPECT_NEAR(uv.x(), 100.5, 1e-9);
+    EXPECT_NEAR(uv.y(), 400.25, 1e-9);
+    EXPECT_NEAR(p.z(), 2.5, 1e-12);
+}
+
+TEST(PinholeCamera, UndistortInvertsOpenCvDistortion) {
+    PinholeCamera cam;
+    cam.fx = 517.3;
+    cam.fy = 516.5;
+    cam.cx = 318.6;
+    cam.cy = 255.3;
+    cam.distortion = {0.2624, -0.9531, -0.0054, 0.0026, 1.1633};  // TUM freiburg1
+    std::vector<cv::Point3d> rays = {{0.2, -0.1, 1.0}, {-0.3, 0.25, 1.0}, {0.0, 0.0, 1.0}};
+    std::vector<cv::Point2d> distorted;
+    const cv::Matx33d K(cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
+    cv::projectPoints(rays, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K,
+                      std::vector<double>(cam.distortion.begin(), cam.distortion.end()), distorted);
+    std::vector<Vec2> pixels;
+    for (const auto& d : distorted) pixels.emplace_back(d.x, d.y);
+    cam.undistort(pixels);
+    for (size_t i = 0; i < rays.size(); ++i) {
+        const Vec2 ideal = cam.project(Vec3(rays[i].x, rays[i].y, rays[i].z));
+        EXPECT_NEAR(pixels[i].x(), ideal.x(), 0.05);
+        EXPECT_NEAR(pixels[i].y(), ideal.y(), 0.05);
+    }
+}
+
+TEST(PinholeCamera, ValidateNamesTheBadField) {
+    PinholeCamera cam;
+    cam.fx = -1;
+    try {
+        cam.validate();
+        FAIL() << "expected InputError";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("fx"), std::string::npos);
+    }
+}

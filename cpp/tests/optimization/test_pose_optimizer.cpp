@@ -1,0 +1,89 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "semnav/map/map.hpp"
+#include "semnav/optimization/pose_optimizer.hpp"
+
+using namespace semnav;
+
+namespace {
+
+struct Scene {
+    PinholeCamera camera;
+    ScalePyramid pyramid;
+    Map map;
+    std::shared_ptr<KeyFrame> keyframe;
+    Frame frame;
+};
+
+// Points in front of the camera observed from T_c_w_true; `outliers` of them get a wrong
+// pixel; `with_depth` adds the virtual right coordinate.
+void make_scene(Scene& s, const SE3& T_c_w_true, int n, int outliers, bool with_depth) {
+    s.camera.fx = s.camera.fy = 525;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> ux(-2, 2), uz(1.5, 5);
+    std::normal_distribution<double> pixel_noise(0, 0.5);
+    auto features = std::make_shared<FrameFeatures>();
+    std::vector<Vec3> points;
+    while (static_cast<int>(points.size()) < n) {
+        const Vec3 p_w(ux(rng), ux(rng), uz(rng));
+        const Vec3 p_c = T_c_w_true * p_w;
+        if (p_c.z() < 0.5) continue;
+        const Vec2 uv = s.camera.project(p_c);
+        if (!s.camera.in_image(uv)) continue;
+        const bool outlier = static_cast<int>(points.size()) < outliers;
+        const double du = outlier ? 40.0 : pixel_noise(rng), dv = outlier ? -35.0 : pixel_noise(rng);
+        features->keypoints.emplace_back(cv::Point2f(uv.x() + du, uv.y() + dv), 31, 0, 1, 0);
+        features->depth.push_back(with_depth ? static_cast<float>(p_c.z()) : 0.0f);
+        features->u_right.push_back(with_depth ? static_cast<float>(uv.x() + du - s.camera.bf() / p_c.z()) : -1.0f);
+        points.push_back(p_w);
+    }
+    features->descriptors = cv::Mat::zeros(n, 32, CV_8U);
+    s.keyframe = s.map.create_keyframe(0, 0.0, SE3::Identity(), features);
+    s.frame = Frame(1, 1.0, features);
+    for (int i = 0; i < n; ++i) s.frame.points[i] = s.map.create_point(points[i], s.keyframe.get(), i, s.pyramid);
+}
+
+SE3 true_pose() {
+    Vec6 xi;
+    xi << 0.1, -0.05, 0.2, 0.05, -0.1, 0.02;
+    return se3_exp(xi);
+}
+
+}  // namespace
+
+TEST(PoseOptimizer, RecoversPerturbedPoseWithDepth) {
+    Scene s;
+    make_scene(s, true_pose(), 300, 0, true);
+    Vec6 perturb;
+    perturb << 0.05, 0.03, -0.04, 0.02, -0.03, 0.01;
+    s.frame.T_c_w = se3_exp(perturb) * true_pose();
+    const int inliers = optimize_pose(s.frame, s.camera, s.pyramid);
+    EXPECT_GT(inliers, 280);
+    const Vec6 err = se3_log(s.frame.T_c_w * true_pose().inverse());
+    EXPECT_LT(err.head<3>().norm(), 5e-3);
+    EXPECT_LT(err.tail<3>().norm(), 1e-3);
+}
+
+TEST(PoseOptimizer, FlagsOutliersAndIgnoresThem) {
+    Scene s;
+    make_scene(s, true_pose(), 300, 60, true);
+    s.frame.T_c_w = true_pose();
+    s.frame.T_c_w.translation() += Vec3(0.03, -0.02, 0.05);
+    const int inliers = optimize_pose(s.frame, s.camera, s.pyramid);
+    for (int i = 0; i < 60; ++i) EXPECT_TRUE(s.frame.outlier[i]) << i;
+    EXPECT_GT(inliers, 220);
+    EXPECT_LT(se3_log(s.frame.T_c_w * true_pose().inverse()).norm(), 5e-3);
+}
+
+TEST(PoseOptimizer, WorksWithoutDepth) {
+    Scene s;
+    make_scene(s, true_pose(), 300, 0, false);
+    s.frame.T_c_w = true_pose();
+    s.frame.T_c_w.translation() += Vec3(0.02, 0.02, -0.02);
+    optimize_pose(s.frame, s.camera, s.pyramid);
+    EXPECT_LT(se3_log(s.frame.T_c_w * true_pose().inverse()).norm(), 1e-2);
+}

@@ -1,0 +1,190 @@
+// semnav._core: the compiled core. Images cross as numpy arrays without copies; poses as
+// 4x4 float64 arrays (T_w_c). Tracking releases the GIL.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/array.h>
+#include <nanobind/stl/map.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <cstring>
+
+#include "semnav/core/error.hpp"
+#include "semnav/core/log.hpp"
+#include "semnav/io/image_io.hpp"
+#include "semnav/system/system.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace semnav;
+
+namespace {
+
+using Pose4 = nb::ndarray<nb::numpy, double, nb::shape<4, 4>>;
+
+Pose4 to_numpy(const SE3& T) {
+    auto* data = new double[16];
+    const Mat4 m = T.matrix();
+    for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) data[r * 4 + c] = m(r, c);
+    nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+    return Pose4(data, {4, 4}, owner);
+}
+
+// Copies a cv::Mat into a numpy array that owns its data.
+template <typename T>
+nb::ndarray<nb::numpy, T> mat_to_numpy(const cv::Mat& m) {
+    const size_t count = m.total() * m.channels();
+    auto* data = new T[count];
+    std::memcpy(data, m.data, count * sizeof(T));
+    nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<T*>(p); });
+    if (m.channels() == 1) return nb::ndarray<nb::numpy, T>(data, {size_t(m.rows), size_t(m.cols)}, owner);
+    return nb::ndarray<nb::numpy, T>(data, {size_t(m.rows), size_t(m.cols), size_t(m.channels())}, owner);
+}
+
+nb::tuple poses_to_numpy(const std::vector<StampedPose>& poses) {
+    const size_t n = poses.size();
+    auto* stamps = new double[n];
+    auto* mats = new double[n * 16];
+    for (size_t i = 0; i < n; ++i) {
+        stamps[i] = poses[i].timestamp;
+        const Mat4 m = poses[i].T_w_c.matrix();
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) mats[i * 16 + r * 4 + c] = m(r, c);
+    }
+    nb::capsule own_stamps(stamps, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+    nb::capsule own_mats(mats, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+    return nb::make_tuple(nb::ndarray<nb::numpy, double>(stamps, {n}, own_stamps),
+                          nb::ndarray<nb::numpy, double>(mats, {n, 4, 4}, own_mats));
+}
+
+nb::dict stats_to_dict(const RunStats& s) {
+    nb::dict d;
+    d["frames"] = s.frames;
+    d["tracked"] = s.tracked;
+    d["lost"] = s.lost;
+    d["not_initialized"] = s.not_initialized;
+    d["skipped"] = s.skipped;
+    d["keyframes"] = s.keyframes;
+    d["map_points"] = s.map_points;
+    d["timings_ms"] = s.timings_ms;
+    return d;
+}
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+    m.doc() = "semnav compiled core: RGB-D tracking, ORB features, maps";
+    nb::exception<InputError>(m, "InputError", PyExc_ValueError);
+
+    m.def("set_log_level", [](int level) { set_log_level(static_cast<LogLevel>(level)); }, "level"_a,
+          "0 debug, 1 info, 2 warning, 3 error");
+
+    m.def("read_rgb", [](const std::string& path) {
+        cv::Mat rgb;
+        {
+            nb::gil_scoped_release release;
+            rgb = read_rgb(path);
+        }
+        return mat_to_numpy<uint8_t>(rgb);
+    }, "path"_a, "Reads a colour image as HxWx3 uint8 RGB; raises InputError naming the file.");
+    m.def("read_depth_raw", [](const std::string& path) -> nb::object {
+        cv::Mat depth;
+        {
+            nb::gil_scoped_release release;
+            depth = read_depth_raw(path);
+        }
+        if (depth.type() == CV_16UC1) return nb::cast(mat_to_numpy<uint16_t>(depth));
+        return nb::cast(mat_to_numpy<float>(depth));
+    }, "path"_a, "Reads a depth image as stored (uint16 or float32); raises InputError naming the file.");
+
+    nb::class_<PinholeCamera>(m, "PinholeCamera")
+        .def(nb::init<>())
+        .def_rw("width", &PinholeCamera::width)
+        .def_rw("height", &PinholeCamera::height)
+        .def_rw("fx", &PinholeCamera::fx)
+        .def_rw("fy", &PinholeCamera::fy)
+        .def_rw("cx", &PinholeCamera::cx)
+        .def_rw("cy", &PinholeCamera::cy)
+        .def_rw("distortion", &PinholeCamera::distortion)
+        .def_rw("baseline", &PinholeCamera::baseline)
+        .def("validate", &PinholeCamera::validate)
+        .def("project", [](const PinholeCamera& c, double x, double y, double z) {
+            const Vec2 uv = c.project(Vec3(x, y, z));
+            return std::array<double, 2>{uv.x(), uv.y()};
+        }, "x"_a, "y"_a, "z"_a);
+
+    nb::class_<OrbConfig>(m, "OrbConfig")
+        .def(nb::init<>())
+        .def_rw("num_features", &OrbConfig::num_features)
+        .def_rw("num_levels", &OrbConfig::num_levels)
+        .def_rw("scale_factor", &OrbConfig::scale_factor)
+        .def_rw("fast_threshold", &OrbConfig::fast_threshold)
+        .def_rw("fast_min_threshold", &OrbConfig::fast_min_threshold);
+
+    nb::class_<DepthConfig>(m, "DepthConfig")
+        .def(nb::init<>())
+        .def_rw("min_depth", &DepthConfig::min_depth)
+        .def_rw("max_depth", &DepthConfig::max_depth)
+        .def_rw("edge_tolerance", &DepthConfig::edge_tolerance);
+
+    nb::class_<TrackingConfig>(m, "TrackingConfig")
+        .def(nb::init<>())
+        .def_rw("min_init_features", &TrackingConfig::min_init_features)
+        .def_rw("min_inliers", &TrackingConfig::min_inliers)
+        .def_rw("min_inliers_after_relocal", &TrackingConfig::min_inliers_after_relocal)
+        .def_rw("close_depth_factor", &TrackingConfig::close_depth_factor)
+        .def_rw("max_frames_between_keyframes", &TrackingConfig::max_frames_between_keyframes)
+        .def_rw("keyframe_tracked_ratio", &TrackingConfig::keyframe_tracked_ratio)
+        .def_rw("local_keyframes", &TrackingConfig::local_keyframes)
+        .def_rw("projection_radius", &TrackingConfig::projection_radius)
+        .def_rw("local_radius", &TrackingConfig::local_radius)
+        .def_rw("relocalization_keyframes", &TrackingConfig::relocalization_keyframes)
+        .def_rw("seed", &TrackingConfig::seed);
+
+    nb::class_<SystemConfig>(m, "SystemConfig")
+        .def(nb::init<>())
+        .def_rw("camera", &SystemConfig::camera)
+        .def_rw("orb", &SystemConfig::orb)
+        .def_rw("depth", &SystemConfig::depth)
+        .def_rw("tracking", &SystemConfig::tracking)
+        .def_rw("deterministic", &SystemConfig::deterministic)
+        .def("validate", &SystemConfig::validate);
+
+    nb::class_<TrackResult>(m, "TrackResult")
+        .def_prop_ro("state", [](const TrackResult& r) { return std::string(to_string(r.state)); })
+        .def_prop_ro("T_w_c", [](const TrackResult& r) { return to_numpy(r.T_w_c); })
+        .def_ro("new_keyframe", &TrackResult::new_keyframe)
+        .def_ro("inliers", &TrackResult::inliers)
+        .def_ro("reason", &TrackResult::reason);
+
+    nb::class_<System>(m, "System")
+        .def(nb::init<const SystemConfig&>(), "config"_a)
+        .def("track",
+             [](System& s, double timestamp,
+                nb::ndarray<const uint8_t, nb::ndim<3>, nb::c_contig, nb::device::cpu> rgb,
+                nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu> depth) {
+                 if (rgb.shape(2) != 3) throw InputError("rgb must have shape (H, W, 3)");
+                 const cv::Mat rgb_mat(int(rgb.shape(0)), int(rgb.shape(1)), CV_8UC3, const_cast<uint8_t*>(rgb.data()));
+                 const cv::Mat depth_mat(int(depth.shape(0)), int(depth.shape(1)), CV_32FC1, const_cast<float*>(depth.data()));
+                 nb::gil_scoped_release release;
+                 return s.track(timestamp, rgb_mat, depth_mat);
+             },
+             "timestamp"_a, "rgb"_a, "depth"_a,
+             "Tracks one frame: rgb uint8 (H, W, 3), depth float32 metres (H, W).")
+        .def("skip_frame", &System::skip_frame, "timestamp"_a,
+             "Counts a frame the source could not deliver.")
+        .def("trajectory", [](const System& s) { return poses_to_numpy(s.trajectory()); },
+             "(timestamps (N,), T_w_c (N, 4, 4)) of every tracked frame.")
+        .def("keyframe_trajectory", [](const System& s) { return poses_to_numpy(s.keyframe_trajectory()); })
+        .def("frame_states", [](const System& s) {
+            std::vector<std::string> out;
+            for (const FrameRecord& r : s.frames()) out.emplace_back(to_string(r.state));
+            return out;
+        })
+        .def("save_trajectory", [](const System& s, const std::string& path) { write_tum_trajectory(path, s.trajectory()); }, "path"_a)
+        .def("save_keyframe_trajectory", [](const System& s, const std::string& path) {
+            write_tum_trajectory(path, s.keyframe_trajectory());
+        }, "path"_a)
+        .def("stats", [](const System& s) { return stats_to_dict(s.stats()); });
+}

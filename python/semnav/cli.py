@@ -1,0 +1,134 @@
+"""The `semnav` command line."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from semnav._version import __version__
+from semnav.errors import SemnavError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="semnav: semantic RGB-D SLAM")
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"semnav {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        Optional[bool],
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = None,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log info messages.")] = False,
+) -> None:
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
+
+
+def _fail(error: Exception) -> None:
+    typer.secho(f"error: {error}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(code=2)
+
+
+@app.command()
+def run(
+    source: Annotated[Path, typer.Argument(help="Sequence folder (TUM RGB-D or 7-Scenes).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")],
+    config: Annotated[Optional[Path], typer.Option(help="YAML config overriding defaults.")] = None,
+    camera: Annotated[
+        Optional[str], typer.Option(help="Camera preset name or YAML file; overrides camera.yaml.")
+    ] = None,
+    max_frames: Annotated[Optional[int], typer.Option(min=1, help="Stop after N frames.")] = None,
+    evaluate: Annotated[bool, typer.Option(help="Evaluate against ground truth if present.")] = True,
+) -> None:
+    """Track a sequence and write trajectory, keyframes, config and report to OUT."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from semnav.config import load_system_config
+    from semnav.pipeline import run_sequence
+    from semnav.sources import open_source
+
+    try:
+        cfg = load_system_config(config)
+        src = open_source(source, camera)
+        with Progress(
+            TextColumn("[bold]tracking"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TextColumn("{task.fields[fps]:.1f} frames/s"),
+            TextColumn("{task.fields[state]}"),
+            TimeRemainingColumn(),
+            transient=True,
+        ) as bar:
+            task = bar.add_task("run", total=len(src) if max_frames is None else min(max_frames, len(src)), fps=0.0, state="")
+
+            def progress(done: int, total: int, state: str, fps: float) -> None:
+                bar.update(task, completed=done, fps=fps, state=state)
+
+            outputs = run_sequence(src, out, cfg, max_frames=max_frames, progress=progress)
+        s = outputs.summary
+        typer.echo(
+            f"{s['frames']} frames: {s['tracked']} tracked, {s['lost']} lost, {s['skipped']} skipped; "
+            f"{s['keyframes']} keyframes, {s['map_points']} map points; "
+            f"{s['frames_per_second']:.1f} frames/s"
+        )
+        if "track_total" in s["timings"]:
+            t = s["timings"]["track_total"]
+            typer.echo(f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame")
+        if evaluate and outputs.groundtruth is not None and s["tracked"] >= 3:
+            from semnav.eval import evaluate_trajectory, plot_top_view
+
+            metrics = evaluate_trajectory(outputs.groundtruth, outputs.trajectory)
+            plot = plot_top_view(outputs.groundtruth, outputs.trajectory, outputs.folder / "top_view.png")
+            s["evaluation"] = metrics.to_dict()
+            outputs.report.write_text(json.dumps(s, indent=2))
+            typer.echo(
+                f"ATE RMSE {metrics.ate_rmse * 100:.2f} cm (median {metrics.ate_median * 100:.2f}, "
+                f"max {metrics.ate_max * 100:.2f}) over {metrics.matched_poses} poses; plot {plot}"
+            )
+        typer.echo(f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json)")
+    except (SemnavError, ValueError, OSError) as error:
+        _fail(error)
+
+
+@app.command("eval")
+def eval_command(
+    groundtruth: Annotated[Path, typer.Argument(help="Ground-truth trajectory (TUM format).")],
+    estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM format).")],
+    sim3: Annotated[bool, typer.Option(help="Align with scale (Sim3) instead of SE3.")] = False,
+    plot: Annotated[Optional[Path], typer.Option(help="Write a top-view PNG here.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+) -> None:
+    """ATE (RMSE, mean, median, max) and RPE of ESTIMATE against GROUNDTRUTH."""
+    from semnav.eval import evaluate_trajectory, plot_top_view
+
+    try:
+        metrics = evaluate_trajectory(groundtruth, estimate, sim3=sim3)
+        if plot is not None:
+            plot_top_view(groundtruth, estimate, plot, sim3=sim3)
+    except (SemnavError, ValueError, OSError) as error:
+        _fail(error)
+        return
+    if as_json:
+        typer.echo(json.dumps(metrics.to_dict(), indent=2))
+        return
+    typer.echo(f"poses matched  {metrics.matched_poses} ({metrics.alignment} alignment)")
+    typer.echo(
+        f"ATE  rmse {metrics.ate_rmse:.4f} m  mean {metrics.ate_mean:.4f}  "
+        f"median {metrics.ate_median:.4f}  max {metrics.ate_max:.4f}"
+    )
+    typer.echo(
+        f"RPE  rmse {metrics.rpe_rmse:.4f} m  mean {metrics.rpe_mean:.4f}  "
+        f"median {metrics.rpe_median:.4f}  max {metrics.rpe_max:.4f} (per frame)"
+    )
+
+
+if __name__ == "__main__":
+    app()

@@ -1,0 +1,170 @@
+"""Configuration: pydantic models are the one source of defaults; YAML files override them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from semnav.errors import ConfigError
+
+
+def config_dir() -> Path:
+    """Folder with the shipped configs (cameras/, default.yaml)."""
+    packaged = Path(__file__).parent / "configs"
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parents[2] / "configs"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class CameraConfig(_Strict):
+    """Pinhole RGB-D camera (OpenCV distortion k1 k2 p1 p2 k3), depth in `depth_scale` units/m."""
+
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    fx: float = Field(gt=0)
+    fy: float = Field(gt=0)
+    cx: float
+    cy: float
+    distortion: list[float] = Field(default_factory=lambda: [0.0] * 5)
+    depth_scale: float = Field(default=5000.0, gt=0)
+    depth_correction: float = Field(default=1.0, gt=0)
+    invalid_depth: list[int] = Field(default_factory=lambda: [0])
+    baseline: float = Field(default=0.08, gt=0)
+
+    @field_validator("distortion")
+    @classmethod
+    def _five_coefficients(cls, value: list[float]) -> list[float]:
+        if len(value) != 5:
+            raise ValueError(f"distortion needs 5 coefficients (k1 k2 p1 p2 k3), got {len(value)}")
+        return value
+
+
+class OrbSettings(_Strict):
+    num_features: int = Field(default=1000, ge=50, le=20000)
+    num_levels: int = Field(default=8, ge=1, le=16)
+    scale_factor: float = Field(default=1.2, gt=1.0, lt=2.0)
+    fast_threshold: int = Field(default=20, ge=1)
+    fast_min_threshold: int = Field(default=7, ge=1)
+
+
+class DepthSettings(_Strict):
+    min_depth: float = Field(default=0.2, gt=0)
+    max_depth: float = Field(default=6.0, gt=0)
+    edge_tolerance: float = Field(default=0.02, ge=0)
+
+
+class TrackingSettings(_Strict):
+    min_init_features: int = Field(default=500, ge=10)
+    min_inliers: int = Field(default=30, ge=6)
+    min_inliers_after_relocal: int = Field(default=50, ge=6)
+    close_depth_factor: float = Field(default=40.0, gt=0)
+    max_frames_between_keyframes: int = Field(default=30, ge=1)
+    keyframe_tracked_ratio: float = Field(default=0.75, gt=0, lt=1)
+    local_keyframes: int = Field(default=80, ge=1)
+    projection_radius: float = Field(default=7.0, gt=0)
+    local_radius: float = Field(default=3.0, gt=0)
+    relocalization_keyframes: int = Field(default=8, ge=1)
+    seed: int = Field(default=42, ge=0)
+
+
+class SystemConfig(_Strict):
+    """Everything the SLAM core needs except the camera, which comes from the source."""
+
+    orb: OrbSettings = Field(default_factory=OrbSettings)
+    depth: DepthSettings = Field(default_factory=DepthSettings)
+    tracking: TrackingSettings = Field(default_factory=TrackingSettings)
+    deterministic: bool = False
+
+    def to_core(self, camera: CameraConfig) -> Any:
+        """The compiled `_core.SystemConfig` for this config and camera."""
+        from semnav import _core
+
+        core = _core.SystemConfig()
+        cam = _core.PinholeCamera()
+        for key in ("width", "height", "fx", "fy", "cx", "cy", "baseline"):
+            setattr(cam, key, getattr(camera, key))
+        cam.distortion = list(camera.distortion)
+        core.camera = cam
+        for section in ("orb", "depth", "tracking"):
+            target = getattr(core, section)
+            for key, value in getattr(self, section).model_dump().items():
+                setattr(target, key, value)
+            setattr(core, section, target)
+        core.deterministic = self.deterministic
+        try:
+            core.validate()
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+        return core
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise ConfigError(f"{path}: config file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of keys, found {type(data).__name__}")
+    return data
+
+
+def _format(error: ValidationError) -> str:
+    parts = []
+    for e in error.errors():
+        where = ".".join(str(x) for x in e["loc"]) or "(top level)"
+        parts.append(f"{where}: {e['msg']}")
+    return "; ".join(parts)
+
+
+def load_system_config(path: str | Path | None) -> SystemConfig:
+    """Defaults, overridden by the YAML file at `path` when given."""
+    if path is None:
+        return SystemConfig()
+    path = Path(path)
+    try:
+        return SystemConfig.model_validate(_read_yaml(path))
+    except ValidationError as error:
+        raise ConfigError(f"{path}: {_format(error)}") from None
+
+
+def load_camera_config(path: str | Path) -> CameraConfig:
+    path = Path(path)
+    try:
+        return CameraConfig.model_validate(_read_yaml(path))
+    except ValidationError as error:
+        raise ConfigError(f"{path}: {_format(error)}") from None
+
+
+def camera_presets() -> dict[str, Path]:
+    """Shipped camera configs by name (tum_fr1, tum_fr2, tum_fr3, 7scenes)."""
+    return {p.stem: p for p in sorted((config_dir() / "cameras").glob("*.yaml"))}
+
+
+def resolve_camera(name_or_file: str | Path) -> CameraConfig:
+    """A preset name or a YAML file path."""
+    presets = camera_presets()
+    if str(name_or_file) in presets:
+        return load_camera_config(presets[str(name_or_file)])
+    path = Path(name_or_file)
+    if path.is_file():
+        return load_camera_config(path)
+    raise ConfigError(
+        f"camera '{name_or_file}' is neither a file nor a preset (presets: {', '.join(presets)})"
+    )
+
+
+def dump_config(config: SystemConfig, camera: CameraConfig, path: Path) -> None:
+    """Writes the config used for a run (camera included) as YAML."""
+    data = {"camera": camera.model_dump(), **config.model_dump()}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
