@@ -32,6 +32,8 @@ void set_log_sink(LogSink sink) {
 
 void set_log_level(LogLevel level) { state().level = static_cast<int>(level); }
 
+bool log_enabled(LogLevel level) { return static_cast<int>(level) >= state().level; }
+
 void log(LogLevel level, const std::string& message) {
     if (static_cast<int>(level) < state().level) return;
     std::lock_guard<std::mutex> lock(state().mutex);

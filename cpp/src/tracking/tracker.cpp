@@ -149,7 +149,11 @@ bool Tracker::track_with_motion_model(Frame& frame) {
     }
     if (matches < 20) return false;
     optimize_pose(frame, camera_, pyramid_);
-    return discard_outliers(frame) >= 10;
+    const int inliers = discard_outliers(frame);
+    if (log_enabled(LogLevel::Debug))
+        log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": motion model " + std::to_string(matches) +
+                                 " matches, " + std::to_string(inliers) + " inliers");
+    return inliers >= 10;
 }
 
 bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing) {
@@ -241,7 +245,7 @@ bool Tracker::track_local_map(Frame& frame, int min_inliers) {
             ++to_match;
         }
     }
-    if (to_match > 0) matcher_.search_local_points(frame, local_points_, config_.local_radius);
+    const int found = to_match > 0 ? matcher_.search_local_points(frame, local_points_, config_.local_radius) : 0;
     optimize_pose(frame, camera_, pyramid_);
     inliers_ = 0;
     for (size_t i = 0; i < frame.size(); ++i) {
@@ -249,6 +253,11 @@ bool Tracker::track_local_map(Frame& frame, int min_inliers) {
         frame.points[i]->increase_found();
         ++inliers_;
     }
+    if (log_enabled(LogLevel::Debug))
+        log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": local map " + std::to_string(local_keyframes_.size()) +
+                                 " keyframes, " + std::to_string(local_points_.size()) + " points, " +
+                                 std::to_string(to_match) + " in view, " + std::to_string(found) + " new matches, " +
+                                 std::to_string(inliers_) + " inliers");
     return inliers_ >= min_inliers;
 }
 

@@ -13,5 +13,7 @@ using LogSink = std::function<void(LogLevel, const std::string&)>;
 void set_log_sink(LogSink sink);
 void set_log_level(LogLevel level);
 void log(LogLevel level, const std::string& message);
+/// Whether `level` would be emitted (guards building expensive messages).
+bool log_enabled(LogLevel level);
 
 }  // namespace semnav
