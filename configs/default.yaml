@@ -8,7 +8,8 @@ orb:
 depth:
   min_depth: 0.2
   max_depth: 6.0
-  edge_tolerance: 0.02
+  edge_tolerance: 0.05
+  border_fraction: 0.1
 tracking:
   min_init_features: 500
   min_inliers: 30
@@ -20,5 +21,7 @@ tracking:
   projection_radius: 7.0
   local_radius: 3.0
   relocalization_keyframes: 8
+  descriptor_ratio: 0.9
+  descriptor_max_distance: 80
   seed: 42
 deterministic: false

@@ -126,7 +126,8 @@ NB_MODULE(_core, m) {
         .def(nb::init<>())
         .def_rw("min_depth", &DepthConfig::min_depth)
         .def_rw("max_depth", &DepthConfig::max_depth)
-        .def_rw("edge_tolerance", &DepthConfig::edge_tolerance);
+        .def_rw("edge_tolerance", &DepthConfig::edge_tolerance)
+        .def_rw("border_fraction", &DepthConfig::border_fraction);
 
     nb::class_<TrackingConfig>(m, "TrackingConfig")
         .def(nb::init<>())
@@ -140,6 +141,8 @@ NB_MODULE(_core, m) {
         .def_rw("projection_radius", &TrackingConfig::projection_radius)
         .def_rw("local_radius", &TrackingConfig::local_radius)
         .def_rw("relocalization_keyframes", &TrackingConfig::relocalization_keyframes)
+        .def_rw("descriptor_ratio", &TrackingConfig::descriptor_ratio)
+        .def_rw("descriptor_max_distance", &TrackingConfig::descriptor_max_distance)
         .def_rw("seed", &TrackingConfig::seed);
 
     nb::class_<SystemConfig>(m, "SystemConfig")

@@ -57,7 +57,8 @@ class OrbSettings(_Strict):
 class DepthSettings(_Strict):
     min_depth: float = Field(default=0.2, gt=0)
     max_depth: float = Field(default=6.0, gt=0)
-    edge_tolerance: float = Field(default=0.02, ge=0)
+    edge_tolerance: float = Field(default=0.05, ge=0)
+    border_fraction: float = Field(default=0.1, ge=0, lt=0.5)
 
 
 class TrackingSettings(_Strict):
@@ -71,6 +72,8 @@ class TrackingSettings(_Strict):
     projection_radius: float = Field(default=7.0, gt=0)
     local_radius: float = Field(default=3.0, gt=0)
     relocalization_keyframes: int = Field(default=8, ge=1)
+    descriptor_ratio: float = Field(default=0.9, gt=0, le=1)
+    descriptor_max_distance: int = Field(default=80, ge=1, le=256)
     seed: int = Field(default=42, ge=0)
 
 

@@ -69,8 +69,13 @@ std::shared_ptr<const FrameFeatures> FrameFeatures::build(const cv::Mat& gray, c
     f->depth.resize(n);
     f->u_right.resize(n);
     // Depth is registered to the raw (distorted) colour pixels, so sample before undistorting.
-    for (size_t i = 0; i < n; ++i)
-        f->depth[i] = sample_depth(depth_m, f->keypoints[i].pt.x, f->keypoints[i].pt.y, depth_config);
+    const double bx = depth_config.border_fraction * camera.width;
+    const double by = depth_config.border_fraction * camera.height;
+    for (size_t i = 0; i < n; ++i) {
+        const double x = f->keypoints[i].pt.x, y = f->keypoints[i].pt.y;
+        const bool inside = x >= bx && y >= by && x < camera.width - bx && y < camera.height - by;
+        f->depth[i] = inside ? sample_depth(depth_m, static_cast<float>(x), static_cast<float>(y), depth_config) : 0.0f;
+    }
     if (camera.has_distortion()) {
         std::vector<Vec2> pixels(n);
         for (size_t i = 0; i < n; ++i) pixels[i] = Vec2(f->keypoints[i].pt.x, f->keypoints[i].pt.y);

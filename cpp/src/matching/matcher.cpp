@@ -117,7 +117,7 @@ int Matcher::search_local_points(Frame& current, const std::vector<std::shared_p
     return matches;
 }
 
-int Matcher::search_by_descriptors(const KeyFrame& keyframe, Frame& current, float ratio,
+int Matcher::search_by_descriptors(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
                                    std::vector<std::pair<int, int>>* matches_out) const {
     const FrameFeatures& kf = keyframe.features();
     const FrameFeatures& cf = *current.features;
@@ -137,7 +137,7 @@ int Matcher::search_by_descriptors(const KeyFrame& keyframe, Frame& current, flo
                 second = dist;
             }
         }
-        if (best_index < 0 || best > kMatchThresholdLow || best >= ratio * second) continue;
+        if (best_index < 0 || best > max_distance || best >= ratio * second) continue;
         if (best < best_for_current[best_index]) {  // keep the closest keyframe feature
             best_for_current[best_index] = best;
             owner[best_index] = static_cast<int>(i);

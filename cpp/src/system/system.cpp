@@ -14,6 +14,8 @@ void SystemConfig::validate() const {
     if (!(depth.min_depth > 0 && depth.max_depth > depth.min_depth))
         throw InputError("depth: need 0 < min_depth < max_depth");
     if (!(depth.edge_tolerance >= 0)) throw InputError("depth.edge_tolerance must be >= 0");
+    if (!(depth.border_fraction >= 0 && depth.border_fraction < 0.5))
+        throw InputError("depth.border_fraction must be in [0, 0.5)");
 }
 
 System::System(const SystemConfig& config)

@@ -160,7 +160,8 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
     if (!keyframe) return false;
     frame.clear_matches();
     std::vector<std::pair<int, int>> pairs;
-    const int matches = matcher_.search_by_descriptors(*keyframe, frame, 0.7f, &pairs);
+    const int matches = matcher_.search_by_descriptors(*keyframe, frame, static_cast<float>(config_.descriptor_ratio),
+                                                        config_.descriptor_max_distance, &pairs);
     if (matches < 15) return false;
     // Initial pose from 3D-3D correspondences (the current frame has depth), which copes with
     // large motion where the last pose is a poor starting point.
@@ -175,6 +176,10 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
         tolerance.push_back(0.03 + 0.02 * z);  // Kinect depth noise grows with distance
     }
     const RigidRansacResult ransac = ransac_rigid(world, camera, tolerance, 200, 10, config_.seed + frame.id);
+    if (log_enabled(LogLevel::Debug))
+        log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": keyframe " + std::to_string(keyframe->id()) + " " +
+                                 std::to_string(matches) + " descriptor matches, " + std::to_string(world.size()) +
+                                 " with depth, RANSAC " + (ransac.success ? std::to_string(ransac.inliers.size()) : std::string("failed")));
     if (ransac.success) {
         frame.T_c_w = ransac.T_dst_src;
     } else if (relocalizing) {

@@ -17,6 +17,10 @@ void TrackingConfig::validate() const {
     if (local_keyframes < 1) throw InputError("tracking.local_keyframes must be >= 1");
     if (!(projection_radius > 0) || !(local_radius > 0))
         throw InputError("tracking search radii must be positive");
+    if (!(descriptor_ratio > 0 && descriptor_ratio <= 1))
+        throw InputError("tracking.descriptor_ratio must be in (0, 1]");
+    if (descriptor_max_distance < 1 || descriptor_max_distance > 256)
+        throw InputError("tracking.descriptor_max_distance must be in [1, 256]");
     if (relocalization_keyframes < 1) throw InputError("tracking.relocalization_keyframes must be >= 1");
 }
 

@@ -15,7 +15,11 @@ struct DepthConfig {
     /// A keypoint whose 5x5 depth neighbourhood spans more than this (plus 3% of its depth)
     /// lies on a depth edge; where colour and depth are not registered exactly (7-Scenes) its
     /// depth may belong to the other side, so it is used as a 2D observation only.
-    double edge_tolerance = 0.02;
+    double edge_tolerance = 0.05;
+    /// Depth is not used within this fraction of the image border, where colour/depth
+    /// registration errors and lens effects are largest (7-Scenes: measured 6.0 -> 5.2 cm ATE
+    /// on redkitchen). Such keypoints still constrain the pose as 2D observations.
+    double border_fraction = 0.1;
 };
 
 /// Immutable per-image features shared by a Frame and the KeyFrame made from it:

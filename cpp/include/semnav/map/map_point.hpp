@@ -27,6 +27,7 @@ public:
     uint64_t id() const { return id_; }
     const Vec3& position() const { return p_w_; }
     void set_position(const Vec3& p_w) { p_w_ = p_w; }
+
     const cv::Mat& descriptor() const { return descriptor_; }
     const Vec3& normal() const { return normal_; }
     double min_distance() const { return 0.8 * min_distance_; }

@@ -26,9 +26,10 @@ public:
     /// Searches points whose `in_view` projection was prepared (local map tracking).
     int search_local_points(Frame& current, const std::vector<std::shared_ptr<MapPoint>>& points, double radius) const;
 
-    /// Brute-force descriptor search of the keyframe's map points in `current`, with a ratio
-    /// test and rotation consistency; `matches` receives (keyframe index, current index).
-    int search_by_descriptors(const KeyFrame& keyframe, Frame& current, float ratio,
+    /// Brute-force descriptor search of the keyframe's map points in `current`: best match
+    /// within `max_distance` bits passing the ratio test, then rotation consistency;
+    /// `matches` receives (keyframe index, current index).
+    int search_by_descriptors(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
                               std::vector<std::pair<int, int>>* matches = nullptr) const;
 
     /// Whether `point` is in the frustum of `frame` (cosine of the viewing angle above

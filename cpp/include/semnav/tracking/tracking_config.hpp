@@ -15,6 +15,11 @@ struct TrackingConfig {
     double projection_radius = 7.0;    ///< motion-model search window (pixels at level 0)
     double local_radius = 3.0;         ///< local-map search window
     int relocalization_keyframes = 8;  ///< recent keyframes tried when lost
+    /// Brute-force matching against a keyframe (fallback and relocalisation). Looser than
+    /// ORB-SLAM's 0.7 / 50 because every match set is verified by 3D-3D RANSAC; large motion
+    /// in low texture (TUM cabinet at 1.5 Hz) needs it.
+    double descriptor_ratio = 0.9;
+    int descriptor_max_distance = 80;
     uint32_t seed = 42;
 
     void validate() const;
