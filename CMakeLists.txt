@@ -10,7 +10,7 @@ endif()
 
 option(SEMNAV_BUILD_TESTS "Build the GoogleTest unit tests" ON)
 option(SEMNAV_BUILD_PYTHON "Build the nanobind module semnav._core" OFF)
-option(SEMNAV_SANITIZE "Build with -fsanitize=<value> (address, thread)" "")
+set(SEMNAV_SANITIZE "" CACHE STRING "Build with -fsanitize=<value> (address or thread)")
 
 if(SEMNAV_SANITIZE)
   add_compile_options(-fsanitize=${SEMNAV_SANITIZE} -fno-omit-frame-pointer -g)
@@ -21,6 +21,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(Threads REQUIRED)
+find_package(Ceres 2 REQUIRED)
 
 if(SEMNAV_BUILD_TESTS)
   enable_testing()

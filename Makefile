@@ -54,7 +54,7 @@ asan tsan: system-packages $(VENV)/.deps
 	$(VENV)/bin/cmake -S . -B build/$@ -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMNAV_SANITIZE=$(SAN)
 	$(VENV)/bin/cmake --build build/$@
 	ctest --test-dir build/$@ --output-on-failure
-	build/$@/cpp/semnav_run_tum data/sample 585 585 320 240 5000 60
+	SEMNAV_THREADED=1 build/$@/cpp/semnav_run_tum data/sample 585 585 320 240 5000 150
 
 clean:
 	rm -rf build outputs $(VENV)

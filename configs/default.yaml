@@ -24,4 +24,12 @@ tracking:
   descriptor_ratio: 0.9
   descriptor_max_distance: 80
   seed: 42
+mapping:
+  local_ba: true
+  triangulation_neighbours: 10
+  min_found_ratio: 0.25
+  min_observations: 3
+  redundant_ratio: 0.9
+  close_depth: 3.2
+local_mapping: true
 deterministic: false

@@ -15,10 +15,11 @@ semnav_module(features DEPS semnav::core semnav::camera opencv_core opencv_imgpr
 semnav_module(geometry DEPS semnav::core)
 semnav_module(map DEPS semnav::core semnav::camera semnav::features)
 semnav_module(matching DEPS semnav::map semnav::features semnav::camera)
-semnav_module(optimization DEPS semnav::map semnav::core)
+semnav_module(optimization DEPS semnav::map semnav::core Ceres::ceres)
 semnav_module(tracking DEPS semnav::map semnav::matching semnav::geometry semnav::optimization semnav::features)
+semnav_module(mapping DEPS semnav::map semnav::matching semnav::geometry semnav::optimization)
 semnav_module(io DEPS semnav::map opencv_imgcodecs opencv_imgproc)
-semnav_module(system DEPS semnav::tracking semnav::io)
+semnav_module(system DEPS semnav::tracking semnav::mapping semnav::io)
 
 add_executable(semnav_run_tum apps/run_tum.cpp)
 target_link_libraries(semnav_run_tum PRIVATE semnav::system)

@@ -1,6 +1,7 @@
 // Runs the tracker on a TUM-layout folder from C++ alone, for profilers and sanitizers:
 //   semnav_run_tum FOLDER FX FY CX CY DEPTH_SCALE [MAX_FRAMES]
 #include <algorithm>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
@@ -22,7 +23,7 @@ int main(int argc, char** argv) {
     config.camera.cy = std::stod(argv[5]);
     const double depth_scale = std::stod(argv[6]);
     const long max_frames = argc > 7 ? std::stol(argv[7]) : -1;
-    config.deterministic = true;
+    config.deterministic = std::getenv("SEMNAV_THREADED") == nullptr;
     std::ifstream list(folder + "/associations.txt");
     if (!list) {
         std::cerr << folder << "/associations.txt: cannot open\n";
@@ -50,6 +51,7 @@ int main(int argc, char** argv) {
             system.track(t_rgb, rgb, depth);
             ++count;
         }
+        system.finish();
         const semnav::RunStats stats = system.stats();
         std::cout << "frames " << stats.frames << " tracked " << stats.tracked << " lost " << stats.lost
                   << " keyframes " << stats.keyframes << " points " << stats.map_points << '\n';

@@ -67,6 +67,14 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["skipped"] = s.skipped;
     d["keyframes"] = s.keyframes;
     d["map_points"] = s.map_points;
+    d["keyframes_created"] = s.keyframes_created;
+    d["keyframes_culled"] = s.mapping.keyframes_culled;
+    d["points_created"] = s.points_created;
+    d["points_triangulated"] = s.mapping.points_triangulated;
+    d["points_culled"] = s.mapping.points_culled;
+    d["points_fused"] = s.mapping.points_fused;
+    d["ba_outliers"] = s.mapping.ba_outliers;
+    d["max_mapper_queue"] = s.max_queue;
     d["timings_ms"] = s.timings_ms;
     return d;
 }
@@ -145,12 +153,23 @@ NB_MODULE(_core, m) {
         .def_rw("descriptor_max_distance", &TrackingConfig::descriptor_max_distance)
         .def_rw("seed", &TrackingConfig::seed);
 
+    nb::class_<MappingConfig>(m, "MappingConfig")
+        .def(nb::init<>())
+        .def_rw("local_ba", &MappingConfig::local_ba)
+        .def_rw("triangulation_neighbours", &MappingConfig::triangulation_neighbours)
+        .def_rw("min_found_ratio", &MappingConfig::min_found_ratio)
+        .def_rw("min_observations", &MappingConfig::min_observations)
+        .def_rw("redundant_ratio", &MappingConfig::redundant_ratio)
+        .def_rw("close_depth", &MappingConfig::close_depth);
+
     nb::class_<SystemConfig>(m, "SystemConfig")
         .def(nb::init<>())
         .def_rw("camera", &SystemConfig::camera)
         .def_rw("orb", &SystemConfig::orb)
         .def_rw("depth", &SystemConfig::depth)
         .def_rw("tracking", &SystemConfig::tracking)
+        .def_rw("mapping", &SystemConfig::mapping)
+        .def_rw("local_mapping", &SystemConfig::local_mapping)
         .def_rw("deterministic", &SystemConfig::deterministic)
         .def("validate", &SystemConfig::validate);
 
@@ -189,5 +208,7 @@ NB_MODULE(_core, m) {
         .def("save_keyframe_trajectory", [](const System& s, const std::string& path) {
             write_tum_trajectory(path, s.keyframe_trajectory());
         }, "path"_a)
+        .def("finish", &System::finish, nb::call_guard<nb::gil_scoped_release>(),
+             "Waits until local mapping has processed every queued keyframe.")
         .def("stats", [](const System& s) { return stats_to_dict(s.stats()); });
 }

@@ -77,12 +77,23 @@ class TrackingSettings(_Strict):
     seed: int = Field(default=42, ge=0)
 
 
+class MappingSettings(_Strict):
+    local_ba: bool = True
+    triangulation_neighbours: int = Field(default=10, ge=1)
+    min_found_ratio: float = Field(default=0.25, ge=0, lt=1)
+    min_observations: int = Field(default=3, ge=1)
+    redundant_ratio: float = Field(default=0.9, gt=0, le=1)
+    close_depth: float = Field(default=3.2, gt=0)
+
+
 class SystemConfig(_Strict):
     """Everything the SLAM core needs except the camera, which comes from the source."""
 
     orb: OrbSettings = Field(default_factory=OrbSettings)
     depth: DepthSettings = Field(default_factory=DepthSettings)
     tracking: TrackingSettings = Field(default_factory=TrackingSettings)
+    mapping: MappingSettings = Field(default_factory=MappingSettings)
+    local_mapping: bool = True
     deterministic: bool = False
 
     def to_core(self, camera: CameraConfig) -> Any:
@@ -95,11 +106,12 @@ class SystemConfig(_Strict):
             setattr(cam, key, getattr(camera, key))
         cam.distortion = list(camera.distortion)
         core.camera = cam
-        for section in ("orb", "depth", "tracking"):
+        for section in ("orb", "depth", "tracking", "mapping"):
             target = getattr(core, section)
             for key, value in getattr(self, section).model_dump().items():
                 setattr(target, key, value)
             setattr(core, section, target)
+        core.local_mapping = self.local_mapping
         core.deterministic = self.deterministic
         try:
             core.validate()

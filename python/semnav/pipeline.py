@@ -81,6 +81,7 @@ def run_sequence(
         if progress:
             elapsed = time.perf_counter() - start
             progress(done, total, state, done / elapsed if elapsed > 0 else 0.0)
+    system.finish()
     wall = time.perf_counter() - start
 
     trajectory = folder / "trajectory.txt"
@@ -105,6 +106,14 @@ def run_sequence(
         "lost_reasons": lost_reasons,
         "keyframes": stats["keyframes"],
         "map_points": stats["map_points"],
+        "keyframes_created": stats["keyframes_created"],
+        "keyframes_culled": stats["keyframes_culled"],
+        "points_created": stats["points_created"],
+        "points_triangulated": stats["points_triangulated"],
+        "points_culled": stats["points_culled"],
+        "points_fused": stats["points_fused"],
+        "ba_outliers": stats["ba_outliers"],
+        "max_mapper_queue": stats["max_mapper_queue"],
         "wall_time_s": wall,
         "frames_per_second": done / wall if wall > 0 else 0.0,
         "timings": summarize_timings(stats["timings_ms"]),

@@ -46,6 +46,10 @@ class System:
         except ValueError as error:
             raise SourceError(f"frame {frame.index}: {error}") from None
 
+    def finish(self) -> None:
+        """Waits until local mapping has processed every keyframe (call before saving)."""
+        self._core.finish()
+
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """(timestamps (N,), T_w_c (N, 4, 4)) of every tracked frame."""
         return self._core.trajectory()

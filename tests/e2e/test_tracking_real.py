@@ -45,3 +45,26 @@ def test_three_line_api():
     stamps, poses = system.trajectory()
     assert stamps.shape == (10,) and poses.shape == (10, 4, 4)
     np.testing.assert_allclose(poses[0], np.eye(4), atol=1e-12)  # the world is the first camera
+
+
+def test_map_plateaus_when_a_short_loop_repeats():
+    # The sample's first 40 frames forwards and backwards, three times, with fresh timestamps:
+    # keyframes and points must stop growing once the ground is covered.
+    source = semnav.open_source(SAMPLE)
+    frames = list(source.frames(max_frames=40))
+    order = list(range(40)) + list(range(39, -1, -1))
+    system = semnav.System(source.camera, SystemConfig(deterministic=True))
+    counts = []
+    step = 0
+    for _ in range(3):
+        for i in order:
+            f = frames[i]
+            system.track(type(f)(step, 1000.0 + step / 30.0, f.rgb, f.depth))
+            step += 1
+        stats = system.stats()
+        counts.append((stats["keyframes"], stats["map_points"]))
+    print("keyframes, points after each pass:", counts)
+    assert system.stats()["lost"] == 0
+    (kf1, pts1), (kf3, pts3) = counts[0], counts[2]
+    assert kf3 <= kf1 + 3, counts
+    assert pts3 <= 1.2 * pts1, counts

@@ -1,5 +1,6 @@
 #include "semnav/map/frame.hpp"
 
+#include "semnav/map/keyframe.hpp"
 #include "semnav/map/map_point.hpp"
 
 namespace semnav {
@@ -23,6 +24,15 @@ int Frame::num_matches() const {
     for (size_t i = 0; i < points.size(); ++i)
         if (points[i] && !outlier[i]) ++n;
     return n;
+}
+
+void Frame::refresh_points() {
+    for (size_t i = 0; i < points.size(); ++i) {
+        if (!points[i] || !points[i]->is_bad()) continue;
+        std::shared_ptr<MapPoint> replacement = points[i]->replaced_by();
+        while (replacement && replacement->is_bad()) replacement = replacement->replaced_by();
+        points[i] = replacement;
+    }
 }
 
 void Frame::clear_matches() {

@@ -14,34 +14,69 @@ KeyFrame::KeyFrame(uint64_t id, uint64_t frame_id, double timestamp, const SE3& 
     points_.resize(features_->size());
 }
 
-int KeyFrame::tracked_points(size_t min_observations) const {
+int KeyFrame::tracked_points(int min_observations) const {
     int count = 0;
     for (const auto& p : points_)
-        if (p && p->num_observations() >= min_observations) ++count;
+        if (p && !p->is_bad() && p->observation_weight() >= min_observations) ++count;
     return count;
 }
 
 void KeyFrame::update_connections() {
     std::map<KeyFrame*, int, KeyFrameIdLess> counts;
     for (const auto& p : points_) {
-        if (!p) continue;
+        if (!p || p->is_bad()) continue;
         for (const auto& [kf, index] : p->observations())
-            if (kf != this) ++counts[kf];
+            if (kf != this && !kf->is_bad()) ++counts[kf];
     }
-    connections_ = std::move(counts);
-    // Keep the graph symmetric: every neighbour learns its weight to this keyframe.
-    for (auto& [kf, weight] : connections_) kf->connections_[this] = weight;
+    // Keep edges above the threshold; with none, keep the strongest so the graph stays connected.
+    KeyFrame* best = nullptr;
+    int best_weight = 0;
+    for (const auto& [kf, weight] : counts) {
+        if (weight > best_weight) {
+            best_weight = weight;
+            best = kf;
+        }
+    }
+    for (auto& [kf, weight] : connections_)
+        if (!counts.count(kf)) kf->erase_connection(this);
+    connections_.clear();
+    for (const auto& [kf, weight] : counts) {
+        if (weight < kMinCovisibility && kf != best) {
+            kf->erase_connection(this);
+            continue;
+        }
+        connections_[kf] = weight;
+        kf->connections_[this] = weight;  // symmetric
+    }
+    if (!parent_ && best && id_ != 0) set_parent(best->shared_from_this());
 }
 
 std::vector<KeyFrame*> KeyFrame::best_covisible(size_t n) const {
     std::vector<std::pair<int, KeyFrame*>> sorted;
-    for (const auto& [kf, weight] : connections_) sorted.emplace_back(weight, kf);
+    for (const auto& [kf, weight] : connections_)
+        if (!kf->is_bad()) sorted.emplace_back(weight, kf);
     std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) {
         return a.first != b.first ? a.first > b.first : a.second->id() < b.second->id();
     });
     std::vector<KeyFrame*> out;
     for (size_t i = 0; i < sorted.size() && i < n; ++i) out.push_back(sorted[i].second);
     return out;
+}
+
+void KeyFrame::set_parent(std::shared_ptr<KeyFrame> parent) {
+    if (parent_) parent_->children_.erase(this);
+    parent_ = std::move(parent);
+    if (parent_) parent_->children_.insert(this);
+}
+
+void KeyFrame::set_bad() {
+    if (parent_) T_c_parent_ = T_c_w_ * parent_->T_w_c();
+    bad_.store(true, std::memory_order_release);
+}
+
+SE3 KeyFrame::resolved_T_w_c() const {
+    if (!is_bad() || !parent_) return T_w_c();
+    return parent_->resolved_T_w_c() * T_c_parent_.inverse();
 }
 
 }  // namespace semnav

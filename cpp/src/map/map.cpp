@@ -18,6 +18,63 @@ std::shared_ptr<MapPoint> Map::create_point(const Vec3& p_w, KeyFrame* reference
     return p;
 }
 
+void Map::erase_point(const std::shared_ptr<MapPoint>& point) {
+    if (!point || point->is_bad()) return;
+    point->set_bad();
+    const Observations observations = point->observations();
+    for (const auto& [kf, index] : observations) {
+        if (kf->point(index) == point) kf->set_point(index, nullptr);
+        point->erase_observation(kf);
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    points_.erase(point->id());
+}
+
+void Map::replace_point(const std::shared_ptr<MapPoint>& old_point, const std::shared_ptr<MapPoint>& keep) {
+    if (!old_point || !keep || old_point == keep || old_point->is_bad() || keep->is_bad()) return;
+    const Observations observations = old_point->observations();
+    for (const auto& [kf, index] : observations) {
+        if (!keep->observed_by(kf)) {
+            kf->set_point(index, keep);
+            keep->add_observation(kf, index);
+        } else if (kf->point(index) == old_point) {
+            kf->set_point(index, nullptr);  // the keyframe already sees `keep` elsewhere
+        }
+        old_point->erase_observation(kf);
+    }
+    keep->increase_found(old_point->found());
+    keep->increase_visible(old_point->visible());
+    keep->update_descriptor();
+    old_point->set_replaced_by(keep);
+    old_point->set_bad();
+    std::lock_guard<std::mutex> lock(mutex_);
+    points_.erase(old_point->id());
+}
+
+void Map::erase_keyframe(const std::shared_ptr<KeyFrame>& keyframe) {
+    if (!keyframe || keyframe->is_bad()) return;
+    for (size_t i = 0; i < keyframe->points().size(); ++i) {
+        const std::shared_ptr<MapPoint> point = keyframe->point(i);
+        if (!point || point->is_bad()) continue;
+        point->erase_observation(keyframe.get());
+        keyframe->set_point(i, nullptr);
+        if (point->num_observations() == 0) {
+            point->set_bad();
+            std::lock_guard<std::mutex> lock(mutex_);
+            points_.erase(point->id());
+        }
+    }
+    for (const auto& [kf, weight] : keyframe->connections()) kf->erase_connection(keyframe.get());
+    // Children move to the culled keyframe's parent: an ancestor, so the tree stays acyclic.
+    std::shared_ptr<KeyFrame> parent = keyframe->parent() ? keyframe->parent()->shared_from_this() : nullptr;
+    const std::set<KeyFrame*, KeyFrameIdLess> children = keyframe->children();
+    for (KeyFrame* child : children) child->set_parent(parent);
+    keyframe->set_bad();  // freezes the pose relative to the parent first
+    if (parent) parent->erase_child(keyframe.get());  // it keeps its parent for its pose
+    std::lock_guard<std::mutex> lock(mutex_);
+    keyframes_.erase(keyframe->id());
+}
+
 std::vector<std::shared_ptr<KeyFrame>> Map::keyframes() const {
     std::lock_guard<std::mutex> lock(mutex_);
     std::vector<std::shared_ptr<KeyFrame>> out;
@@ -42,6 +99,11 @@ size_t Map::num_keyframes() const {
 size_t Map::num_points() const {
     std::lock_guard<std::mutex> lock(mutex_);
     return points_.size();
+}
+
+size_t Map::points_created() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return next_point_id_;
 }
 
 void Map::clear() {

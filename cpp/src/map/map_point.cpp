@@ -11,16 +11,30 @@ namespace semnav {
 
 MapPoint::MapPoint(uint64_t id, const Vec3& p_w, KeyFrame* reference, size_t keypoint_index,
                    const ScalePyramid& pyramid)
-    : id_(id), p_w_(p_w), reference_(reference) {
+    : id_(id), p_w_(p_w), reference_(reference), first_keyframe_id_(reference->id()) {
     descriptor_ = reference->features().descriptors.row(static_cast<int>(keypoint_index)).clone();
     add_observation(reference, keypoint_index);
     update_normal_and_depth(pyramid);
 }
 
-void MapPoint::add_observation(KeyFrame* keyframe, size_t index) { observations_[keyframe] = index; }
+namespace {
+int weight_of(const KeyFrame* keyframe, size_t index) { return keyframe->features().u_right[index] >= 0 ? 2 : 1; }
+}  // namespace
+
+void MapPoint::add_observation(KeyFrame* keyframe, size_t index) {
+    auto [it, inserted] = observations_.emplace(keyframe, index);
+    if (!inserted) {
+        observation_weight_ -= weight_of(keyframe, it->second);
+        it->second = index;
+    }
+    observation_weight_ += weight_of(keyframe, index);
+}
 
 void MapPoint::erase_observation(KeyFrame* keyframe) {
-    observations_.erase(keyframe);
+    const auto it = observations_.find(keyframe);
+    if (it == observations_.end()) return;
+    observation_weight_ -= weight_of(keyframe, it->second);
+    observations_.erase(it);
     if (reference_ == keyframe && !observations_.empty()) reference_ = observations_.begin()->first;
 }
 
@@ -46,6 +60,7 @@ void MapPoint::update_descriptor() {
 
 void MapPoint::update_normal_and_depth(const ScalePyramid& pyramid) {
     if (observations_.empty()) return;
+    if (!observations_.count(reference_)) reference_ = observations_.begin()->first;
     Vec3 normal = Vec3::Zero();
     for (const auto& [kf, index] : observations_) normal += (p_w_ - kf->camera_center()).normalized();
     normal_ = normal.normalized();

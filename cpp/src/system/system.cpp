@@ -2,8 +2,10 @@
 
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <shared_mutex>
 
 #include "semnav/core/error.hpp"
+#include "semnav/core/log.hpp"
 
 namespace semnav {
 
@@ -11,6 +13,7 @@ void SystemConfig::validate() const {
     camera.validate();
     orb.validate();
     tracking.validate();
+    mapping.validate();
     if (!(depth.min_depth > 0 && depth.max_depth > depth.min_depth))
         throw InputError("depth: need 0 < min_depth < max_depth");
     if (!(depth.edge_tolerance >= 0)) throw InputError("depth.edge_tolerance must be >= 0");
@@ -22,7 +25,38 @@ System::System(const SystemConfig& config)
     : config_(config), extractor_((config.validate(), config.orb)), pyramid_(config.orb),
       map_(std::make_shared<Map>()) {
     tracker_ = std::make_unique<Tracker>(map_, config_.camera, pyramid_, config_.tracking);
+    if (config_.local_mapping) mapper_ = std::make_unique<LocalMapper>(map_, config_.camera, pyramid_, config_.mapping);
     if (config_.deterministic) cv::setNumThreads(1);
+    if (mapper_ && !config_.deterministic) mapping_thread_ = std::thread([this] { mapping_loop(); });
+}
+
+System::~System() {
+    queue_.close();
+    if (mapping_thread_.joinable()) mapping_thread_.join();
+}
+
+void System::mapping_loop() {
+    while (std::shared_ptr<KeyFrame> keyframe = queue_.pop()) {
+        interrupt_mapping_ = false;
+        try {
+            mapper_->process(keyframe, &interrupt_mapping_);
+        } catch (const std::exception& e) {
+            log(LogLevel::Error, std::string("local mapping failed on a keyframe: ") + e.what());
+        }
+        queue_.done();
+    }
+}
+
+void System::hand_to_mapping(const std::shared_ptr<KeyFrame>& keyframe) {
+    ++keyframes_created_;
+    if (!mapper_) return;
+    if (config_.deterministic) {
+        mapper_->process(keyframe, nullptr);
+        return;
+    }
+    if (!queue_.idle()) interrupt_mapping_ = true;  // let the mapper get to the newer keyframe
+    queue_.push(keyframe);
+    max_queue_ = std::max(max_queue_, queue_.size());
 }
 
 TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& depth_m) {
@@ -38,21 +72,39 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     last_timestamp_ = timestamp;
 
     ScopedTimer total(timings_, "track_total");
-    cv::Mat gray;
     std::shared_ptr<const FrameFeatures> features;
     {
         ScopedTimer timer(timings_, "orb");
+        cv::Mat gray;
         cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
         features = FrameFeatures::build(gray, depth_m, config_.camera, extractor_, config_.depth);
     }
     Frame frame(next_frame_id_++, timestamp, std::move(features));
-    TrackResult result = tracker_->track(std::move(frame), timings_);
+    const MapperStatus mapper{queue_.idle(), queue_.size()};
+    TrackResult result;
+    if (tracker_->state() == TrackingState::NotInitialized) {
+        std::unique_lock<std::shared_mutex> lock(map_->update_mutex());  // creates the map
+        result = tracker_->track(std::move(frame), timings_, mapper);
+    } else {
+        std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+        result = tracker_->track(std::move(frame), timings_, mapper);
+    }
+    if (result.initialized) hand_to_mapping(tracker_->reference_keyframe());
+    if (result.new_keyframe) {
+        std::shared_ptr<KeyFrame> keyframe;
+        {
+            ScopedTimer timer(timings_, "keyframe");
+            std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+            keyframe = tracker_->insert_keyframe();
+        }
+        hand_to_mapping(keyframe);
+    }
 
     FrameRecord record{next_frame_id_ - 1, timestamp, result.state, nullptr, SE3::Identity()};
     if (result.state == TrackingState::Ok) {
-        const KeyFrame* reference = tracker_->last_frame().reference_keyframe;
-        record.reference = reference;
-        record.T_c_r = result.T_w_c.inverse() * reference->T_w_c();
+        std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+        record.reference = tracker_->last_frame().reference_keyframe;
+        record.T_c_r = result.T_w_c.inverse() * record.reference->resolved_T_w_c();
     }
     records_.push_back(record);
     return result;
@@ -60,14 +112,18 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
 
 void System::skip_frame(double timestamp) { ++skipped_; }
 
+void System::finish() { queue_.wait_idle(); }
+
 std::vector<StampedPose> System::trajectory() const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
     std::vector<StampedPose> out;
     for (const FrameRecord& r : records_)
-        if (r.reference) out.push_back({r.timestamp, r.reference->T_w_c() * r.T_c_r.inverse()});
+        if (r.reference) out.push_back({r.timestamp, r.reference->resolved_T_w_c() * r.T_c_r.inverse()});
     return out;
 }
 
 std::vector<StampedPose> System::keyframe_trajectory() const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
     std::vector<StampedPose> out;
     for (const auto& kf : map_->keyframes()) out.push_back({kf->timestamp(), kf->T_w_c()});
     return out;
@@ -84,7 +140,14 @@ RunStats System::stats() const {
     }
     s.keyframes = map_->num_keyframes();
     s.map_points = map_->num_points();
+    s.keyframes_created = keyframes_created_;
+    s.points_created = map_->points_created();
+    s.max_queue = max_queue_;
     s.timings_ms = timings_.samples();
+    if (mapper_) {
+        s.mapping = mapper_->stats();
+        for (const auto& [stage, values] : s.mapping.stage_ms) s.timings_ms[stage] = values;
+    }
     return s;
 }
 

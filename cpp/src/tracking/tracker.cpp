@@ -23,13 +23,14 @@ Tracker::Tracker(std::shared_ptr<Map> map, const PinholeCamera& camera, const Sc
     config_.validate();
 }
 
-TrackResult Tracker::track(Frame frame, StageTimings& timings) {
+TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper) {
     TrackResult result;
+    last_.refresh_points();  // mapping may have fused or culled points since
     if (state_ == TrackingState::NotInitialized) {
         ScopedTimer timer(timings, "initialize");
         if (initialize(frame)) {
             state_ = TrackingState::Ok;
-            result.new_keyframe = true;
+            result.initialized = true;
             result.inliers = frame.num_matches();
         } else {
             result.reason = "not enough features with valid depth to start the map";
@@ -48,7 +49,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings) {
         {
             ScopedTimer timer(timings, "track_motion");
             ok = velocity_ && track_with_motion_model(frame);
-            if (!ok) ok = track_reference_keyframe(frame, reference_, false);
+            if (!ok) ok = track_reference_keyframe(frame, reference_.get(), false);
         }
         if (ok) {
             ScopedTimer timer(timings, "track_local_map");
@@ -64,6 +65,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings) {
         if (keyframes.size() > static_cast<size_t>(config_.relocalization_keyframes))
             keyframes.resize(config_.relocalization_keyframes);
         for (const auto& kf : keyframes) {
+            if (kf->is_bad()) continue;
             if (track_reference_keyframe(frame, kf.get(), true) &&
                 track_local_map(frame, config_.min_inliers_after_relocal)) {
                 ok = true;
@@ -81,11 +83,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings) {
     if (ok) {
         velocity_ = frame.T_c_w * last_.T_c_w.inverse();
         state_ = TrackingState::Ok;
-        if (need_keyframe(frame)) {
-            ScopedTimer timer(timings, "keyframe");
-            create_keyframe(frame);
-            result.new_keyframe = true;
-        }
+        result.new_keyframe = need_keyframe(frame, mapper);
         frame.reference_keyframe = reference_;
     } else {
         if (state_ == TrackingState::Ok)
@@ -116,9 +114,9 @@ bool Tracker::initialize(Frame& frame) {
         kf->set_point(i, point);
         frame.points[i] = point;
     }
-    reference_ = last_keyframe_ = kf.get();
+    reference_ = kf;
     last_keyframe_frame_ = frame.id;
-    frame.reference_keyframe = kf.get();
+    frame.reference_keyframe = kf;
     local_keyframes_ = {kf.get()};
     inliers_ = with_depth;
     log(LogLevel::Info, "map initialised with " + std::to_string(with_depth) + " points");
@@ -195,10 +193,14 @@ void Tracker::update_local_map(Frame& frame) {
     // Keyframes that observe the frame's points, weighted by how many they share.
     std::map<KeyFrame*, int, KeyFrameIdLess> counts;
     for (size_t i = 0; i < frame.size(); ++i) {
-        if (!frame.points[i] || frame.outlier[i]) continue;
+        if (!frame.points[i] || frame.outlier[i] || frame.points[i]->is_bad()) continue;
         for (const auto& [kf, index] : frame.points[i]->observations()) ++counts[kf];
     }
-    if (counts.empty()) return;
+    if (counts.empty()) {
+        local_keyframes_.clear();
+        local_points_.clear();
+        return;
+    }
     local_keyframes_.clear();
     KeyFrame* best = nullptr;
     int best_count = 0;
@@ -221,13 +223,13 @@ void Tracker::update_local_map(Frame& frame) {
         }
     }
     if (best) {
-        reference_ = best;
-        frame.reference_keyframe = best;
+        reference_ = best->shared_from_this();
+        frame.reference_keyframe = reference_;
     }
     local_points_.clear();
     for (KeyFrame* kf : local_keyframes_) {
         for (const auto& point : kf->points()) {
-            if (!point || point->local_map_frame == frame.id) continue;
+            if (!point || point->is_bad() || point->local_map_frame == frame.id) continue;
             point->local_map_frame = frame.id;
             local_points_.push_back(point);
         }
@@ -238,6 +240,10 @@ bool Tracker::track_local_map(Frame& frame, int min_inliers) {
     update_local_map(frame);
     for (size_t i = 0; i < frame.size(); ++i) {
         if (!frame.points[i]) continue;
+        if (frame.points[i]->is_bad()) {
+            frame.points[i] = nullptr;
+            continue;
+        }
         frame.points[i]->last_frame_seen = frame.id;
         frame.points[i]->increase_visible();
     }
@@ -266,13 +272,13 @@ bool Tracker::track_local_map(Frame& frame, int min_inliers) {
     return inliers_ >= min_inliers;
 }
 
-bool Tracker::need_keyframe(const Frame& frame) const {
+bool Tracker::need_keyframe(const Frame& frame, const MapperStatus& mapper) const {
     const size_t keyframes = map_->num_keyframes();
     if (last_relocalization_frame_ > 0 &&
         frame.id < last_relocalization_frame_ + config_.max_frames_between_keyframes &&
         keyframes > static_cast<size_t>(config_.max_frames_between_keyframes))
         return false;
-    const size_t min_observations = keyframes <= 2 ? 2 : 3;
+    const int min_observations = keyframes <= 2 ? 2 : 3;
     const int reference_matches = reference_ ? reference_->tracked_points(min_observations) : 0;
     const double close_depth = config_.close_depth_factor * camera_.baseline;
     int tracked_close = 0, untracked_close = 0;
@@ -286,16 +292,18 @@ bool Tracker::need_keyframe(const Frame& frame) const {
     const double ratio = keyframes < 2 ? 0.4 : config_.keyframe_tracked_ratio;
     const bool timeout = frame.id >= last_keyframe_frame_ + config_.max_frames_between_keyframes;
     const bool weak = inliers_ < 0.25 * reference_matches || need_close;
-    const bool mapper_idle = true;  // tracking-only mode: nothing queues behind us
     const bool coverage = (inliers_ < ratio * reference_matches || need_close) && inliers_ > 15;
-    return (timeout || mapper_idle || weak) && coverage;
+    if (!((timeout || mapper.idle || weak) && coverage)) return false;
+    // A busy mapper still takes a keyframe while its queue is short (ORB-SLAM's RGB-D rule).
+    return mapper.idle || mapper.queued < 3;
 }
 
-void Tracker::create_keyframe(Frame& frame) {
+std::shared_ptr<KeyFrame> Tracker::insert_keyframe() {
+    Frame& frame = last_;
     auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features);
     for (size_t i = 0; i < frame.size(); ++i) {
         const auto& point = frame.points[i];
-        if (!point || frame.outlier[i]) continue;
+        if (!point || frame.outlier[i] || point->is_bad()) continue;
         kf->set_point(i, point);
         point->add_observation(kf.get(), i);
         point->update_normal_and_depth(pyramid_);
@@ -309,7 +317,7 @@ void Tracker::create_keyframe(Frame& frame) {
     const double close_depth = config_.close_depth_factor * camera_.baseline;
     int considered = 0;
     for (const auto& [z, i] : by_depth) {
-        if (!frame.points[i] || frame.outlier[i]) {
+        if (!frame.points[i] || frame.outlier[i] || frame.points[i]->is_bad()) {
             Vec3 p_w;
             frame.unproject(i, camera_, p_w);
             auto point = map_->create_point(p_w, kf.get(), i, pyramid_);
@@ -320,8 +328,10 @@ void Tracker::create_keyframe(Frame& frame) {
         if (++considered > 100 && z > close_depth) break;
     }
     kf->update_connections();
-    reference_ = last_keyframe_ = kf.get();
+    reference_ = kf;
+    frame.reference_keyframe = kf;
     last_keyframe_frame_ = frame.id;
+    return kf;
 }
 
 }  // namespace semnav

@@ -39,7 +39,10 @@ TEST(Map, OwnsKeyframesAndPointsInIdOrder) {
     for (size_t i = 1; i < points.size(); ++i) EXPECT_LT(points[i - 1]->id(), points[i]->id());
     EXPECT_EQ(points[3]->num_observations(), 2u);
     EXPECT_EQ(points[18]->num_observations(), 1u);
-    EXPECT_EQ(a->tracked_points(2), 16);
+    // Observation weight: 2 per keyframe whose keypoint has depth (all of them here).
+    EXPECT_EQ(points[3]->observation_weight(), 4);
+    EXPECT_EQ(a->tracked_points(3), 16);
+    EXPECT_EQ(a->tracked_points(2), 20);
 
     b->update_connections();
     ASSERT_EQ(b->connections().size(), 1u);
@@ -81,4 +84,69 @@ TEST(MapPoint, DistanceRangeFollowsThePyramid) {
     EXPECT_NEAR(p->min_distance(), 0.8 * 2.0 / std::pow(1.2, 7), 1e-9);
     EXPECT_EQ(p->predict_level(2.0, pyramid), 0);
     EXPECT_EQ(p->predict_level(2.0 / 1.2 / 1.2, pyramid), 2);
+}
+
+TEST(Map, ErasingAKeyframeKeepsGraphTreeAndPointsConsistent) {
+    Map map;
+    ScalePyramid pyramid;
+    // Three keyframes in a chain, all seeing the same 30 points: a <- b <- c in the tree.
+    std::vector<std::shared_ptr<KeyFrame>> kfs;
+    for (int k = 0; k < 3; ++k) kfs.push_back(map.create_keyframe(k, 0.1 * k, SE3::Identity(), features(40)));
+    for (int i = 0; i < 40; ++i) {
+        auto p = map.create_point(Vec3(0.05 * i, 0, 2), kfs[0].get(), i, pyramid);
+        kfs[0]->set_point(i, p);
+        for (int k = 1; k < 3; ++k) {
+            if (i >= 30 && k == 2) continue;  // c sees only the first 30
+            kfs[k]->set_point(i, p);
+            p->add_observation(kfs[k].get(), i);
+        }
+    }
+    kfs[1]->update_connections();
+    kfs[2]->update_connections();
+    EXPECT_EQ(kfs[1]->parent(), kfs[0].get());
+    EXPECT_EQ(kfs[2]->parent(), kfs[0].get());  // its best neighbour: a and b tie, lower id wins
+    EXPECT_EQ(kfs[0]->connections().at(kfs[2].get()), 30);
+    EXPECT_EQ(kfs[1]->connections().at(kfs[2].get()), 30);
+
+    // Make c a child of b, then cull b: c must move to a, and the points lose b's observation.
+    kfs[2]->set_parent(kfs[1]);
+    const SE3 b_pose = kfs[1]->T_w_c();
+    map.erase_keyframe(kfs[1]);
+    EXPECT_TRUE(kfs[1]->is_bad());
+    EXPECT_EQ(kfs[2]->parent(), kfs[0].get());
+    EXPECT_TRUE(kfs[0]->children().count(kfs[2].get()));
+    EXPECT_FALSE(kfs[0]->children().count(kfs[1].get()));
+    EXPECT_FALSE(kfs[0]->connections().count(kfs[1].get()));
+    EXPECT_FALSE(kfs[2]->connections().count(kfs[1].get()));
+    EXPECT_EQ(map.num_keyframes(), 2u);
+    EXPECT_EQ(map.num_points(), 40u);
+    for (const auto& p : map.points()) EXPECT_FALSE(p->observed_by(kfs[1].get()));
+    EXPECT_EQ(map.points()[35]->num_observations(), 1u);
+    // A culled keyframe's pose follows its parent.
+    Vec6 xi;
+    xi << 0.1, 0, 0, 0, 0, 0;
+    kfs[0]->set_pose(se3_exp(xi));
+    EXPECT_LT((kfs[1]->resolved_T_w_c().matrix() - (se3_exp(xi).inverse() * b_pose).matrix()).norm(), 1e-12);
+}
+
+TEST(Map, ReplacingAPointMovesItsObservations) {
+    Map map;
+    ScalePyramid pyramid;
+    auto a = map.create_keyframe(0, 0.0, SE3::Identity(), features(4));
+    auto b = map.create_keyframe(1, 0.1, SE3::Identity(), features(4));
+    auto p = map.create_point(Vec3(0, 0, 2), a.get(), 0, pyramid);
+    a->set_point(0, p);
+    auto q = map.create_point(Vec3(0, 0, 2.01), b.get(), 1, pyramid);
+    b->set_point(1, q);
+    map.replace_point(q, p);
+    EXPECT_TRUE(q->is_bad());
+    EXPECT_EQ(q->replaced_by(), p);
+    EXPECT_EQ(b->point(1), p);
+    EXPECT_TRUE(p->observed_by(b.get()));
+    EXPECT_EQ(map.num_points(), 1u);
+    map.erase_point(p);
+    EXPECT_TRUE(p->is_bad());
+    EXPECT_EQ(a->point(0), nullptr);
+    EXPECT_EQ(b->point(1), nullptr);
+    EXPECT_EQ(map.num_points(), 0u);
 }

@@ -44,7 +44,7 @@ SyntheticRun run_synthetic(int frames, int skip_step = 1) {
 TEST(Tracking, FollowsKnownMotionOverAWall) {
     const SyntheticRun run = run_synthetic(60);
     ASSERT_EQ(run.trajectory.size(), 60u);
-    EXPECT_TRUE(run.results.front().new_keyframe);
+    EXPECT_TRUE(run.results.front().initialized);
     double worst_t = 0, worst_r = 0;
     for (size_t i = 0; i < run.trajectory.size(); ++i) {
         const SE3 err = true_T_w_c(static_cast<int>(i)).inverse() * run.trajectory[i].T_w_c;

@@ -18,7 +18,7 @@ struct Frame {
     std::vector<std::shared_ptr<MapPoint>> points;  ///< matched landmark per keypoint or null
     std::vector<bool> outlier;
     SE3 T_c_w = SE3::Identity();
-    KeyFrame* reference_keyframe = nullptr;
+    std::shared_ptr<KeyFrame> reference_keyframe;
 
     Frame() = default;
     Frame(uint64_t id, double timestamp, std::shared_ptr<const FrameFeatures> features);
@@ -28,6 +28,8 @@ struct Frame {
     bool unproject(size_t i, const PinholeCamera& camera, Vec3& p_w) const;
     int num_matches() const;
     void clear_matches();
+    /// Swaps points fused away by mapping for their replacement and drops culled ones.
+    void refresh_points();
 };
 
 }  // namespace semnav

@@ -1,7 +1,9 @@
 #pragma once
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <set>
 #include <vector>
 
 #include "semnav/map/frame_features.hpp"
@@ -9,9 +11,14 @@
 
 namespace semnav {
 
-/// A frame kept in the map: its features, its pose and the map points it observes.
-class KeyFrame {
+/// A frame kept in the map: its features, its pose, the map points it observes, its
+/// covisibility edges (weight = shared points) and its place in the spanning tree.
+/// Mutable state changes only under the map's exclusive update lock.
+class KeyFrame : public std::enable_shared_from_this<KeyFrame> {
 public:
+    /// Covisibility edges below this weight are not kept (ORB-SLAM's threshold).
+    static constexpr int kMinCovisibility = 15;
+
     KeyFrame(uint64_t id, uint64_t frame_id, double timestamp, const SE3& T_c_w,
              std::shared_ptr<const FrameFeatures> features);
 
@@ -27,17 +34,33 @@ public:
     const std::vector<std::shared_ptr<MapPoint>>& points() const { return points_; }
     const std::shared_ptr<MapPoint>& point(size_t index) const { return points_[index]; }
     void set_point(size_t index, std::shared_ptr<MapPoint> point) { points_[index] = std::move(point); }
-    /// Number of points observed by at least `min_observations` keyframes.
-    int tracked_points(size_t min_observations) const;
+    /// Number of good points whose observation weight is at least `min_observations`.
+    int tracked_points(int min_observations) const;
 
-    /// Recomputes covisibility weights (shared map points) with the other keyframes.
+    /// Recomputes covisibility weights with the other keyframes (both directions) and, the
+    /// first time, attaches this keyframe to the spanning tree under its best neighbour.
     void update_connections();
+    void erase_connection(KeyFrame* other) { connections_.erase(other); }
     const std::map<KeyFrame*, int, KeyFrameIdLess>& connections() const { return connections_; }
-    /// Up to `n` covisible keyframes, most shared points first.
+    /// Up to `n` covisible keyframes, most shared points first (ties by id).
     std::vector<KeyFrame*> best_covisible(size_t n) const;
+
+    KeyFrame* parent() const { return parent_.get(); }
+    const std::set<KeyFrame*, KeyFrameIdLess>& children() const { return children_; }
+    void set_parent(std::shared_ptr<KeyFrame> parent);
+    void erase_child(KeyFrame* child) { children_.erase(child); }
+
+    /// Culled keyframes stay alive for the frames that refer to them: their pose follows
+    /// their parent through the relative pose frozen at culling time.
+    bool is_bad() const { return bad_.load(std::memory_order_acquire); }
+    void set_bad();
+    /// Camera-to-world pose, following the parent chain for culled keyframes.
+    SE3 resolved_T_w_c() const;
 
     // Tracking scratch.
     uint64_t local_map_frame = 0;
+    // Mapping scratch.
+    uint64_t ba_window = 0, ba_fixed = 0;
 
 private:
     uint64_t id_, frame_id_;
@@ -46,6 +69,10 @@ private:
     std::shared_ptr<const FrameFeatures> features_;
     std::vector<std::shared_ptr<MapPoint>> points_;
     std::map<KeyFrame*, int, KeyFrameIdLess> connections_;
+    std::shared_ptr<KeyFrame> parent_;
+    std::set<KeyFrame*, KeyFrameIdLess> children_;
+    SE3 T_c_parent_ = SE3::Identity();
+    std::atomic<bool> bad_{false};
 };
 
 }  // namespace semnav

@@ -1,6 +1,8 @@
 #pragma once
+#include <atomic>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <opencv2/core.hpp>
 
 #include "semnav/core/se3.hpp"
@@ -17,7 +19,8 @@ struct KeyFrameIdLess {
 using Observations = std::map<KeyFrame*, size_t, KeyFrameIdLess>;
 
 /// A 3D landmark in world coordinates. Owned by Map (shared_ptr); keyframes that observe it
-/// are referenced without ownership, since the Map owns those too.
+/// are referenced without ownership, since the Map owns those too. Geometry and observations
+/// change only under the map's exclusive update lock; readers hold it shared.
 class MapPoint {
 public:
     /// A new point observed by `reference` at keypoint `keypoint_index`.
@@ -27,17 +30,22 @@ public:
     uint64_t id() const { return id_; }
     const Vec3& position() const { return p_w_; }
     void set_position(const Vec3& p_w) { p_w_ = p_w; }
-
     const cv::Mat& descriptor() const { return descriptor_; }
     const Vec3& normal() const { return normal_; }
     double min_distance() const { return 0.8 * min_distance_; }
     double max_distance() const { return 1.2 * max_distance_; }
     KeyFrame* reference_keyframe() const { return reference_; }
+    /// Id of the keyframe that created the point (for culling young points).
+    uint64_t first_keyframe_id() const { return first_keyframe_id_; }
 
     const Observations& observations() const { return observations_; }
     void add_observation(KeyFrame* keyframe, size_t index);
     void erase_observation(KeyFrame* keyframe);
+    bool observed_by(KeyFrame* keyframe) const { return observations_.count(keyframe) > 0; }
     size_t num_observations() const { return observations_.size(); }
+    /// ORB-SLAM's observation count: a keyframe whose keypoint has depth counts twice (it is a
+    /// stereo-like measurement), one without depth once. Thresholds on "observations" use it.
+    int observation_weight() const { return observation_weight_; }
 
     /// The observation descriptor with the least median distance to the others.
     void update_descriptor();
@@ -47,17 +55,30 @@ public:
         return pyramid.predict_level(distance, max_distance_);
     }
 
-    // Counters for the "found / visible" ratio used to judge a point's quality.
-    void increase_visible(int n = 1) { visible_ += n; }
-    void increase_found(int n = 1) { found_ += n; }
-    double found_ratio() const { return static_cast<double>(found_) / visible_; }
+    /// Removed from the map (culled or fused into another); holders of a pointer skip it.
+    bool is_bad() const { return bad_.load(std::memory_order_acquire); }
+    void set_bad() { bad_.store(true, std::memory_order_release); }
+    /// The point this one was fused into, if any.
+    std::shared_ptr<MapPoint> replaced_by() const { return replaced_by_; }
+    void set_replaced_by(std::shared_ptr<MapPoint> p) { replaced_by_ = std::move(p); }
 
-    // Per-frame scratch used by tracking (written only by the tracking thread).
+    // Counters for the "found / visible" ratio used to judge a point's quality; tracking
+    // increments them while mapping reads them, hence atomic.
+    void increase_visible(int n = 1) { visible_.fetch_add(n, std::memory_order_relaxed); }
+    void increase_found(int n = 1) { found_.fetch_add(n, std::memory_order_relaxed); }
+    int visible() const { return visible_.load(std::memory_order_relaxed); }
+    int found() const { return found_.load(std::memory_order_relaxed); }
+    double found_ratio() const { return static_cast<double>(found()) / std::max(1, visible()); }
+
+    // Per-frame scratch used by tracking (written and read only by the tracking thread).
     uint64_t last_frame_seen = 0;
     uint64_t local_map_frame = 0;
     bool in_view = false;
     double proj_u = 0, proj_v = 0, proj_u_right = 0, view_cos = 0;
     int predicted_level = 0;
+    // Scratch of the mapping thread.
+    uint64_t fuse_target = 0;
+    uint64_t ba_window = 0;
 
 private:
     uint64_t id_;
@@ -66,8 +87,12 @@ private:
     Vec3 normal_ = Vec3::Zero();
     double min_distance_ = 0, max_distance_ = 0;
     KeyFrame* reference_;
+    uint64_t first_keyframe_id_;
     Observations observations_;
-    int visible_ = 1, found_ = 1;
+    int observation_weight_ = 0;
+    std::atomic<bool> bad_{false};
+    std::shared_ptr<MapPoint> replaced_by_;
+    std::atomic<int> visible_{1}, found_{1};
 };
 
 }  // namespace semnav

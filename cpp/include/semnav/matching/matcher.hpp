@@ -32,6 +32,18 @@ public:
     int search_by_descriptors(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
                               std::vector<std::pair<int, int>>* matches = nullptr) const;
 
+    /// Pairs (index in kf1, index in kf2) of keypoints without map points that match by
+    /// descriptor (ratio 0.6, TH_LOW) and satisfy the epipolar constraint of the two poses
+    /// (chi-square 1 dof at 95%), for triangulating new points.
+    std::vector<std::pair<int, int>> search_for_triangulation(const KeyFrame& kf1, const KeyFrame& kf2) const;
+
+    /// Projects `points` into `keyframe` and merges each with the keypoint it matches: an
+    /// unmatched keypoint gains the observation, a keypoint with another point keeps the one
+    /// with more observations (the other is replaced in the map). Caller holds the map's
+    /// exclusive lock. Returns the number of fused points.
+    int fuse(KeyFrame& keyframe, const std::vector<std::shared_ptr<MapPoint>>& points, double radius,
+             class Map& map) const;
+
     /// Whether `point` is in the frustum of `frame` (cosine of the viewing angle above
     /// `min_view_cos`); fills the point's projection scratch fields.
     bool is_in_frustum(MapPoint& point, const Frame& frame, double min_view_cos) const;

@@ -1,13 +1,10 @@
 #pragma once
 #include "semnav/camera/pinhole_camera.hpp"
+#include "semnav/core/chi2.hpp"
 #include "semnav/features/orb_config.hpp"
 #include "semnav/map/frame.hpp"
 
 namespace semnav {
-
-/// Chi-square thresholds at 95% for 2 (u, v) and 3 (u, v, u_right) degrees of freedom.
-constexpr double kChi2Mono = 5.991;
-constexpr double kChi2Stereo = 7.815;
 
 /// Pose-only optimisation of `frame.T_c_w` against its matched map points (fixed).
 /// Residual per match: pixel error (u, v), plus the virtual right coordinate for keypoints

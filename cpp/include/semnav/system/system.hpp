@@ -1,13 +1,17 @@
 #pragma once
+#include <atomic>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "semnav/core/timing.hpp"
 #include "semnav/features/orb_extractor.hpp"
 #include "semnav/io/trajectory.hpp"
 #include "semnav/map/map.hpp"
+#include "semnav/mapping/local_mapper.hpp"
+#include "semnav/system/keyframe_queue.hpp"
 #include "semnav/tracking/tracker.hpp"
 
 namespace semnav {
@@ -17,41 +21,53 @@ struct SystemConfig {
     OrbConfig orb;
     DepthConfig depth;
     TrackingConfig tracking;
-    /// Single-threaded with fixed seeds: identical inputs give identical outputs.
+    MappingConfig mapping;
+    /// Local mapping on its own thread. Off: tracking only (visual odometry against the map).
+    bool local_mapping = true;
+    /// Single-threaded with fixed seeds: mapping runs inline after each keyframe, so identical
+    /// inputs give identical outputs.
     bool deterministic = false;
 
     void validate() const;
 };
 
 /// Per-frame record: where the frame was, relative to its reference keyframe so that later
-/// keyframe corrections move it too.
+/// keyframe corrections (bundle adjustment) move it too.
 struct FrameRecord {
     uint64_t frame_id;
     double timestamp;
     TrackingState state;
-    const KeyFrame* reference;  ///< null when not tracked
+    std::shared_ptr<const KeyFrame> reference;  ///< null when not tracked
     SE3 T_c_r;
 };
 
 struct RunStats {
     size_t frames = 0, tracked = 0, lost = 0, not_initialized = 0, skipped = 0;
     size_t keyframes = 0, map_points = 0;
+    size_t keyframes_created = 0, points_created = 0;
+    MappingStats mapping;
+    size_t max_queue = 0;
     std::map<std::string, std::vector<double>> timings_ms;
 };
 
-/// The facade: owns the map, the ORB extractor and the tracker; feeds frames through them
-/// and keeps the trajectory.
+/// The facade: owns the map, the ORB extractor, the tracker and the local mapper with its
+/// thread, and keeps the trajectory. `track` is called from one thread at a time.
 class System {
 public:
     explicit System(const SystemConfig& config);
+    ~System();
+    System(const System&) = delete;
+    System& operator=(const System&) = delete;
 
     /// Tracks one RGB-D frame: `rgb` CV_8UC3 (RGB order), `depth_m` CV_32FC1 metres, both the
     /// camera's size. Timestamps must increase strictly. Throws InputError on bad input.
     TrackResult track(double timestamp, const cv::Mat& rgb, const cv::Mat& depth_m);
     /// Records a frame the source could not deliver (corrupt file) so the report counts it.
     void skip_frame(double timestamp);
+    /// Waits until local mapping has processed every queued keyframe.
+    void finish();
 
-    std::vector<StampedPose> trajectory() const;           ///< tracked frames only
+    std::vector<StampedPose> trajectory() const;  ///< tracked frames only
     std::vector<StampedPose> keyframe_trajectory() const;
     const std::vector<FrameRecord>& frames() const { return records_; }
     RunStats stats() const;
@@ -59,15 +75,22 @@ public:
     std::shared_ptr<const Map> map() const { return map_; }
 
 private:
+    void hand_to_mapping(const std::shared_ptr<KeyFrame>& keyframe);
+    void mapping_loop();
+
     SystemConfig config_;
     OrbExtractor extractor_;
     ScalePyramid pyramid_;
     std::shared_ptr<Map> map_;
     std::unique_ptr<Tracker> tracker_;
+    std::unique_ptr<LocalMapper> mapper_;
+    KeyFrameQueue queue_;
+    std::atomic<bool> interrupt_mapping_{false};
+    std::thread mapping_thread_;
     std::vector<FrameRecord> records_;
     StageTimings timings_;
     uint64_t next_frame_id_ = 0;
-    size_t skipped_ = 0;
+    size_t skipped_ = 0, keyframes_created_ = 0, max_queue_ = 0;
     double last_timestamp_ = -1e300;
 };
 

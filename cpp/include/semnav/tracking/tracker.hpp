@@ -14,11 +14,18 @@ namespace semnav {
 enum class TrackingState { NotInitialized, Ok, Lost };
 const char* to_string(TrackingState state);
 
+/// What tracking needs to know of local mapping to decide on keyframes.
+struct MapperStatus {
+    bool idle = true;    ///< nothing queued or being processed
+    size_t queued = 0;   ///< keyframes waiting
+};
+
 /// Outcome of tracking one frame.
 struct TrackResult {
     TrackingState state = TrackingState::NotInitialized;
     SE3 T_w_c = SE3::Identity();  ///< valid when state == Ok
-    bool new_keyframe = false;
+    bool new_keyframe = false;  ///< the frame should become a keyframe (see insert_keyframe)
+    bool initialized = false;   ///< this frame started the map (its keyframe exists already)
     int inliers = 0;
     std::string reason;  ///< why the frame is not tracked, empty when Ok
 };
@@ -32,13 +39,17 @@ public:
     Tracker(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
             const TrackingConfig& config);
 
-    /// Tracks a frame whose features are already built. `timings` receives stage times.
-    TrackResult track(Frame frame, StageTimings& timings);
+    /// Tracks a frame whose features are already built; the caller holds the map's update
+    /// lock shared. `timings` receives stage times. When the result asks for a keyframe, call
+    /// insert_keyframe (under the exclusive lock) before the next frame.
+    TrackResult track(Frame frame, StageTimings& timings, const MapperStatus& mapper = {});
+    /// Makes the last tracked frame a keyframe with new points from its depth. Exclusive lock.
+    std::shared_ptr<KeyFrame> insert_keyframe();
 
     TrackingState state() const { return state_; }
     const Frame& last_frame() const { return last_; }
     /// Reference keyframe and relative pose of the last tracked frame.
-    KeyFrame* reference_keyframe() const { return reference_; }
+    const std::shared_ptr<KeyFrame>& reference_keyframe() const { return reference_; }
 
 private:
     bool initialize(Frame& frame);
@@ -46,8 +57,7 @@ private:
     bool track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing);
     bool track_local_map(Frame& frame, int min_inliers);
     void update_local_map(Frame& frame);
-    bool need_keyframe(const Frame& frame) const;
-    void create_keyframe(Frame& frame);
+    bool need_keyframe(const Frame& frame, const MapperStatus& mapper) const;
     int discard_outliers(Frame& frame);
 
     std::shared_ptr<Map> map_;
@@ -59,8 +69,7 @@ private:
     TrackingState state_ = TrackingState::NotInitialized;
     Frame last_;
     std::optional<SE3> velocity_;  ///< T_c_last: last frame to current
-    KeyFrame* reference_ = nullptr;
-    KeyFrame* last_keyframe_ = nullptr;
+    std::shared_ptr<KeyFrame> reference_;
     uint64_t last_keyframe_frame_ = 0;
     uint64_t last_relocalization_frame_ = 0;
     int inliers_ = 0;

@@ -1,0 +1,68 @@
+#pragma once
+#include <atomic>
+#include <list>
+#include <memory>
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "semnav/map/map.hpp"
+#include "semnav/matching/matcher.hpp"
+
+namespace semnav {
+
+struct MappingConfig {
+    bool local_ba = true;
+    int triangulation_neighbours = 10;  ///< covisible keyframes searched for new points (RGB-D)
+    double min_found_ratio = 0.25;      ///< points found in fewer of the frames that should see them are culled
+    /// ... and points whose observation weight (2 per keyframe with depth, 1 without) is at
+    /// most this two keyframes after their creation; also the redundancy test's bar.
+    int min_observations = 3;
+    double redundant_ratio = 0.9;       ///< keyframes whose points are this much seen elsewhere are culled
+    double close_depth = 3.2;           ///< metres; only close points count for keyframe redundancy
+
+    void validate() const;
+};
+
+struct MappingStats {
+    size_t keyframes_processed = 0, keyframes_culled = 0;
+    size_t points_triangulated = 0, points_culled = 0, points_fused = 0;
+    size_t ba_outliers = 0;
+    /// Milliseconds per keyframe of each mapping stage (triangulate, fuse, local_ba, ...).
+    std::map<std::string, std::vector<double>> stage_ms;
+};
+
+/// The mapping half of SLAM: for each new keyframe, culls bad recent points, triangulates
+/// new ones with covisible keyframes, fuses duplicates, runs local bundle adjustment and culls
+/// redundant keyframes. `process` is synchronous; `system` runs it on its own thread (or
+/// inline in deterministic mode). Takes the map's locks itself.
+class LocalMapper {
+public:
+    LocalMapper(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
+                const MappingConfig& config);
+
+    /// Processes one keyframe; `abort` (may be null) asks to skip or cut short the slow steps
+    /// because tracking has another keyframe waiting.
+    void process(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort = nullptr);
+
+    MappingStats stats() const;
+
+private:
+    void collect_new_points(KeyFrame& keyframe);
+    void cull_points(const KeyFrame& keyframe);
+    void triangulate(KeyFrame& keyframe);
+    void fuse_neighbours(KeyFrame& keyframe);
+    void cull_keyframes(KeyFrame& keyframe);
+
+    std::shared_ptr<Map> map_;
+    const PinholeCamera& camera_;
+    const ScalePyramid& pyramid_;
+    MappingConfig config_;
+    Matcher matcher_;
+    std::list<std::shared_ptr<MapPoint>> recent_points_;
+    mutable std::mutex stats_mutex_;
+    MappingStats stats_;
+};
+
+}  // namespace semnav

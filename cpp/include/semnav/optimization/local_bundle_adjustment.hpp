@@ -1,0 +1,32 @@
+#pragma once
+#include <atomic>
+#include <memory>
+
+#include "semnav/camera/pinhole_camera.hpp"
+#include "semnav/features/orb_config.hpp"
+#include "semnav/map/map.hpp"
+
+namespace semnav {
+
+struct LocalBundleAdjustmentResult {
+    int keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0;
+    int outliers_removed = 0;
+    bool aborted = false;
+};
+
+/// Local bundle adjustment around `keyframe` with Ceres: the keyframe and its covisible
+/// neighbours are optimised together with every point they see; keyframes that see those
+/// points but lie outside the window are held fixed (as is the first keyframe, the gauge).
+/// Residuals are ORB-SLAM's RGB-D ones: (u, v) plus the virtual right coordinate where the
+/// keypoint has depth, whitened by the level sigma, under a Huber kernel. A first pass of
+/// 5 iterations is followed by outlier removal and a second pass of 10; outlier observations
+/// are then erased from the map.
+///
+/// Locking: the problem is copied under a shared lock, solved with no lock held, and written
+/// back under the exclusive lock. `abort` (may be null) stops the solver early, e.g. when
+/// tracking has a new keyframe waiting.
+LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe, const PinholeCamera& camera,
+                                                    const ScalePyramid& pyramid,
+                                                    const std::atomic<bool>* abort = nullptr);
+
+}  // namespace semnav

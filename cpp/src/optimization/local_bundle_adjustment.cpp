@@ -1,0 +1,207 @@
+#include "semnav/optimization/local_bundle_adjustment.hpp"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <array>
+#include <mutex>
+#include <shared_mutex>
+
+#include "semnav/core/chi2.hpp"
+
+namespace semnav {
+namespace {
+
+// Residual of one observation: whitened (u, v[, u_right]) minus the projection of the point
+// by the pose block [angle-axis(3), t(3)] of T_c_w.
+template <int kResiduals>
+struct RgbdReprojection {
+    double u, v, u_right, whitening, fx, fy, cx, cy, bf;
+
+    template <typename T>
+    bool operator()(const T* pose, const T* point, T* residual) const {
+        T p[3];
+        ceres::AngleAxisRotatePoint(pose, point, p);
+        p[0] += pose[3];
+        p[1] += pose[4];
+        p[2] += pose[5];
+        const T iz = T(1.0) / p[2];
+        const T u_hat = T(fx) * p[0] * iz + T(cx);
+        const T v_hat = T(fy) * p[1] * iz + T(cy);
+        residual[0] = T(whitening) * (T(u) - u_hat);
+        residual[1] = T(whitening) * (T(v) - v_hat);
+        if constexpr (kResiduals == 3) residual[2] = T(whitening) * (T(u_right) - (u_hat - T(bf) * iz));
+        return true;
+    }
+};
+
+struct Observation {
+    KeyFrame* keyframe;
+    std::shared_ptr<MapPoint> point;
+    size_t index;
+    double* pose;
+    double* position;
+    bool stereo;
+    ceres::ResidualBlockId block = nullptr;
+    bool outlier = false;
+};
+
+class AbortCallback : public ceres::IterationCallback {
+public:
+    explicit AbortCallback(const std::atomic<bool>* abort) : abort_(abort) {}
+    ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+        return abort_ && abort_->load() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+    }
+
+private:
+    const std::atomic<bool>* abort_;
+};
+
+std::array<double, 6> to_block(const SE3& T_c_w) {
+    const Vec3 aa = so3_log(T_c_w.linear());
+    const Vec3 t = T_c_w.translation();
+    return {aa.x(), aa.y(), aa.z(), t.x(), t.y(), t.z()};
+}
+
+SE3 from_block(const std::array<double, 6>& b) {
+    SE3 T = SE3::Identity();
+    T.linear() = so3_exp(Vec3(b[0], b[1], b[2]));
+    T.translation() = Vec3(b[3], b[4], b[5]);
+    return T;
+}
+
+bool is_outlier(ceres::Problem& problem, const Observation& o) {
+    double residuals[3];
+    double cost = 0;
+    problem.EvaluateResidualBlock(o.block, false, &cost, residuals, nullptr);
+    double R[9];
+    ceres::AngleAxisToRotationMatrix(o.pose, R);  // column-major
+    const double z = R[2] * o.position[0] + R[5] * o.position[1] + R[8] * o.position[2] + o.pose[5];
+    return z <= 0 || 2.0 * cost > (o.stereo ? kChi2Stereo : kChi2Mono);
+}
+
+}  // namespace
+
+LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe, const PinholeCamera& camera,
+                                                    const ScalePyramid& pyramid, const std::atomic<bool>* abort) {
+    static std::atomic<uint64_t> next_token{1};
+    const uint64_t token = next_token++;
+    LocalBundleAdjustmentResult result;
+
+    std::map<KeyFrame*, std::array<double, 6>, KeyFrameIdLess> poses;
+    std::vector<KeyFrame*> window, fixed;
+    std::vector<std::shared_ptr<MapPoint>> points;
+    std::vector<std::array<double, 3>> positions;
+    std::vector<Observation> observations;
+    {
+        std::shared_lock<std::shared_mutex> lock(map.update_mutex());
+        if (keyframe.is_bad()) return result;
+        window.push_back(&keyframe);
+        keyframe.ba_window = token;
+        for (const auto& [kf, weight] : keyframe.connections()) {
+            if (kf->is_bad()) continue;
+            kf->ba_window = token;
+            window.push_back(kf);
+        }
+        for (KeyFrame* kf : window) {
+            for (const auto& p : kf->points()) {
+                if (!p || p->is_bad() || p->ba_window == token) continue;
+                p->ba_window = token;
+                points.push_back(p);
+            }
+        }
+        for (const auto& p : points)
+            for (const auto& [kf, index] : p->observations())
+                if (kf->ba_window != token && kf->ba_fixed != token && !kf->is_bad()) {
+                    kf->ba_fixed = token;
+                    fixed.push_back(kf);
+                }
+        for (KeyFrame* kf : window) poses[kf] = to_block(kf->T_c_w());
+        for (KeyFrame* kf : fixed) poses[kf] = to_block(kf->T_c_w());
+        positions.resize(points.size());
+        observations.reserve(points.size() * 3);
+        for (size_t k = 0; k < points.size(); ++k) {
+            const Vec3& p = points[k]->position();
+            positions[k] = {p.x(), p.y(), p.z()};
+            for (const auto& [kf, index] : points[k]->observations()) {
+                auto it = poses.find(kf);
+                if (it == poses.end()) continue;
+                observations.push_back({kf, points[k], index, it->second.data(), positions[k].data(),
+                                        kf->features().u_right[index] >= 0});
+            }
+        }
+    }
+    result.keyframes = static_cast<int>(window.size());
+    result.fixed_keyframes = static_cast<int>(fixed.size());
+    result.points = static_cast<int>(points.size());
+    result.observations = static_cast<int>(observations.size());
+    if (window.size() < 2 || observations.empty()) return result;
+
+    ceres::Problem::Options problem_options;
+    problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem problem(problem_options);
+    ceres::HuberLoss loss_stereo(std::sqrt(kChi2Stereo)), loss_mono(std::sqrt(kChi2Mono));
+    for (Observation& o : observations) {
+        const cv::KeyPoint& kp = o.keyframe->features().keypoints[o.index];
+        const double whitening = 1.0 / pyramid.scale[kp.octave];
+        const double ur = o.keyframe->features().u_right[o.index];
+        if (o.stereo) {
+            auto* cost = new ceres::AutoDiffCostFunction<RgbdReprojection<3>, 3, 6, 3>(new RgbdReprojection<3>{
+                kp.pt.x, kp.pt.y, ur, whitening, camera.fx, camera.fy, camera.cx, camera.cy, camera.bf()});
+            o.block = problem.AddResidualBlock(cost, &loss_stereo, o.pose, o.position);
+        } else {
+            auto* cost = new ceres::AutoDiffCostFunction<RgbdReprojection<2>, 2, 6, 3>(new RgbdReprojection<2>{
+                kp.pt.x, kp.pt.y, 0.0, whitening, camera.fx, camera.fy, camera.cx, camera.cy, camera.bf()});
+            o.block = problem.AddResidualBlock(cost, &loss_mono, o.pose, o.position);
+        }
+    }
+    // Gauge: fixed keyframes anchor the window; without any, the first keyframe of the map
+    // or else the oldest in the window is held.
+    for (KeyFrame* kf : fixed) problem.SetParameterBlockConstant(poses[kf].data());
+    for (KeyFrame* kf : window)
+        if (kf->id() == 0) problem.SetParameterBlockConstant(poses[kf].data());
+    if (fixed.empty()) problem.SetParameterBlockConstant(poses.begin()->second.data());
+
+    AbortCallback callback(abort);
+    ceres::Solver::Options options;
+    options.linear_solver_type = ceres::DENSE_SCHUR;
+    options.num_threads = 1;
+    options.callbacks.push_back(&callback);
+    options.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    options.max_num_iterations = 5;
+    ceres::Solve(options, &problem, &summary);
+    result.aborted = summary.termination_type == ceres::USER_FAILURE;
+    if (!result.aborted) {
+        for (Observation& o : observations) {
+            if (!is_outlier(problem, o)) continue;
+            o.outlier = true;
+            problem.RemoveResidualBlock(o.block);
+        }
+        options.max_num_iterations = 10;
+        ceres::Solve(options, &problem, &summary);
+        result.aborted = summary.termination_type == ceres::USER_FAILURE;
+        for (Observation& o : observations)
+            if (!o.outlier && is_outlier(problem, o)) o.outlier = true;
+    }
+
+    std::unique_lock<std::shared_mutex> lock(map.update_mutex());
+    for (Observation& o : observations) {
+        if (!o.outlier) continue;
+        if (o.point->is_bad() || o.keyframe->is_bad() || o.keyframe->point(o.index) != o.point) continue;
+        o.keyframe->set_point(o.index, nullptr);
+        o.point->erase_observation(o.keyframe);
+        ++result.outliers_removed;
+        if (o.point->num_observations() == 0) map.erase_point(o.point);
+    }
+    for (KeyFrame* kf : window)
+        if (!kf->is_bad()) kf->set_pose(from_block(poses[kf]));
+    for (size_t k = 0; k < points.size(); ++k) {
+        if (points[k]->is_bad()) continue;
+        points[k]->set_position(Vec3(positions[k][0], positions[k][1], positions[k][2]));
+        points[k]->update_normal_and_depth(pyramid);
+    }
+    return result;
+}
+
+}  // namespace semnav

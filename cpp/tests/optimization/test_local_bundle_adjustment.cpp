@@ -1,0 +1,151 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "semnav/map/map.hpp"
+#include "semnav/optimization/local_bundle_adjustment.hpp"
+
+using namespace semnav;
+
+namespace {
+
+// Five keyframes looking at 200 points; every keyframe observes every point it sees, with
+// sub-pixel noise and exact depth. Returns the true poses and points.
+struct BaScene {
+    PinholeCamera camera;
+    ScalePyramid pyramid;
+    Map map;
+    std::vector<std::shared_ptr<KeyFrame>> keyframes;
+    std::vector<std::shared_ptr<MapPoint>> points;
+    std::vector<SE3> true_T_c_w;
+    std::vector<Vec3> true_points;
+    std::vector<Vec3> true_position;  ///< per entry of `points`
+    std::shared_ptr<MapPoint> corrupted;
+};
+
+void build(BaScene& s, bool with_depth, double pixel_noise, int corrupt_point = -1, int corrupt_keyframe = -1) {
+    s.camera.fx = s.camera.fy = 525;
+    s.camera.cx = 319.5;
+    s.camera.cy = 239.5;
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> ux(-1.5, 1.5), uz(2.0, 4.0);
+    std::normal_distribution<double> noise(0, std::max(pixel_noise, 1e-12));
+    for (int i = 0; i < 200; ++i) s.true_points.emplace_back(ux(rng), ux(rng), uz(rng));
+    for (int k = 0; k < 5; ++k) {
+        Vec6 xi;
+        xi << 0.12 * k, -0.03 * k, 0.05 * k, 0.01 * k, -0.04 * k, 0.01 * k;
+        s.true_T_c_w.push_back(se3_exp(xi));
+    }
+    std::vector<std::vector<int>> keypoint_of(5, std::vector<int>(200, -1));
+    auto seen_by_all = [&](int i) {
+        for (const SE3& T : s.true_T_c_w) {
+            const Vec3 p = T * s.true_points[i];
+            if (p.z() <= 0 || !s.camera.in_image(s.camera.project(p), 20)) return false;
+        }
+        return true;
+    };
+    if (corrupt_point >= 0)
+        while (!seen_by_all(corrupt_point)) ++corrupt_point;
+    for (int k = 0; k < 5; ++k) {
+        auto f = std::make_shared<FrameFeatures>();
+        for (int i = 0; i < 200; ++i) {
+            const Vec3 p = s.true_T_c_w[k] * s.true_points[i];
+            const Vec2 uv = s.camera.project(p);
+            if (p.z() <= 0 || !s.camera.in_image(uv)) continue;
+            keypoint_of[k][i] = static_cast<int>(f->keypoints.size());
+            const double gross = (i == corrupt_point && k == corrupt_keyframe) ? 30.0 : 0.0;
+            const double u = uv.x() + noise(rng) + gross, v = uv.y() + noise(rng);
+            f->keypoints.emplace_back(cv::Point2f(u, v), 31, 0, 1, 0);
+            f->depth.push_back(with_depth ? static_cast<float>(p.z()) : 0.0f);
+            const double u_right = uv.x() - s.camera.bf() / p.z() + noise(rng);  // independent noise
+            f->u_right.push_back(with_depth ? static_cast<float>(u_right) : -1.0f);
+        }
+        f->descriptors = cv::Mat::zeros(static_cast<int>(f->keypoints.size()), 32, CV_8U);
+        s.keyframes.push_back(s.map.create_keyframe(k, 0.1 * k, s.true_T_c_w[k], f));
+    }
+    for (int i = 0; i < 200; ++i) {
+        std::shared_ptr<MapPoint> point;
+        for (int k = 0; k < 5; ++k) {
+            const int index = keypoint_of[k][i];
+            if (index < 0) continue;
+            if (!point) point = s.map.create_point(s.true_points[i], s.keyframes[k].get(), index, s.pyramid);
+            else point->add_observation(s.keyframes[k].get(), index);
+            s.keyframes[k]->set_point(index, point);
+        }
+        if (!point) continue;
+        s.points.push_back(point);
+        s.true_position.push_back(s.true_points[i]);
+        if (i == corrupt_point) s.corrupted = point;
+    }
+    for (auto& kf : s.keyframes) kf->update_connections();
+}
+
+}  // namespace
+
+void perturb(BaScene& s, double pose_sigma, double point_sigma) {
+    std::mt19937 rng(9);
+    std::normal_distribution<double> pose_noise(0, pose_sigma), point_noise(0, point_sigma);
+    for (int k = 1; k < 5; ++k) {  // keyframe 0 is the gauge
+        Vec6 d;
+        for (int j = 0; j < 6; ++j) d(j) = pose_noise(rng);
+        s.keyframes[k]->set_pose(se3_exp(d) * s.true_T_c_w[k]);
+    }
+    for (auto& p : s.points) p->set_position(p->position() + Vec3(point_noise(rng), point_noise(rng), point_noise(rng)));
+}
+
+void expect_poses_within(const BaScene& s, double translation, double rotation) {
+    for (int k = 1; k < 5; ++k) {
+        const Vec6 err = se3_log(s.keyframes[k]->T_c_w() * s.true_T_c_w[k].inverse());
+        EXPECT_LT(err.head<3>().norm(), translation) << "keyframe " << k;
+        EXPECT_LT(err.tail<3>().norm(), rotation) << "keyframe " << k;
+    }
+}
+
+TEST(LocalBundleAdjustment, RecoversPerturbedPosesAndPointsExactly) {
+    BaScene s;
+    build(s, true, 0.0);  // noise-free observations: the truth is the unique optimum
+    perturb(s, 0.003, 0.005);
+    const auto result = local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid);
+    EXPECT_EQ(result.keyframes, 5);
+    EXPECT_FALSE(result.aborted);
+    EXPECT_EQ(result.outliers_removed, 0);
+    expect_poses_within(s, 1e-4, 1e-5);
+    // Points seen twice or more are pinned by triangulation; a single view constrains depth
+    // only through the virtual disparity (bf / z^2 px per metre), which the solver's function
+    // tolerance leaves a few millimetres loose.
+    for (size_t i = 0; i < s.points.size(); ++i) {
+        const double tolerance = s.points[i]->num_observations() >= 2 ? 1e-3 : 1e-2;
+        EXPECT_LT((s.points[i]->position() - s.true_position[i]).norm(), tolerance) << "point " << i;
+    }
+}
+
+TEST(LocalBundleAdjustment, ReducesPoseErrorUnderPixelNoise) {
+    BaScene s;
+    build(s, true, 0.3);
+    perturb(s, 0.005, 0.01);
+    local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid);
+    // Perturbation was ~5 mm / 5 mrad per axis; 0.3 px noise over ~170 points pins poses far tighter.
+    expect_poses_within(s, 3e-3, 1e-3);
+}
+
+TEST(LocalBundleAdjustment, RemovesGrossOutlierObservations) {
+    BaScene s;
+    build(s, true, 0.3, 7, 3);  // point 7 is seen 30 px off in keyframe 3
+    ASSERT_TRUE(s.corrupted && s.corrupted->observed_by(s.keyframes[3].get()));
+    const auto point = s.corrupted;
+    const size_t index = point->observations().at(s.keyframes[3].get());
+    const size_t before = point->num_observations();
+    const auto result = local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid);
+    EXPECT_GE(result.outliers_removed, 1);
+    EXPECT_EQ(point->num_observations(), before - 1);
+    EXPECT_FALSE(point->observed_by(s.keyframes[3].get()));
+    EXPECT_EQ(s.keyframes[3]->point(index), nullptr);
+}
+
+TEST(LocalBundleAdjustment, AbortFlagStopsEarly) {
+    BaScene s;
+    build(s, false, 0.3);
+    std::atomic<bool> abort{true};
+    const auto result = local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid, &abort);
+    EXPECT_TRUE(result.aborted);
+}

@@ -1,0 +1,99 @@
+#include <gtest/gtest.h>
+
+#include "../synthetic.hpp"
+#include "semnav/system/system.hpp"
+
+using namespace semnav;
+
+namespace {
+
+SE3 loop_T_w_c(int i) {
+    // Back and forth along a 40 cm arc in front of the wall, period 60 frames.
+    const double phase = 2 * M_PI * (i % 60) / 60.0;
+    Vec6 xi;
+    xi << 0.2 * std::sin(phase), 0.05 * std::sin(2 * phase), 0.05 * (1 - std::cos(phase)), 0.02 * std::sin(phase),
+        0.06 * std::sin(phase), 0.0;
+    return se3_exp(xi);
+}
+
+struct Scene {
+    SystemConfig config;
+    cv::Mat texture = test::make_texture(2400, 2400, 11);
+    Scene() { config.camera = test::test_camera(); }
+    void render(int i, cv::Mat& rgb, cv::Mat& depth) const {
+        test::render_plane(texture, 500.0, 2.0, config.camera, loop_T_w_c(i).inverse(), rgb, depth);
+    }
+};
+
+}  // namespace
+
+TEST(MappingSystem, ThreadedMappingTracksAccurately) {
+    Scene scene;
+    scene.config.deterministic = false;
+    System system(scene.config);
+    for (int i = 0; i < 60; ++i) {
+        cv::Mat rgb, depth;
+        scene.render(i, rgb, depth);
+        system.track(i / 30.0, rgb, depth);
+    }
+    system.finish();
+    const auto trajectory = system.trajectory();
+    ASSERT_EQ(trajectory.size(), 60u);
+    for (size_t i = 0; i < trajectory.size(); ++i) {
+        const SE3 err = loop_T_w_c(static_cast<int>(i)).inverse() * trajectory[i].T_w_c;
+        EXPECT_LT(err.translation().norm(), 0.01) << "frame " << i;
+    }
+    const RunStats stats = system.stats();
+    EXPECT_GE(stats.mapping.keyframes_processed, stats.keyframes_created - 0);
+    EXPECT_EQ(stats.lost, 0u);
+}
+
+TEST(MappingSystem, MapStopsGrowingWhenTheSameGroundIsCovered) {
+    // The same 60-frame loop four times: after the first pass the map must not keep growing.
+    Scene scene;
+    scene.config.deterministic = true;
+    System system(scene.config);
+    std::vector<RunStats> after_loop;
+    std::vector<cv::Mat> rgbs(60), depths(60);
+    for (int i = 0; i < 60; ++i) scene.render(i, rgbs[i], depths[i]);
+    for (int loop = 0; loop < 4; ++loop) {
+        for (int i = 0; i < 60; ++i) system.track((loop * 60 + i) / 30.0, rgbs[i], depths[i]);
+        after_loop.push_back(system.stats());
+    }
+    for (const RunStats& s : after_loop) std::cout << "keyframes " << s.keyframes << " points " << s.map_points << "\n";
+    EXPECT_EQ(after_loop.back().lost, 0u);
+    const size_t kf1 = after_loop[1].keyframes, kf3 = after_loop[3].keyframes;
+    const size_t pts1 = after_loop[1].map_points, pts3 = after_loop[3].map_points;
+    EXPECT_LE(kf3, kf1 + 2) << "keyframes keep growing: " << kf1 << " -> " << kf3;
+    EXPECT_LE(pts3, pts1 * 11 / 10 + 50) << "points keep growing: " << pts1 << " -> " << pts3;
+}
+
+TEST(MappingSystem, StartFeedStopRepeatedly) {
+    // Lifecycle under load: threads start, take keyframes and join every time, also when
+    // destroyed with work still queued.
+    Scene scene;
+    scene.config.deterministic = false;
+    std::vector<cv::Mat> rgbs(12), depths(12);
+    for (int i = 0; i < 12; ++i) scene.render(5 * i, rgbs[i], depths[i]);
+    for (int round = 0; round < 6; ++round) {
+        System system(scene.config);
+        for (int i = 0; i < 12; ++i) system.track(i * 0.1, rgbs[i], depths[i]);
+        if (round % 2 == 0) system.finish();
+        EXPECT_GE(system.stats().keyframes_created, 1u);
+    }
+}
+
+TEST(MappingSystem, TrackingOnlyModeMakesNoMappingThread) {
+    Scene scene;
+    scene.config.local_mapping = false;
+    System system(scene.config);
+    cv::Mat rgb, depth;
+    for (int i = 0; i < 20; ++i) {
+        scene.render(i, rgb, depth);
+        system.track(i / 30.0, rgb, depth);
+    }
+    system.finish();  // returns at once: nothing is queued
+    const RunStats stats = system.stats();
+    EXPECT_EQ(stats.mapping.keyframes_processed, 0u);
+    EXPECT_EQ(stats.tracked, 20u);
+}
