@@ -53,8 +53,9 @@ asan tsan: system-packages $(VENV)/.deps
 	$(eval SAN := $(if $(filter asan,$@),address,thread))
 	$(VENV)/bin/cmake -S . -B build/$@ -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMNAV_SANITIZE=$(SAN)
 	$(VENV)/bin/cmake --build build/$@
-	ctest --test-dir build/$@ --output-on-failure
-	SEMNAV_THREADED=1 build/$@/cpp/semnav_run_tum data/sample 585 585 320 240 5000 150
+	TSAN_OPTIONS="halt_on_error=1 suppressions=$(CURDIR)/cpp/apps/tsan.supp" ctest --test-dir build/$@ --output-on-failure
+	TSAN_OPTIONS="halt_on_error=1 suppressions=$(CURDIR)/cpp/apps/tsan.supp" SEMNAV_THREADED=1 \
+	  build/$@/cpp/semnav_run_tum data/sample 585 585 320 240 5000 150
 
 clean:
 	rm -rf build outputs $(VENV)

@@ -1,29 +1,29 @@
 """SLAM benchmark: every sequence in ../shared/data (absent ones skipped) and the shipped
-sample; writes benchmarks/results/slam.md.
+sample, each run in its own process through the CLI; writes benchmarks/results/slam.md.
 
-    .venv/bin/python benchmarks/slam.py [--repeat N]
+    .venv/bin/python benchmarks/slam.py
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
-import semnav
-from semnav.config import SystemConfig
-from semnav.eval import evaluate_trajectory
-from semnav.pipeline import run_sequence
-
 ROOT = Path(__file__).resolve().parents[1]
-SEQUENCES = {
-    "7scenes-redkitchen": ROOT.parent / "shared" / "data" / "7scenes-redkitchen",
-    "tum-fr3-cabinet-kf": ROOT.parent / "shared" / "data" / "tum-fr3-cabinet-kf",
-    "sample (redkitchen 0-149)": ROOT / "data" / "sample",
-}
+DATA = ROOT.parent / "shared" / "data"
+RUNS = [  # (label, folder, extra config)
+    ("7scenes-redkitchen", DATA / "7scenes-redkitchen", {}),
+    ("7scenes-redkitchen, tracking only", DATA / "7scenes-redkitchen", {"local_mapping": False}),
+    ("tum-fr3-cabinet-kf", DATA / "tum-fr3-cabinet-kf", {}),
+    ("sample (redkitchen 0-149)", ROOT / "data" / "sample", {}),
+]
 
 
 def cpu_model() -> str:
@@ -36,68 +36,81 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def run_one(name: str, folder: Path, work: Path) -> dict:
-    outputs = run_sequence(semnav.open_source(folder), work / name.split()[0], SystemConfig())
-    s = outputs.summary
-    row = {
-        "sequence": name,
-        "frames": s["frames"],
-        "tracked": s["tracked"],
-        "lost": s["lost"] + s["not_initialized"],
-        "keyframes": s["keyframes"],
-        "points": s["map_points"],
-        "track_median": s["timings"]["track_total"]["median_ms"],
-        "track_p95": s["timings"]["track_total"]["p95_ms"],
-        "orb_median": s["timings"]["orb"]["median_ms"],
-        "fps": s["frames_per_second"],
-        "rss": s["peak_rss_mb"],
-    }
-    if outputs.groundtruth is not None and s["tracked"] >= 3:
-        m = evaluate_trajectory(outputs.groundtruth, outputs.trajectory)
-        row.update(ate_rmse=m.ate_rmse, ate_median=m.ate_median, ate_max=m.ate_max, matched=m.matched_poses)
-    return row
+def run_one(folder: Path, extra: dict, work: Path) -> dict:
+    import yaml
+
+    config = work / "config.yaml"
+    config.write_text(yaml.safe_dump(extra))
+    out = work / "out"
+    cli = [sys.executable, "-m", "semnav.cli", "run", str(folder), "--out", str(out), "--config", str(config)]
+    subprocess.run(cli, check=True, capture_output=True, text=True)
+    return json.loads((out / "report.json").read_text())
 
 
-def cm(value: float | None) -> str:
-    return "–" if value is None else f"{value * 100:.2f}"
+def ms(report: dict, stage: str, key: str) -> str:
+    t = report["timings"].get(stage)
+    return "–" if t is None else f"{t[key]:.1f}"
+
+
+def cm(report: dict, key: str) -> str:
+    e = report.get("evaluation")
+    return "–" if e is None else f"{e[key] * 100:.2f}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "slam.md")
     args = parser.parse_args()
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for name, folder in SEQUENCES.items():
-            if not folder.is_dir():
-                print(f"skipping {name}: {folder} absent")
-                continue
-            print(f"running {name} ...", flush=True)
-            rows.append(run_one(name, folder, Path(tmp)))
+    reports = []
+    for label, folder, extra in RUNS:
+        if not folder.is_dir():
+            print(f"skipping {label}: {folder} absent")
+            continue
+        print(f"running {label} ...", flush=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            reports.append((label, run_one(folder, extra, Path(tmp))))
+    from semnav import __version__
+
     lines = [
         "# SLAM benchmark",
         "",
-        f"semnav {semnav.__version__}, {datetime.date.today().isoformat()}, "
-        f"{cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
-        "Default config (1000 ORB features, tracking only: no local BA yet). "
-        "ATE: SE3-aligned translation RMSE over the tracked frames (evo). Tracking time per "
-        "frame includes ORB extraction; frames/s is the whole run, image decoding included.",
+        f"semnav {__version__}, {datetime.date.today().isoformat()}, {cpu_model()}, "
+        f"{os.cpu_count()} cores, Python {platform.python_version()}. Default config (1000 ORB "
+        "features, local mapping on its own thread), frames fed as fast as they decode. ATE: "
+        "SE3-aligned translation RMSE over the tracked frames (evo). Tracking time per frame "
+        "includes ORB extraction; frames/s is the whole run, image decoding included.",
         "",
         "| sequence | frames | tracked | lost | ATE RMSE cm | ATE median cm | ATE max cm "
-        "| track ms median | track ms p95 | ORB ms median | frames/s | keyframes | map points |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| track ms median | track ms p95 | frames/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
+    for label, r in reports:
         lines.append(
-            f"| {r['sequence']} | {r['frames']} | {r['tracked']} | {r['lost']} | {cm(r.get('ate_rmse'))} "
-            f"| {cm(r.get('ate_median'))} | {cm(r.get('ate_max'))} | {r['track_median']:.1f} "
-            f"| {r['track_p95']:.1f} | {r['orb_median']:.1f} | {r['fps']:.1f} | {r['keyframes']} | {r['points']} |"
+            f"| {label} | {r['frames']} | {r['tracked']} | {r['lost'] + r['not_initialized']} "
+            f"| {cm(r, 'ate_rmse')} | {cm(r, 'ate_median')} | {cm(r, 'ate_max')} "
+            f"| {ms(r, 'track_total', 'median_ms')} | {ms(r, 'track_total', 'p95_ms')} "
+            f"| {r['frames_per_second']:.1f} |"
         )
     lines += [
         "",
-        "Reference (from the issue, same machine and data): ORB-SLAM3 RGB-D, 1000 features, "
+        "Mapping:",
+        "",
+        "| sequence | keyframes created / culled / left | points created / culled / fused / left "
+        "| local BA ms median / p95 | mapper queue max | peak RSS MB |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, r in reports:
+        lines.append(
+            f"| {label} | {r['keyframes_created']} / {r['keyframes_culled']} / {r['keyframes']} "
+            f"| {r['points_created']} / {r['points_culled']} / {r['points_fused']} / {r['map_points']} "
+            f"| {ms(r, 'local_ba', 'median_ms')} / {ms(r, 'local_ba', 'p95_ms')} "
+            f"| {r['max_mapper_queue']} | {r['peak_rss_mb']:.0f} |"
+        )
+    lines += [
+        "",
+        "Reference (from the issues, same machine and data): ORB-SLAM3 RGB-D, 1000 features: "
         "redkitchen ATE RMSE 4.8 cm, no lost frames, tracking 17.6 ms median / 24.4 ms p95; "
-        "on the cabinet keyframes it loses track on most frames.",
+        "it loses track on most cabinet frames.",
         "",
         "Command: `.venv/bin/python benchmarks/slam.py`",
         "",
