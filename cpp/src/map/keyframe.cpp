@@ -29,12 +29,18 @@ void KeyFrame::update_connections() {
             if (kf != this && !kf->is_bad()) ++counts[kf];
     }
     // Keep edges above the threshold; with none, keep the strongest so the graph stays connected.
+    // The spanning-tree parent is the strongest older neighbour, so the tree can never cycle.
     KeyFrame* best = nullptr;
-    int best_weight = 0;
+    KeyFrame* best_older = nullptr;
+    int best_weight = 0, best_older_weight = 0;
     for (const auto& [kf, weight] : counts) {
         if (weight > best_weight) {
             best_weight = weight;
             best = kf;
+        }
+        if (kf->id() < id_ && weight > best_older_weight) {
+            best_older_weight = weight;
+            best_older = kf;
         }
     }
     for (auto& [kf, weight] : connections_)
@@ -48,7 +54,7 @@ void KeyFrame::update_connections() {
         connections_[kf] = weight;
         kf->connections_[this] = weight;  // symmetric
     }
-    if (!parent_ && best && id_ != 0) set_parent(best->shared_from_this());
+    if (!parent_ && best_older) set_parent(best_older->shared_from_this());
 }
 
 std::vector<KeyFrame*> KeyFrame::best_covisible(size_t n) const {

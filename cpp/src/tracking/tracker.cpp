@@ -165,9 +165,11 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
     // large motion where the last pose is a poor starting point.
     std::vector<Vec3> world, camera;
     std::vector<double> tolerance;
+    std::vector<int> frame_index;
     for (const auto& [kf_index, index] : pairs) {
         const float z = frame.features->depth[index];
         if (z <= 0) continue;
+        frame_index.push_back(index);
         const cv::Point2f& pt = frame.features->keypoints[index].pt;
         world.push_back(keyframe->point(kf_index)->position());
         camera.push_back(camera_.unproject(pt.x, pt.y, z));
@@ -178,18 +180,31 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
         log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": keyframe " + std::to_string(keyframe->id()) + " " +
                                  std::to_string(matches) + " descriptor matches, " + std::to_string(world.size()) +
                                  " with depth, RANSAC " + (ransac.success ? std::to_string(ransac.inliers.size()) : std::string("failed")));
-    if (ransac.success) {
-        frame.T_c_w = ransac.T_dst_src;
-    } else if (relocalizing) {
-        return false;
-    } else {
+    if (!ransac.success) {
+        if (relocalizing) return false;
         frame.T_c_w = last_.T_c_w;
+        optimize_pose(frame, camera_, pyramid_);
+        return discard_outliers(frame) >= 10;
     }
+    // Keep the RANSAC-consistent matches. With few of them (large motion, low texture) the
+    // pixel-level optimisation may reject too many; then the 3D-3D pose stands and the local
+    // map search that follows, with its own inlier bar, has the final word.
+    std::vector<std::shared_ptr<MapPoint>> consistent(frame.size());
+    for (int k : ransac.inliers) consistent[frame_index[k]] = frame.points[frame_index[k]];
+    frame.points = std::move(consistent);
+    frame.T_c_w = ransac.T_dst_src;
+    const std::vector<std::shared_ptr<MapPoint>> kept = frame.points;
     optimize_pose(frame, camera_, pyramid_);
-    return discard_outliers(frame) >= 10;
+    if (discard_outliers(frame) >= 10) return true;
+    frame.T_c_w = ransac.T_dst_src;
+    frame.points = kept;
+    frame.outlier.assign(frame.size(), false);
+    return true;
 }
 
 void Tracker::update_local_map(Frame& frame) {
+    // A fresh token per attempt: a frame may be tried against several keyframes.
+    const uint64_t token = ++local_map_token_;
     // Keyframes that observe the frame's points, weighted by how many they share.
     std::map<KeyFrame*, int, KeyFrameIdLess> counts;
     for (size_t i = 0; i < frame.size(); ++i) {
@@ -206,7 +221,7 @@ void Tracker::update_local_map(Frame& frame) {
     int best_count = 0;
     for (const auto& [kf, count] : counts) {
         local_keyframes_.push_back(kf);
-        kf->local_map_frame = frame.id;
+        kf->local_map_frame = token;
         if (count > best_count) {
             best_count = count;
             best = kf;
@@ -216,8 +231,8 @@ void Tracker::update_local_map(Frame& frame) {
     const size_t direct = local_keyframes_.size();
     for (size_t k = 0; k < direct && local_keyframes_.size() < static_cast<size_t>(config_.local_keyframes); ++k) {
         for (KeyFrame* neighbour : local_keyframes_[k]->best_covisible(10)) {
-            if (neighbour->local_map_frame == frame.id) continue;
-            neighbour->local_map_frame = frame.id;
+            if (neighbour->local_map_frame == token) continue;
+            neighbour->local_map_frame = token;
             local_keyframes_.push_back(neighbour);
             if (local_keyframes_.size() >= static_cast<size_t>(config_.local_keyframes)) break;
         }
@@ -229,8 +244,8 @@ void Tracker::update_local_map(Frame& frame) {
     local_points_.clear();
     for (KeyFrame* kf : local_keyframes_) {
         for (const auto& point : kf->points()) {
-            if (!point || point->is_bad() || point->local_map_frame == frame.id) continue;
-            point->local_map_frame = frame.id;
+            if (!point || point->is_bad() || point->local_map_frame == token) continue;
+            point->local_map_frame = token;
             local_points_.push_back(point);
         }
     }
@@ -244,13 +259,13 @@ bool Tracker::track_local_map(Frame& frame, int min_inliers) {
             frame.points[i] = nullptr;
             continue;
         }
-        frame.points[i]->last_frame_seen = frame.id;
+        frame.points[i]->last_frame_seen = local_map_token_;
         frame.points[i]->increase_visible();
     }
     int to_match = 0;
     for (const auto& point : local_points_) {
         point->in_view = false;
-        if (point->last_frame_seen == frame.id) continue;
+        if (point->last_frame_seen == local_map_token_) continue;
         if (matcher_.is_in_frustum(*point, frame, 0.5)) {
             point->increase_visible();
             ++to_match;

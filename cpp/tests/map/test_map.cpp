@@ -103,8 +103,10 @@ TEST(Map, ErasingAKeyframeKeepsGraphTreeAndPointsConsistent) {
     }
     kfs[1]->update_connections();
     kfs[2]->update_connections();
+    kfs[0]->update_connections();
+    EXPECT_EQ(kfs[0]->parent(), nullptr);  // the root: no older keyframe
     EXPECT_EQ(kfs[1]->parent(), kfs[0].get());
-    EXPECT_EQ(kfs[2]->parent(), kfs[0].get());  // its best neighbour: a and b tie, lower id wins
+    EXPECT_EQ(kfs[2]->parent(), kfs[0].get());  // a and b tie as its best older neighbour; lower id wins
     EXPECT_EQ(kfs[0]->connections().at(kfs[2].get()), 30);
     EXPECT_EQ(kfs[1]->connections().at(kfs[2].get()), 30);
 

@@ -38,7 +38,8 @@ public:
     int tracked_points(int min_observations) const;
 
     /// Recomputes covisibility weights with the other keyframes (both directions) and, the
-    /// first time, attaches this keyframe to the spanning tree under its best neighbour.
+    /// first time, attaches this keyframe to the spanning tree under its strongest older
+    /// neighbour (parents are always older, so the tree has no cycles).
     void update_connections();
     void erase_connection(KeyFrame* other) { connections_.erase(other); }
     const std::map<KeyFrame*, int, KeyFrameIdLess>& connections() const { return connections_; }

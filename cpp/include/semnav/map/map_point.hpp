@@ -71,7 +71,7 @@ public:
     double found_ratio() const { return static_cast<double>(found()) / std::max(1, visible()); }
 
     // Per-frame scratch used by tracking (written and read only by the tracking thread).
-    uint64_t last_frame_seen = 0;
+    uint64_t last_frame_seen = 0;  // local-map attempt tokens, see Tracker
     uint64_t local_map_frame = 0;
     bool in_view = false;
     double proj_u = 0, proj_v = 0, proj_u_right = 0, view_cos = 0;

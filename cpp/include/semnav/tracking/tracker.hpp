@@ -73,6 +73,7 @@ private:
     uint64_t last_keyframe_frame_ = 0;
     uint64_t last_relocalization_frame_ = 0;
     int inliers_ = 0;
+    uint64_t local_map_token_ = 0;
     std::vector<KeyFrame*> local_keyframes_;
     std::vector<std::shared_ptr<MapPoint>> local_points_;
 };
