@@ -12,8 +12,8 @@ depth:
   border_fraction: 0.1
 tracking:
   min_init_features: 500
-  min_inliers: 20
-  min_inliers_after_relocal: 30
+  min_inliers: 30
+  min_inliers_after_relocal: 50
   close_depth_factor: 40.0
   max_frames_between_keyframes: 30
   keyframe_tracked_ratio: 0.75

@@ -63,8 +63,8 @@ class DepthSettings(_Strict):
 
 class TrackingSettings(_Strict):
     min_init_features: int = Field(default=500, ge=10)
-    min_inliers: int = Field(default=20, ge=6)
-    min_inliers_after_relocal: int = Field(default=30, ge=6)
+    min_inliers: int = Field(default=30, ge=6)
+    min_inliers_after_relocal: int = Field(default=50, ge=6)
     close_depth_factor: float = Field(default=40.0, gt=0)
     max_frames_between_keyframes: int = Field(default=30, ge=1)
     keyframe_tracked_ratio: float = Field(default=0.75, gt=0, lt=1)

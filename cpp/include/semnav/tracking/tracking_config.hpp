@@ -6,11 +6,11 @@ namespace semnav {
 /// Tracking parameters (defaults follow ORB-SLAM2's RGB-D mode).
 struct TrackingConfig {
     int min_init_features = 500;       ///< features with depth needed to start the map
-    /// Local-map inliers for a frame to count as tracked (ORB-SLAM: 30, and 50 after a
-    /// relocalisation). Lower here because every relocalisation is 3D-3D RANSAC-verified first;
-    /// on the 1.5 Hz cabinet keyframes this tracks 37 of 58 frames instead of 5.
-    int min_inliers = 20;
-    int min_inliers_after_relocal = 30;
+    /// Local-map inliers for a frame to count as tracked, and after a relocalisation (ORB-SLAM's
+    /// values). Lower bars (20 / 30) track most cabinet keyframes but some with errors of
+    /// 20-50 cm: a pose reported as tracked must be trustworthy, so the bars stay.
+    int min_inliers = 30;
+    int min_inliers_after_relocal = 50;
     double close_depth_factor = 40.0;  ///< "close" points: depth < factor * baseline
     int max_frames_between_keyframes = 30;
     double keyframe_tracked_ratio = 0.75;  ///< new keyframe when inliers < ratio * reference
