@@ -26,6 +26,7 @@ tracking:
   seed: 42
 mapping:
   local_ba: true
+  ba_extra_keyframes: 10
   triangulation_neighbours: 10
   min_found_ratio: 0.25
   min_observations: 3

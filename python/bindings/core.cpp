@@ -156,6 +156,7 @@ NB_MODULE(_core, m) {
     nb::class_<MappingConfig>(m, "MappingConfig")
         .def(nb::init<>())
         .def_rw("local_ba", &MappingConfig::local_ba)
+        .def_rw("ba_extra_keyframes", &MappingConfig::ba_extra_keyframes)
         .def_rw("triangulation_neighbours", &MappingConfig::triangulation_neighbours)
         .def_rw("min_found_ratio", &MappingConfig::min_found_ratio)
         .def_rw("min_observations", &MappingConfig::min_observations)

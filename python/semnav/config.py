@@ -79,6 +79,7 @@ class TrackingSettings(_Strict):
 
 class MappingSettings(_Strict):
     local_ba: bool = True
+    ba_extra_keyframes: int = Field(default=10, ge=0)
     triangulation_neighbours: int = Field(default=10, ge=1)
     min_found_ratio: float = Field(default=0.25, ge=0, lt=1)
     min_observations: int = Field(default=3, ge=1)

@@ -16,6 +16,7 @@ void MappingConfig::validate() const {
     if (min_observations < 1) throw InputError("mapping.min_observations must be >= 1");
     if (!(redundant_ratio > 0 && redundant_ratio <= 1)) throw InputError("mapping.redundant_ratio must be in (0, 1]");
     if (!(close_depth > 0)) throw InputError("mapping.close_depth must be positive");
+    if (ba_extra_keyframes < 0) throw InputError("mapping.ba_extra_keyframes must be >= 0");
 }
 
 LocalMapper::LocalMapper(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
@@ -47,7 +48,8 @@ void LocalMapper::process(const std::shared_ptr<KeyFrame>& keyframe, const std::
     }
     if (!aborted() && config_.local_ba && map_->num_keyframes() > 2) {
         ScopedTimer timer(timings, "local_ba");
-        const LocalBundleAdjustmentResult ba = local_bundle_adjustment(*map_, *keyframe, camera_, pyramid_, abort);
+        const LocalBundleAdjustmentResult ba = local_bundle_adjustment(*map_, *keyframe, camera_, pyramid_, abort,
+                                                                            config_.ba_extra_keyframes);
         std::lock_guard<std::mutex> lock(stats_mutex_);
         stats_.ba_outliers += ba.outliers_removed;
     }

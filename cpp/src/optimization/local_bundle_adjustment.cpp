@@ -83,7 +83,8 @@ bool is_outlier(ceres::Problem& problem, const Observation& o) {
 }  // namespace
 
 LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe, const PinholeCamera& camera,
-                                                    const ScalePyramid& pyramid, const std::atomic<bool>* abort) {
+                                                    const ScalePyramid& pyramid, const std::atomic<bool>* abort,
+                                                    int extra_keyframes) {
     static std::atomic<uint64_t> next_token{1};
     const uint64_t token = next_token++;
     LocalBundleAdjustmentResult result;
@@ -102,6 +103,15 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
             if (kf->is_bad()) continue;
             kf->ba_window = token;
             window.push_back(kf);
+        }
+        // Second-order neighbours widen the window a little, tying it to older parts of the map.
+        const size_t direct = window.size(), limit = direct + static_cast<size_t>(std::max(0, extra_keyframes));
+        for (size_t k = 1; k < direct && window.size() < limit; ++k) {
+            for (KeyFrame* n : window[k]->best_covisible(5)) {
+                if (n->is_bad() || n->ba_window == token || window.size() >= limit) continue;
+                n->ba_window = token;
+                window.push_back(n);
+            }
         }
         for (KeyFrame* kf : window) {
             for (const auto& p : kf->points()) {

@@ -14,6 +14,9 @@ namespace semnav {
 
 struct MappingConfig {
     bool local_ba = true;
+    /// Second-order covisible keyframes added to the local BA window (redkitchen: 4.95 -> 4.6 cm
+    /// ATE in deterministic mode with 10).
+    int ba_extra_keyframes = 10;
     int triangulation_neighbours = 10;  ///< covisible keyframes searched for new points (RGB-D)
     double min_found_ratio = 0.25;      ///< points found in fewer of the frames that should see them are culled
     /// ... and points whose observation weight (2 per keyframe with depth, 1 without) is at

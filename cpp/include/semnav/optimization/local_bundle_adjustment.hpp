@@ -15,7 +15,8 @@ struct LocalBundleAdjustmentResult {
 };
 
 /// Local bundle adjustment around `keyframe` with Ceres: the keyframe and its covisible
-/// neighbours are optimised together with every point they see; keyframes that see those
+/// neighbours (plus up to `extra_keyframes` of their best neighbours) are optimised together
+/// with every point they see; keyframes that see those
 /// points but lie outside the window are held fixed (as is the first keyframe, the gauge).
 /// Residuals are ORB-SLAM's RGB-D ones: (u, v) plus the virtual right coordinate where the
 /// keypoint has depth, whitened by the level sigma, under a Huber kernel. A first pass of
@@ -27,6 +28,7 @@ struct LocalBundleAdjustmentResult {
 /// tracking has a new keyframe waiting.
 LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe, const PinholeCamera& camera,
                                                     const ScalePyramid& pyramid,
-                                                    const std::atomic<bool>* abort = nullptr);
+                                                    const std::atomic<bool>* abort = nullptr,
+                                                    int extra_keyframes = 0);
 
 }  // namespace semnav
