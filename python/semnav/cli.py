@@ -47,6 +47,9 @@ def run(
     ] = None,
     max_frames: Annotated[Optional[int], typer.Option(min=1, help="Stop after N frames.")] = None,
     evaluate: Annotated[bool, typer.Option(help="Evaluate against ground truth if present.")] = True,
+    realtime: Annotated[
+        bool, typer.Option(help="Feed frames no faster than their timestamps, as a live camera would.")
+    ] = False,
 ) -> None:
     """Track a sequence and write trajectory, keyframes, config and report to OUT."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -72,7 +75,7 @@ def run(
             def progress(done: int, total: int, state: str, fps: float) -> None:
                 bar.update(task, completed=done, fps=fps, state=state)
 
-            outputs = run_sequence(src, out, cfg, max_frames=max_frames, progress=progress)
+            outputs = run_sequence(src, out, cfg, max_frames=max_frames, progress=progress, realtime=realtime)
         s = outputs.summary
         typer.echo(
             f"{s['frames']} frames: {s['tracked']} tracked, {s['lost']} lost, {s['skipped']} skipped; "

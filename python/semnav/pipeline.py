@@ -54,9 +54,12 @@ def run_sequence(
     config: SystemConfig | None = None,
     max_frames: int | None = None,
     progress: ProgressCallback | None = None,
+    realtime: bool = False,
 ) -> RunOutputs:
     """Tracks every frame of `source` and writes to `out`: trajectory.txt (all tracked
-    frames, TUM format), keyframes.txt, config.yaml and report.json."""
+    frames, TUM format), keyframes.txt, config.yaml and report.json. With `realtime`, frames
+    are fed no faster than their timestamps (a recording replayed as if live); otherwise as
+    fast as they decode."""
     config = config or SystemConfig()
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -67,7 +70,13 @@ def run_sequence(
     start = time.perf_counter()
     done = 0
     state = "not_initialized"
+    first_stamp: float | None = None
     for item in source.frames(max_frames=max_frames):
+        if realtime:
+            first_stamp = item.timestamp if first_stamp is None else first_stamp
+            wait = (item.timestamp - first_stamp) - (time.perf_counter() - start)
+            if wait > 0:
+                time.sleep(wait)
         if isinstance(item, FrameError):
             log.warning("skipping frame %d: %s", item.index, item.message)
             skipped.append({"index": item.index, "timestamp": item.timestamp, "error": item.message})
@@ -116,6 +125,7 @@ def run_sequence(
         "max_mapper_queue": stats["max_mapper_queue"],
         "wall_time_s": wall,
         "frames_per_second": done / wall if wall > 0 else 0.0,
+        "realtime": realtime,
         "timings": summarize_timings(stats["timings_ms"]),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "machine": {"processor": platform.processor() or platform.machine(), "python": platform.python_version()},

@@ -58,3 +58,14 @@ def test_eval_missing_file(tmp_path: Path):
     result = runner.invoke(app, ["eval", str(tmp_path / "a.txt"), str(tmp_path / "b.txt")])
     assert result.exit_code == 2
     assert "not found" in result.output
+
+
+def test_realtime_feeds_no_faster_than_timestamps(tum_folder: Path, tmp_path: Path):
+    # 5 frames 1/30 s apart: a real-time replay takes at least 4/30 s.
+    import time
+
+    start = time.perf_counter()
+    result = runner.invoke(app, ["run", str(tum_folder), "--out", str(tmp_path / "o"), "--realtime"])
+    assert result.exit_code == 0, result.output
+    assert time.perf_counter() - start >= 4 / 30
+    assert json.loads((tmp_path / "o" / "report.json").read_text())["realtime"] is True
