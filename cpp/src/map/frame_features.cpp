@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "semnav/core/chi2.hpp"
 #include "semnav/core/error.hpp"
 
 namespace semnav {
@@ -50,6 +51,16 @@ std::vector<int> FrameFeatures::in_area(double u, double v, double radius, int m
         }
     }
     return out;
+}
+
+bool FrameFeatures::reprojection_consistent(size_t i, const Vec2& uv, double predicted_u_right,
+                                            const ScalePyramid& pyramid) const {
+    const cv::KeyPoint& kp = keypoints[i];
+    const double ex = uv.x() - kp.pt.x, ey = uv.y() - kp.pt.y;
+    double chi2 = ex * ex + ey * ey;
+    const bool stereo = u_right[i] >= 0;
+    if (stereo) chi2 += (predicted_u_right - u_right[i]) * (predicted_u_right - u_right[i]);
+    return chi2 * pyramid.inv_sigma2[kp.octave] <= (stereo ? kChi2Stereo : kChi2Mono);
 }
 
 std::shared_ptr<const FrameFeatures> FrameFeatures::build(const cv::Mat& gray, const cv::Mat& depth_m,

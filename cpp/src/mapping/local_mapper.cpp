@@ -3,7 +3,6 @@
 #include "semnav/core/timing.hpp"
 #include <shared_mutex>
 
-#include "semnav/core/chi2.hpp"
 #include "semnav/core/error.hpp"
 #include "semnav/geometry/triangulation.hpp"
 #include "semnav/optimization/local_bundle_adjustment.hpp"
@@ -137,16 +136,11 @@ void LocalMapper::triangulate(KeyFrame& keyframe) {
                 // In front of both cameras, consistent reprojection in both, consistent scale.
                 const Vec3 p1 = T1 * p_w, p2 = T2 * p_w;
                 if (p1.z() <= 0 || p2.z() <= 0) continue;
-                auto reprojection_ok = [&](const Vec3& p, const cv::KeyPoint& k, double u_right) {
+                auto consistent = [&](const FrameFeatures& f, int i, const Vec3& p) {
                     const Vec2 uv = camera_.project(p);
-                    double chi2 = (uv - Vec2(k.pt.x, k.pt.y)).squaredNorm();
-                    if (u_right >= 0) {
-                        const double e = uv.x() - camera_.bf() / p.z() - u_right;
-                        chi2 += e * e;
-                    }
-                    return chi2 * pyramid_.inv_sigma2[k.octave] <= (u_right >= 0 ? kChi2Stereo : kChi2Mono);
+                    return f.reprojection_consistent(i, uv, uv.x() - camera_.bf() / p.z(), pyramid_);
                 };
-                if (!reprojection_ok(p1, k1, f1.u_right[i1]) || !reprojection_ok(p2, k2, f2.u_right[i2])) continue;
+                if (!consistent(f1, i1, p1) || !consistent(f2, i2, p2)) continue;
                 const double dist1 = (p_w - c1).norm(), dist2 = (p_w - other->camera_center()).norm();
                 const double ratio_distance = dist2 / dist1;
                 const double ratio_octave = pyramid_.scale[k1.octave] / pyramid_.scale[k2.octave];

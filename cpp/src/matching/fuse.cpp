@@ -1,7 +1,6 @@
 #include "semnav/features/descriptor.hpp"
 #include "semnav/map/map.hpp"
 #include "semnav/matching/matcher.hpp"
-#include "semnav/core/chi2.hpp"
 
 namespace semnav {
 
@@ -27,11 +26,7 @@ int Matcher::fuse(KeyFrame& keyframe, const std::vector<std::shared_ptr<MapPoint
         for (int i : f.in_area(uv.x(), uv.y(), r)) {
             const cv::KeyPoint& kp = f.keypoints[i];
             if (kp.octave < level - 1 || kp.octave > level) continue;
-            const double ex = uv.x() - kp.pt.x, ey = uv.y() - kp.pt.y;
-            double chi2 = ex * ex + ey * ey;
-            const bool stereo = f.u_right[i] >= 0;
-            if (stereo) chi2 += (u_right - f.u_right[i]) * (u_right - f.u_right[i]);
-            if (chi2 * pyramid_.inv_sigma2[kp.octave] > (stereo ? kChi2Stereo : kChi2Mono)) continue;
+            if (!f.reprojection_consistent(i, uv, u_right, pyramid_)) continue;
             const int d = hamming_distance(point->descriptor().data, f.descriptor(i));
             if (d < best) {
                 best = d;

@@ -43,6 +43,11 @@ struct FrameFeatures {
     std::vector<int> in_area(double u, double v, double radius, int min_level = -1,
                              int max_level = -1) const;
 
+    /// Whether a predicted projection `uv` (and virtual right coordinate) agrees with keypoint
+    /// `i` within the 95% chi-square bound of its level: 3 dof with depth, 2 without.
+    bool reprojection_consistent(size_t i, const Vec2& uv, double predicted_u_right,
+                                 const ScalePyramid& pyramid) const;
+
     /// Extracts ORB from `gray`, undistorts, samples `depth_m` (CV_32F metres, same size).
     static std::shared_ptr<const FrameFeatures> build(const cv::Mat& gray, const cv::Mat& depth_m,
                                                       const PinholeCamera& camera,
