@@ -133,5 +133,106 @@ def eval_command(
     )
 
 
+@app.command("train-seg")
+def train_seg(
+    data: Annotated[Path, typer.Option(help="CamVid folder (train/ and val/).")],
+    out: Annotated[Path, typer.Option(help="Run folder: checkpoints, class weights, log.")],
+    epochs: Annotated[int, typer.Option(min=1)] = 300,
+    batch_size: Annotated[int, typer.Option(min=1)] = 8,
+    learning_rate: float = 5e-4,
+    crop_height: int = 360,
+    crop_width: int = 480,
+    scale: Annotated[float, typer.Option(help="Train and validate at this scale of the data.")] = 1.0,
+    repeated_stages: Annotated[int, typer.Option(help="Stages repeating stage 2 (paper: 3).")] = 3,
+    device: str = "auto",
+    workers: int = 2,
+    seed: int = 0,
+    resume: Annotated[bool, typer.Option(help="Continue from OUT/last.pt if present.")] = True,
+) -> None:
+    """Train the segmentation network (resumable; torchrun for several GPUs)."""
+    from rich.progress import BarColumn, Progress, TextColumn
+
+    from semnav.segmentation.train import TrainConfig, train
+
+    try:
+        config = TrainConfig(
+            data=data, out=out, epochs=epochs, batch_size=batch_size, learning_rate=learning_rate,
+            crop=(crop_height, crop_width), base_scale=scale, repeated_stages=repeated_stages,
+            device=device, workers=workers, seed=seed,
+        )
+        with Progress(TextColumn("[bold]epoch"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                      TextColumn("loss {task.fields[loss]:.3f}  val mIoU {task.fields[miou]:.1%}")) as bar:
+            task = bar.add_task("train", total=epochs, loss=float("nan"), miou=0.0)
+
+            def progress(record: dict) -> None:
+                bar.update(task, completed=record["epoch"] + 1, loss=record["loss"], miou=record.get("val_miou", 0.0))
+
+            train(config, resume=resume, progress=progress)
+    except (SemnavError, ValueError, OSError) as error:
+        _fail(error)
+
+
+@app.command("export-seg")
+def export_seg(
+    checkpoint: Annotated[Path, typer.Argument(help="Training checkpoint (.pt).")],
+    out: Annotated[Path, typer.Argument(help="ONNX file to write.")],
+    height: int = 472,
+    width: int = 472,
+    check_data: Annotated[Optional[Path], typer.Option(help="CamVid folder: compare with PyTorch on val images.")] = None,
+) -> None:
+    """Export a checkpoint to ONNX (static 1x3xHxW; outputs labels and confidence)."""
+    from semnav.segmentation.export import agreement, export_onnx
+
+    try:
+        path = export_onnx(checkpoint, out, height, width)
+        typer.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+        if check_data is not None:
+            from semnav.segmentation.classes import load_class_table
+            from semnav.segmentation.datasets import CamVid
+
+            val = CamVid(check_data, "val", load_class_table("camvid"))
+            share = agreement(checkpoint, path, [val[i].image for i in range(min(10, len(val)))])
+            typer.echo(f"ONNX Runtime and PyTorch agree on {share:.4%} of pixels")
+    except (SemnavError, ValueError, OSError) as error:
+        _fail(error)
+
+
+@app.command("eval-seg")
+def eval_seg(
+    model: Annotated[Path, typer.Argument(help="ONNX model.")],
+    data: Annotated[Path, typer.Option(help="CamVid folder.")],
+    split: str = "val",
+    out: Annotated[Optional[Path], typer.Option(help="Folder for metrics.json, table and confusion PNG.")] = None,
+    threads: int = 2,
+) -> None:
+    """mIoU, pixel accuracy and per-class IoU of an ONNX model on a CamVid split."""
+    from semnav.segmentation.classes import load_class_table
+    from semnav.segmentation.datasets import CamVid
+    from semnav.segmentation.metrics import ConfusionMatrix, plot_confusion
+    from semnav.segmentation.segmenter import OnnxSegmenter
+
+    try:
+        classes = load_class_table("camvid")
+        dataset = CamVid(data, split, classes)
+        segmenter = OnnxSegmenter(model, classes, threads=threads)
+        confusion = ConfusionMatrix(classes.num_classes)
+        for i in range(len(dataset)):
+            sample = dataset[i]
+            confusion.update(sample.label, segmenter.segment_resized(sample.image))
+        m = confusion.metrics()
+    except (SemnavError, ValueError, OSError) as error:
+        _fail(error)
+        return
+    typer.echo(f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(dataset)} images)")
+    typer.echo(m.table(classes.classes))
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps({
+            "mean_iou": m.mean_iou, "pixel_accuracy": m.pixel_accuracy,
+            "iou": dict(zip(classes.classes, [None if v != v else float(v) for v in m.iou])),
+        }, indent=2))
+        plot_confusion(m, classes.classes, out / "confusion.png")
+
+
 if __name__ == "__main__":
     app()

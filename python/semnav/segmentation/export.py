@@ -1,0 +1,111 @@
+"""ONNX export of a training checkpoint, checked against PyTorch."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from semnav.errors import SourceError
+from semnav.segmentation.segmenter import METADATA_CLASSES
+
+
+def load_checkpoint(path: str | Path):
+    """(model in eval mode, checkpoint dict)."""
+    import torch
+
+    from semnav.segmentation.model import ENetS
+
+    path = Path(path)
+    if not path.is_file():
+        raise SourceError(f"{path}: checkpoint not found")
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
+        model = ENetS(len(checkpoint["classes"]), checkpoint["repeated_stages"])
+        model.load_state_dict(checkpoint["model"])
+    except (KeyError, RuntimeError, EOFError, ValueError) as error:
+        raise SourceError(f"{path}: not a semnav segmentation checkpoint ({error})") from None
+    return model.eval(), checkpoint
+
+
+class _Deployable:
+    """Normalisation + network + labels/confidence head, as one module for export."""
+
+    @staticmethod
+    def build(model):
+        import torch
+        from torch import nn
+
+        from semnav.segmentation.model import LabelsAndConfidence
+        from semnav.segmentation.train import IMAGE_MEAN, IMAGE_STD
+
+        class Deployable(nn.Module):
+            def __init__(self) -> None:
+                super().__init__()
+                self.head = LabelsAndConfidence(model)
+                self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1))
+                self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1))
+
+            def forward(self, image: torch.Tensor):
+                return self.head((image - self.mean) / self.std)
+
+        return Deployable().eval()
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path, height: int = 472, width: int = 472) -> Path:
+    """Writes a static 1x3xHxW model with outputs `labels` (uint8) and `confidence`."""
+    import onnx
+    import torch
+
+    if height % 8 or width % 8:
+        raise ValueError(f"input {width}x{height}: height and width must be multiples of 8")
+    model, ckpt = load_checkpoint(checkpoint)
+    deployable = _Deployable.build(model)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".onnx.tmp")
+    torch.onnx.export(
+        deployable,
+        torch.zeros(1, 3, height, width),
+        str(tmp),
+        input_names=["image"],
+        output_names=["labels", "confidence"],
+        dynamo=True,
+        external_data=False,
+    )
+    proto = onnx.load(str(tmp))
+    for key, value in {
+        METADATA_CLASSES: json.dumps(ckpt["classes"]),
+        "semnav.class_table": ckpt.get("class_table", ""),
+        "semnav.repeated_stages": str(ckpt["repeated_stages"]),
+        "semnav.validation_miou": f"{ckpt.get('best_miou', float('nan')):.4f}",
+    }.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.save(proto, str(tmp))
+    tmp.replace(out)
+    return out
+
+
+def agreement(checkpoint: str | Path, onnx_model: str | Path, images: list[np.ndarray]) -> float:
+    """Fraction of pixels where ONNX Runtime and PyTorch give the same label."""
+    import torch
+
+    from semnav.segmentation.segmenter import OnnxSegmenter
+
+    model, _ = load_checkpoint(checkpoint)
+    deployable = _Deployable.build(model)
+    segmenter = OnnxSegmenter(onnx_model)
+    same = total = 0
+    for image in images:
+        from semnav.segmentation.augment import resize
+
+        small, _ = resize(image, None, segmenter.width, segmenter.height)
+        ours, _ = segmenter._run(small)
+        with torch.no_grad():
+            x = torch.from_numpy(small.astype(np.float32) / 255.0).permute(2, 0, 1)[None]
+            theirs = deployable(x)[0][0].numpy()
+        same += int((ours == theirs).sum())
+        total += ours.size
+    return same / max(total, 1)

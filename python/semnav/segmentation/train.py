@@ -1,0 +1,185 @@
+"""Resumable training of the segmentation network (CPU or CUDA; multi-GPU with torchrun).
+
+    semnav train-seg --data ../shared/data/camvid --out runs/camvid
+    torchrun --nproc-per-node 4 -m semnav.cli train-seg ...   # DistributedDataParallel
+
+Checkpoints (`last.pt` every epoch, `best.pt` on the best validation mIoU) hold model,
+optimiser, epoch and random state, so a stopped run continues where it was with `--resume`
+(the default). Learning rate follows the poly schedule lr (1 - it / its)^0.9.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from semnav.segmentation.augment import augment, resize
+from semnav.segmentation.classes import UNCLASSIFIED, load_class_table
+from semnav.segmentation.datasets import CamVid, enet_class_weights
+from semnav.segmentation.metrics import ConfusionMatrix
+
+IMAGE_MEAN = (0.485, 0.456, 0.406)
+IMAGE_STD = (0.229, 0.224, 0.225)
+
+
+class TrainConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    data: Path
+    out: Path
+    class_table: str = "camvid"
+    epochs: int = Field(default=300, ge=1)
+    batch_size: int = Field(default=8, ge=1)
+    learning_rate: float = Field(default=5e-4, gt=0)
+    weight_decay: float = Field(default=2e-4, ge=0)
+    crop: tuple[int, int] = (360, 480)  # height, width; multiples of 8
+    base_scale: float = Field(default=1.0, gt=0)  # train and validate at this scale of the data
+    repeated_stages: int = Field(default=3, ge=0)
+    seed: int = 0
+    device: str = "auto"
+    workers: int = Field(default=2, ge=0)
+    max_train_images: int | None = None  # for quick runs and tests
+
+
+def _dist():
+    import torch.distributed as dist
+
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if os.environ.get("SEMNAV_DDP_BACKEND", "") != "gloo" else "gloo")
+    rank = dist.get_rank() if world > 1 else 0
+    return world, rank
+
+
+class _TorchSet:
+    def __init__(self, dataset, config: TrainConfig, train: bool) -> None:
+        self.dataset, self.config, self.train = dataset, config, train
+        self.epoch = 0
+
+    def __len__(self) -> int:
+        n = len(self.dataset)
+        return min(n, self.config.max_train_images) if self.train and self.config.max_train_images else n
+
+    def __getitem__(self, index: int):
+        import torch
+
+        sample = self.dataset[index]
+        if self.train:
+            rng = np.random.default_rng((self.config.seed, self.epoch, index))
+            image, label = augment(sample.image, sample.label, tuple(self.config.crop), rng, self.config.base_scale)
+        else:
+            h, w = sample.label.shape
+            th = max(8, round(h * self.config.base_scale / 8) * 8)
+            tw = max(8, round(w * self.config.base_scale / 8) * 8)
+            image, label = resize(sample.image, sample.label, tw, th)
+        x = torch.from_numpy(image.astype(np.float32) / 255.0).permute(2, 0, 1)
+        x = (x - torch.tensor(IMAGE_MEAN).view(3, 1, 1)) / torch.tensor(IMAGE_STD).view(3, 1, 1)
+        return x, torch.from_numpy(label.astype(np.int64))
+
+
+def evaluate(model, loader, num_classes: int, device) -> tuple[float, float]:
+    import torch
+
+    confusion = ConfusionMatrix(num_classes)
+    model.eval()
+    with torch.no_grad():
+        for x, y in loader:
+            prediction = model(x.to(device)).argmax(1).cpu().numpy().astype(np.uint8)
+            truth = y.numpy()
+            truth = np.where(truth == UNCLASSIFIED, UNCLASSIFIED, truth).astype(np.uint8)
+            confusion.update(truth, prediction)
+    model.train()
+    m = confusion.metrics()
+    return m.mean_iou, m.pixel_accuracy
+
+
+def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], None] | None = None) -> dict:
+    """Trains (or continues) and returns the last epoch's record."""
+    import torch
+    from torch import nn
+
+    from semnav.segmentation.model import ENetS
+
+    world, rank = _dist()
+    torch.manual_seed(config.seed)
+    if config.device == "auto":
+        device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu")
+    else:
+        device = torch.device(config.device)
+    classes = load_class_table(config.class_table)
+    train_set = CamVid(config.data, "train", classes)
+    val_set = CamVid(config.data, "val", classes)
+    out = config.out
+    out.mkdir(parents=True, exist_ok=True)
+    weights_path = out / "class_weights.json"
+    if weights_path.is_file():
+        weights = np.array(json.loads(weights_path.read_text()), dtype=np.float32)
+    else:
+        weights = enet_class_weights(train_set, classes.num_classes)
+        if rank == 0:
+            weights_path.write_text(json.dumps(weights.tolist()))
+
+    model = ENetS(classes.num_classes, config.repeated_stages).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+    start_epoch, best = 0, -1.0
+    last = out / "last.pt"
+    if resume and last.is_file():
+        checkpoint = torch.load(last, map_location=device, weights_only=False)
+        model.load_state_dict(checkpoint["model"])
+        optimizer.load_state_dict(checkpoint["optimizer"])
+        start_epoch, best = checkpoint["epoch"] + 1, checkpoint.get("best_miou", -1.0)
+    net = nn.parallel.DistributedDataParallel(model) if world > 1 else model
+
+    train_torch = _TorchSet(train_set, config, True)
+    sampler = torch.utils.data.DistributedSampler(train_torch, shuffle=True, seed=config.seed) if world > 1 else None
+    generator = torch.Generator().manual_seed(config.seed)
+    loader = torch.utils.data.DataLoader(
+        train_torch, batch_size=config.batch_size, shuffle=sampler is None, sampler=sampler,
+        num_workers=config.workers, drop_last=True, generator=generator, persistent_workers=False,
+    )
+    val_loader = torch.utils.data.DataLoader(_TorchSet(val_set, config, False), batch_size=1, num_workers=config.workers)
+    criterion = nn.CrossEntropyLoss(weight=torch.from_numpy(weights).to(device), ignore_index=UNCLASSIFIED)
+    iterations = config.epochs * max(1, len(loader))
+    record: dict = {}
+    for epoch in range(start_epoch, config.epochs):
+        train_torch.epoch = epoch
+        if sampler is not None:
+            sampler.set_epoch(epoch)
+        start, losses = time.perf_counter(), []
+        for step, (x, y) in enumerate(loader):
+            it = epoch * len(loader) + step
+            for group in optimizer.param_groups:
+                group["lr"] = config.learning_rate * (1 - it / iterations) ** 0.9
+            loss = criterion(net(x.to(device)), y.to(device))
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            losses.append(float(loss.detach()))
+        record = {"epoch": epoch, "loss": float(np.mean(losses)) if losses else float("nan"),
+                  "lr": optimizer.param_groups[0]["lr"], "seconds": time.perf_counter() - start}
+        if rank == 0:
+            miou, accuracy = evaluate(model, val_loader, classes.num_classes, device)
+            record.update(val_miou=miou, val_pixel_accuracy=accuracy)
+            checkpoint = {
+                "model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
+                "best_miou": max(best, miou), "classes": classes.classes, "class_table": classes.name,
+                "repeated_stages": config.repeated_stages, "config": json.loads(config.model_dump_json()),
+            }
+            tmp = out / "last.pt.tmp"
+            torch.save(checkpoint, tmp)
+            tmp.replace(last)
+            if miou > best:
+                best = miou
+                torch.save(checkpoint, out / "best.pt.tmp")
+                (out / "best.pt.tmp").replace(out / "best.pt")
+            with open(out / "train_log.jsonl", "a") as log:
+                log.write(json.dumps(record) + "\n")
+            if progress:
+                progress(record)
+    return record

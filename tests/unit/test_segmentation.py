@@ -1,0 +1,198 @@
+"""Segmentation: model structure, data set readers on generated fixtures, metrics, weights,
+augmentation, training/resume, ONNX export and ONNX Runtime inference."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from semnav.errors import ConfigError, SourceError
+from semnav.segmentation.classes import UNCLASSIFIED, ClassTable, load_class_table
+from semnav.segmentation.metrics import ConfusionMatrix
+
+torch = pytest.importorskip("torch")
+
+CAMVID = load_class_table("camvid")
+
+
+def _camvid_fixture(root: Path, n: int = 4, size=(48, 64)) -> Path:
+    rng = np.random.default_rng(0)
+    for split in ("train", "val"):
+        (root / split / "images").mkdir(parents=True)
+        (root / split / "labels").mkdir(parents=True)
+        for i in range(n):
+            label = np.zeros(size, np.uint8)
+            label[:, size[1] // 2 :] = 3  # road on the right half
+            label[: size[0] // 4] = 0  # sky on top
+            label[-2:] = 11  # void
+            image = np.zeros((*size, 3), np.uint8)
+            image[label == 0] = (120, 160, 230)
+            image[label == 3] = (90, 90, 90)
+            image = np.clip(image + rng.integers(0, 20, image.shape), 0, 255).astype(np.uint8)
+            Image.fromarray(image).save(root / split / "images" / f"f{i}.png")
+            Image.fromarray(label).save(root / split / "labels" / f"f{i}.png")
+    return root
+
+
+def test_model_has_seven_stages_and_more_layers_than_enet():
+    from semnav.segmentation.model import ENetS, count_flops, count_parameters
+
+    enet, ours = ENetS(11, repeated_stages=1), ENetS(11, repeated_stages=3)
+    assert len(ours.encoder) == 4  # stages 2-5 (stage 2 follows its downsampling bottleneck)
+    assert count_parameters(ours) > count_parameters(enet)
+    assert count_flops(ours, 64, 64) > count_flops(enet, 64, 64) > 0
+    out = ours(torch.zeros(2, 3, 48, 64))
+    assert out.shape == (2, 11, 48, 64)
+
+
+def test_metrics_match_a_hand_computed_case():
+    truth = np.array([[0, 0, 1, 1], [2, 2, UNCLASSIFIED, 1]], np.uint8)
+    pred = np.array([[0, 1, 1, 1], [2, 0, 2, UNCLASSIFIED]], np.uint8)
+    c = ConfusionMatrix(3)
+    c.update(truth, pred)
+    m = c.metrics()
+    # class 0: tp 1, fp 1 (a 2 predicted 0), fn 1 -> 1/3; class 1: tp 2, fp 1, fn 1 (missed as
+    # unclassified) -> 2/4; class 2: tp 1, fp 0, fn 1 -> 1/2. The ignored pixel drops out.
+    np.testing.assert_allclose(m.iou, [1 / 3, 0.5, 0.5])
+    assert m.mean_iou == pytest.approx((1 / 3 + 0.5 + 0.5) / 3)
+    assert m.pixel_accuracy == pytest.approx(4 / 7)
+
+
+def test_class_absent_everywhere_is_not_averaged():
+    c = ConfusionMatrix(3)
+    c.update(np.zeros((2, 2), np.uint8), np.zeros((2, 2), np.uint8))
+    m = c.metrics()
+    assert np.isnan(m.iou[1]) and m.mean_iou == 1.0
+
+
+def test_enet_class_weights():
+    from semnav.segmentation.datasets import Sample, enet_class_weights
+
+    label = np.array([[0, 0, 0, 1]], np.uint8)
+    w = enet_class_weights([Sample("a", np.zeros((1, 4, 3), np.uint8), label)], 2)
+    np.testing.assert_allclose(w, [1 / np.log(1.02 + 0.75), 1 / np.log(1.02 + 0.25)], rtol=1e-6)
+
+
+def test_augment_keeps_labels_and_size():
+    from semnav.segmentation.augment import augment
+
+    image = np.zeros((60, 80, 3), np.uint8)
+    label = np.full((60, 80), 4, np.uint8)
+    out_image, out_label = augment(image, label, (32, 40), np.random.default_rng(1))
+    assert out_image.shape == (32, 40, 3) and out_label.shape == (32, 40)
+    assert set(np.unique(out_label)) <= {4, UNCLASSIFIED}
+
+
+def test_camvid_reader_and_missing_label(tmp_path: Path):
+    from semnav.segmentation.datasets import CamVid
+
+    root = _camvid_fixture(tmp_path / "camvid")
+    sample = CamVid(root, "train", CAMVID)[0]
+    assert sample.image.shape == (48, 64, 3)
+    assert sample.label[-1, 0] == UNCLASSIFIED  # void is ignored
+    assert sample.label[0, 0] == 0
+    (root / "train" / "labels" / "f2.png").unlink()
+    with pytest.raises(SourceError, match="have no label"):
+        CamVid(root, "train", CAMVID)
+
+
+def test_ade20k_and_cityscapes_layouts(tmp_path: Path):
+    from semnav.segmentation.datasets import Ade20k, Cityscapes
+
+    ade = tmp_path / "ADEChallengeData2016"
+    (ade / "images" / "validation").mkdir(parents=True)
+    (ade / "annotations" / "validation").mkdir(parents=True)
+    Image.fromarray(np.zeros((8, 8, 3), np.uint8)).save(ade / "images" / "validation" / "a.jpg")
+    Image.fromarray(np.array([[0, 1, 150, 151]] * 8, np.uint8)[:, :4].repeat(2, 1)).save(
+        ade / "annotations" / "validation" / "a.png")
+    table = ClassTable(name="ade", classes=[f"c{i}" for i in range(150)])
+    label = Ade20k(ade, "validation", table)[0].label
+    assert list(label[0, ::2]) == [UNCLASSIFIED, 0, 149, UNCLASSIFIED]
+
+    cs = tmp_path / "cityscapes"
+    (cs / "leftImg8bit" / "val" / "ulm").mkdir(parents=True)
+    (cs / "gtFine" / "val" / "ulm").mkdir(parents=True)
+    Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(cs / "leftImg8bit" / "val" / "ulm" / "ulm_1_leftImg8bit.png")
+    Image.fromarray(np.array([[7, 26, 0, 33]] * 4, np.uint8)).save(cs / "gtFine" / "val" / "ulm" / "ulm_1_gtFine_labelIds.png")
+    table = ClassTable(name="cs", classes=[f"c{i}" for i in range(19)])
+    assert list(Cityscapes(cs, "val", table)[0].label[0]) == [0, 13, UNCLASSIFIED, 18]
+
+
+def test_sun_rgbd_and_nyuv2_files(tmp_path: Path):
+    import h5py
+    from scipy.io import savemat
+
+    from semnav.segmentation.datasets import NyuV2Labelled, SunRgbd
+
+    scene = tmp_path / "sun" / "kv1" / "scene1"
+    (scene / "image").mkdir(parents=True)
+    Image.fromarray(np.zeros((4, 6, 3), np.uint8)).save(scene / "image" / "x.jpg")
+    savemat(scene / "seg.mat", {"seglabel": np.array([[0, 1, 2, 3, 4, 5]] * 4)})
+    table = ClassTable(name="t", classes=["a", "b", "c"])
+    assert list(SunRgbd(tmp_path / "sun", table)[0].label[0]) == [UNCLASSIFIED, 0, 1, 2, UNCLASSIFIED, UNCLASSIFIED]
+
+    path = tmp_path / "nyu.mat"
+    with h5py.File(path, "w") as f:  # MATLAB v7.3 stores arrays transposed
+        f["images"] = np.zeros((2, 3, 6, 4), np.uint8)
+        f["labels"] = np.tile(np.arange(6, dtype=np.uint16)[:, None], (2, 1, 4))
+    nyu = NyuV2Labelled(path, table)
+    s = nyu[1]
+    assert s.image.shape == (4, 6, 3)
+    assert list(s.label[0]) == [UNCLASSIFIED, 0, 1, 2, UNCLASSIFIED, UNCLASSIFIED]
+    with pytest.raises(SourceError, match="not found"):
+        NyuV2Labelled(tmp_path / "missing.mat", table)
+
+
+def test_train_resume_export_and_onnx_inference(tmp_path: Path):
+    from semnav.segmentation.export import agreement, export_onnx
+    from semnav.segmentation.segmenter import OnnxSegmenter
+    from semnav.segmentation.train import TrainConfig, train
+
+    root = _camvid_fixture(tmp_path / "camvid")
+    config = TrainConfig(data=root, out=tmp_path / "run", epochs=1, batch_size=2, crop=(48, 64),
+                         repeated_stages=1, workers=0)
+    first = train(config)
+    assert first["epoch"] == 0 and np.isfinite(first["loss"])
+    config.epochs = 2
+    second = train(config)  # resumes from last.pt: only epoch 1 runs
+    assert second["epoch"] == 1
+    log = [json.loads(line) for line in (tmp_path / "run" / "train_log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in log] == [0, 1]
+
+    onnx_path = export_onnx(tmp_path / "run" / "last.pt", tmp_path / "m.onnx", height=48, width=64)
+    images = [np.asarray(Image.open(p).convert("RGB")) for p in sorted((root / "val" / "images").iterdir())]
+    assert agreement(tmp_path / "run" / "last.pt", onnx_path, images) >= 0.999
+
+    segmenter = OnnxSegmenter(onnx_path, CAMVID, threads=1)
+    frame = np.zeros((64, 96, 3), np.uint8)  # larger than the model: centre crop
+    labels, confidence = segmenter.segment(frame)
+    assert labels.shape == (64, 96) and labels.dtype == np.uint8
+    assert (labels[:, :16] == UNCLASSIFIED).all() and (labels[:8] == UNCLASSIFIED).all()
+    assert (labels[8:56, 16:80] < 11).all()
+    assert (confidence[:, :16] == 0).all() and (confidence[8:56, 16:80] > 0).all()
+
+    with pytest.raises(SourceError, match="uint8"):
+        segmenter.segment(frame.astype(np.float32))
+    with pytest.raises(SourceError, match="smaller"):
+        segmenter.segment(np.zeros((32, 32, 3), np.uint8))
+    with pytest.raises(ConfigError, match="do not match"):
+        OnnxSegmenter(onnx_path, ClassTable(name="other", classes=["a", "b"]))
+    corrupt = tmp_path / "corrupt.onnx"
+    corrupt.write_bytes(b"not a model")
+    with pytest.raises(SourceError, match="not a loadable ONNX model"):
+        OnnxSegmenter(corrupt)
+    with pytest.raises(SourceError, match="not found"):
+        OnnxSegmenter(tmp_path / "absent.onnx")
+
+
+def test_class_table_errors(tmp_path: Path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_class_table("no-such-table")
+    bad = tmp_path / "t.yaml"
+    bad.write_text("name: x\nclasses: []\n")
+    with pytest.raises(ConfigError):
+        load_class_table(bad)
