@@ -1,7 +1,6 @@
 #include "semnav/tracking/tracker.hpp"
 
 #include <algorithm>
-#include <set>
 
 #include "semnav/core/log.hpp"
 #include "semnav/geometry/rigid_alignment.hpp"
@@ -81,7 +80,9 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     }
 
     if (ok) {
-        velocity_ = frame.T_c_w * last_.T_c_w.inverse();
+        // A velocity over a gap of lost frames would mislead the next prediction.
+        if (state_ == TrackingState::Ok) velocity_ = frame.T_c_w * last_.T_c_w.inverse();
+        else velocity_.reset();
         state_ = TrackingState::Ok;
         result.new_keyframe = need_keyframe(frame, mapper);
         frame.reference_keyframe = reference_;
