@@ -45,23 +45,29 @@ def _main_conv(kind: str, channels: int) -> nn.Module:
     raise ValueError(f"unknown bottleneck kind '{kind}'")
 
 
+def _branch(reduce: nn.Module, main: nn.Module, inner: int, out_channels: int, dropout: float) -> nn.Sequential:
+    """The bottleneck branch: reduce, BN, PReLU, main convolution, BN, PReLU, 1x1 expand, BN,
+    spatial dropout (the same layer order, so the same parameter names, in every bottleneck)."""
+    return nn.Sequential(
+        reduce,
+        nn.BatchNorm2d(inner),
+        nn.PReLU(inner),
+        main,
+        nn.BatchNorm2d(inner),
+        nn.PReLU(inner),
+        nn.Conv2d(inner, out_channels, 1, bias=False),
+        nn.BatchNorm2d(out_channels),
+        nn.Dropout2d(dropout),
+    )
+
+
 class Bottleneck(nn.Module):
     """Regular / dilated / asymmetric bottleneck with an identity residual."""
 
     def __init__(self, channels: int, kind: str = "regular", dropout: float = 0.1) -> None:
         super().__init__()
         inner = channels // 4
-        self.branch = nn.Sequential(
-            nn.Conv2d(channels, inner, 1, bias=False),
-            nn.BatchNorm2d(inner),
-            nn.PReLU(inner),
-            _main_conv(kind, inner),
-            nn.BatchNorm2d(inner),
-            nn.PReLU(inner),
-            nn.Conv2d(inner, channels, 1, bias=False),
-            nn.BatchNorm2d(channels),
-            nn.Dropout2d(dropout),
-        )
+        self.branch = _branch(nn.Conv2d(channels, inner, 1, bias=False), _main_conv(kind, inner), inner, channels, dropout)
         self.act = nn.PReLU(channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -76,16 +82,10 @@ class DownsamplingBottleneck(nn.Module):
         inner = in_channels // 4
         self.pool = nn.MaxPool2d(2, stride=2, return_indices=True)
         self.extra = out_channels - in_channels
-        self.branch = nn.Sequential(
+        self.branch = _branch(
             nn.Conv2d(in_channels, inner, 2, stride=2, bias=False),
-            nn.BatchNorm2d(inner),
-            nn.PReLU(inner),
             nn.Conv2d(inner, inner, 3, padding=1, bias=False),
-            nn.BatchNorm2d(inner),
-            nn.PReLU(inner),
-            nn.Conv2d(inner, out_channels, 1, bias=False),
-            nn.BatchNorm2d(out_channels),
-            nn.Dropout2d(dropout),
+            inner, out_channels, dropout,
         )
         self.act = nn.PReLU(out_channels)
 
@@ -101,16 +101,10 @@ class UpsamplingBottleneck(nn.Module):
         inner = in_channels // 4
         self.main = nn.Sequential(nn.Conv2d(in_channels, out_channels, 1, bias=False), nn.BatchNorm2d(out_channels))
         self.unpool = nn.MaxUnpool2d(2, stride=2)
-        self.branch = nn.Sequential(
+        self.branch = _branch(
             nn.Conv2d(in_channels, inner, 1, bias=False),
-            nn.BatchNorm2d(inner),
-            nn.PReLU(inner),
             nn.ConvTranspose2d(inner, inner, 3, stride=2, padding=1, output_padding=1, bias=False),
-            nn.BatchNorm2d(inner),
-            nn.PReLU(inner),
-            nn.Conv2d(inner, out_channels, 1, bias=False),
-            nn.BatchNorm2d(out_channels),
-            nn.Dropout2d(dropout),
+            inner, out_channels, dropout,
         )
         self.act = nn.PReLU(out_channels)
 
