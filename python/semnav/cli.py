@@ -55,7 +55,7 @@ def run(
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from semnav.config import load_system_config
-    from semnav.pipeline import run_sequence
+    from semnav.pipeline import run_sequence, write_json
     from semnav.sources import open_source
 
     try:
@@ -91,7 +91,7 @@ def run(
             metrics = evaluate_trajectory(outputs.groundtruth, outputs.trajectory)
             plot = plot_top_view(outputs.groundtruth, outputs.trajectory, outputs.folder / "top_view.png")
             s["evaluation"] = metrics.to_dict()
-            outputs.report.write_text(json.dumps(s, indent=2))
+            write_json(outputs.report, s)
             typer.echo(
                 f"ATE RMSE {metrics.ate_rmse * 100:.2f} cm (median {metrics.ate_median * 100:.2f}, "
                 f"max {metrics.ate_max * 100:.2f}) over {metrics.matched_poses} poses; plot {plot}"
@@ -227,10 +227,12 @@ def eval_seg(
     typer.echo(m.table(classes.classes))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "metrics.json").write_text(json.dumps({
+        from semnav.pipeline import write_json
+
+        write_json(out / "metrics.json", {
             "mean_iou": m.mean_iou, "pixel_accuracy": m.pixel_accuracy,
             "iou": dict(zip(classes.classes, [None if v != v else float(v) for v in m.iou])),
-        }, indent=2))
+        })
         plot_confusion(m, classes.classes, out / "confusion.png")
 
 

@@ -35,6 +35,13 @@ class RunOutputs:
     summary: dict[str, Any]
 
 
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Writes through a temporary file and a rename, so a crash never leaves half a file."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    tmp.replace(path)
+
+
 def summarize_timings(samples: dict[str, list[float]]) -> dict[str, dict[str, float]]:
     out = {}
     for stage, values in samples.items():
@@ -132,9 +139,7 @@ def run_sequence(
         "outputs": {"trajectory": trajectory.name, "keyframes": keyframes.name, "config": config_path.name},
     }
     report = folder / "report.json"
-    tmp = report.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(summary, indent=2))
-    tmp.replace(report)
+    write_json(report, summary)
     return RunOutputs(folder, trajectory, keyframes, config_path, report, groundtruth, summary)
 
 
