@@ -16,6 +16,14 @@ struct Observation {
     double information;    // 1 / sigma^2 of the keypoint's level
 };
 
+// Residual of one observation at the point p_c (camera coordinates, in front of the camera).
+Eigen::Vector3d residual(const Observation& o, const Vec3& p, const PinholeCamera& cam) {
+    const double iz = 1.0 / p.z();
+    const double u = cam.fx * p.x() * iz + cam.cx;
+    const double v = cam.fy * p.y() * iz + cam.cy;
+    return {o.u - u, o.v - v, o.u_right >= 0 ? o.u_right - (u - cam.bf() * iz) : 0.0};
+}
+
 // Residual and Jacobian (w.r.t. a left perturbation of T_c_w, xi = (rho, omega)) of one
 // observation. Returns false when the point is behind the camera.
 bool linearize(const Observation& o, const SE3& T_c_w, const PinholeCamera& cam,
@@ -23,9 +31,7 @@ bool linearize(const Observation& o, const SE3& T_c_w, const PinholeCamera& cam,
     const Vec3 p = T_c_w * o.p_w;
     if (p.z() <= 1e-6) return false;
     const double iz = 1.0 / p.z(), iz2 = iz * iz;
-    const double u = cam.fx * p.x() * iz + cam.cx;
-    const double v = cam.fy * p.y() * iz + cam.cy;
-    r << o.u - u, o.v - v, o.u_right >= 0 ? o.u_right - (u - cam.bf() * iz) : 0.0;
+    r = residual(o, p, cam);
     Eigen::Matrix<double, 3, 3> dproj;  // d(u, v, u_right)/d(p_c)
     dproj << cam.fx * iz, 0, -cam.fx * p.x() * iz2, 0, cam.fy * iz, -cam.fy * p.y() * iz2,
         cam.fx * iz, 0, -cam.fx * p.x() * iz2 + cam.bf() * iz2;
@@ -37,11 +43,12 @@ bool linearize(const Observation& o, const SE3& T_c_w, const PinholeCamera& cam,
     return true;
 }
 
+// Whitened squared residual; used for every cost evaluation and outlier test, so it skips
+// the Jacobian.
 double chi2(const Observation& o, const SE3& T, const PinholeCamera& cam) {
-    Eigen::Vector3d r;
-    Eigen::Matrix<double, 3, 6> J;
-    if (!linearize(o, T, cam, r, J)) return 1e12;
-    return r.squaredNorm() * o.information;
+    const Vec3 p = T * o.p_w;
+    if (p.z() <= 1e-6) return 1e12;
+    return residual(o, p, cam).squaredNorm() * o.information;
 }
 
 double huber_weight(double chi2_value, double delta2) {
