@@ -37,6 +37,16 @@ def _fail(error: Exception) -> None:
     raise typer.Exit(code=2)
 
 
+def _channels(text: str) -> tuple[int, int, int]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise ValueError(f"--channels '{text}': expected three comma-separated integers, e.g. 16,64,128")
+    return values  # type: ignore[return-value]
+
+
 @app.command()
 def run(
     source: Annotated[Path, typer.Argument(help="Sequence folder (TUM RGB-D or 7-Scenes).")],
@@ -144,6 +154,9 @@ def train_seg(
     crop_width: int = 480,
     scale: Annotated[float, typer.Option(help="Train and validate at this scale of the data.")] = 1.0,
     repeated_stages: Annotated[int, typer.Option(help="Stages repeating stage 2 (paper: 3).")] = 3,
+    channels: Annotated[
+        str, typer.Option(help="Widths of the initial block, stage 1 and stages 2-5 (ENet: 16,64,128).")
+    ] = "16,64,128",
     device: str = "auto",
     workers: int = 2,
     seed: int = 0,
@@ -158,6 +171,7 @@ def train_seg(
         config = TrainConfig(
             data=data, out=out, epochs=epochs, batch_size=batch_size, learning_rate=learning_rate,
             crop=(crop_height, crop_width), base_scale=scale, repeated_stages=repeated_stages,
+            channels=_channels(channels),
             device=device, workers=workers, seed=seed,
         )
         with Progress(TextColumn("[bold]epoch"), BarColumn(), TextColumn("{task.completed}/{task.total}"),

@@ -49,6 +49,46 @@ def test_model_has_seven_stages_and_more_layers_than_enet():
     assert out.shape == (2, 11, 48, 64)
 
 
+def test_channels_are_configurable_and_checked():
+    from semnav.segmentation.model import ENetS, count_flops
+
+    half, full = ENetS(11, channels=(8, 32, 64)), ENetS(11)
+    assert half.initial.conv.out_channels == 5 and full.initial.conv.out_channels == 13
+    assert count_flops(half, 64, 64) < count_flops(full, 64, 64) / 3
+    assert half(torch.zeros(1, 3, 48, 64)).shape == (1, 11, 48, 64)
+    for bad in ((4, 32, 64), (8, 30, 64), (16, 8, 64)):
+        with pytest.raises(ValueError, match="channels"):
+            ENetS(11, channels=bad)
+
+
+def test_export_form_is_the_same_function():
+    from torch import nn
+
+    from semnav.segmentation.model import ENetS, LabelsAndConfidence, for_export
+
+    torch.manual_seed(0)
+    model = ENetS(5, repeated_stages=1, channels=(8, 32, 64))
+    for module in model.modules():  # slopes of both signs and above one, not just the init value
+        if isinstance(module, nn.PReLU):
+            module.weight.data = torch.randn_like(module.weight)
+    model.train()
+    with torch.no_grad():
+        model(torch.randn(2, 3, 32, 48))  # realistic batch-norm statistics
+    model.eval()
+    import copy
+
+    exported = for_export(copy.deepcopy(model))
+    assert not any(isinstance(m, nn.PReLU) for m in exported.modules())
+    x = torch.randn(2, 3, 32, 48)
+    with torch.no_grad():
+        logits = model(x)
+        torch.testing.assert_close(exported(x), logits, rtol=1e-4, atol=1e-4)
+        labels, confidence = LabelsAndConfidence(model)(x)
+    probabilities = torch.softmax(logits, dim=1)
+    torch.testing.assert_close(confidence, probabilities.max(dim=1).values, rtol=1e-5, atol=1e-6)
+    assert torch.equal(labels.long(), logits.argmax(dim=1))
+
+
 def test_metrics_match_a_hand_computed_case():
     truth = np.array([[0, 0, 1, 1], [2, 2, UNCLASSIFIED, 1]], np.uint8)
     pred = np.array([[0, 1, 1, 1], [2, 0, 2, UNCLASSIFIED]], np.uint8)
@@ -154,7 +194,7 @@ def test_train_resume_export_and_onnx_inference(tmp_path: Path):
 
     root = _camvid_fixture(tmp_path / "camvid")
     config = TrainConfig(data=root, out=tmp_path / "run", epochs=1, batch_size=2, crop=(48, 64),
-                         repeated_stages=1, workers=0)
+                         repeated_stages=1, channels=(8, 32, 64), workers=0)
     first = train(config)
     assert first["epoch"] == 0 and np.isfinite(first["loss"])
     config.epochs = 2
@@ -168,6 +208,7 @@ def test_train_resume_export_and_onnx_inference(tmp_path: Path):
     assert agreement(tmp_path / "run" / "last.pt", onnx_path, images) >= 0.999
 
     segmenter = OnnxSegmenter(onnx_path, CAMVID, threads=1)
+    assert json.loads(segmenter.session.get_modelmeta().custom_metadata_map["semnav.channels"]) == [8, 32, 64]
     frame = np.zeros((64, 96, 3), np.uint8)  # larger than the model: centre crop
     labels, confidence = segmenter.segment(frame)
     assert labels.shape == (64, 96) and labels.dtype == np.uint8

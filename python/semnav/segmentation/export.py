@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 
@@ -15,14 +16,15 @@ def load_checkpoint(path: str | Path):
     """(model in eval mode, checkpoint dict)."""
     import torch
 
-    from semnav.segmentation.model import ENetS
+    from semnav.segmentation.model import ENET_CHANNELS, ENetS
 
     path = Path(path)
     if not path.is_file():
         raise SourceError(f"{path}: checkpoint not found")
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=False)
-        model = ENetS(len(checkpoint["classes"]), checkpoint["repeated_stages"])
+        channels = tuple(checkpoint.get("channels", ENET_CHANNELS))  # older checkpoints: ENet's
+        model = ENetS(len(checkpoint["classes"]), checkpoint["repeated_stages"], channels=channels)
         model.load_state_dict(checkpoint["model"])
     except (KeyError, RuntimeError, EOFError, ValueError) as error:
         raise SourceError(f"{path}: not a semnav segmentation checkpoint ({error})") from None
@@ -37,13 +39,13 @@ class _Deployable:
         import torch
         from torch import nn
 
-        from semnav.segmentation.model import LabelsAndConfidence
+        from semnav.segmentation.model import LabelsAndConfidence, for_export
         from semnav.segmentation.train import IMAGE_MEAN, IMAGE_STD
 
         class Deployable(nn.Module):
             def __init__(self) -> None:
                 super().__init__()
-                self.head = LabelsAndConfidence(model)
+                self.head = LabelsAndConfidence(for_export(copy.deepcopy(model)))
                 self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1))
                 self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1))
 
@@ -79,6 +81,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path, height: int = 472, widt
         METADATA_CLASSES: json.dumps(ckpt["classes"]),
         "semnav.class_table": ckpt.get("class_table", ""),
         "semnav.repeated_stages": str(ckpt["repeated_stages"]),
+        "semnav.channels": json.dumps(list(ckpt.get("channels", [16, 64, 128]))),
         "semnav.validation_miou": f"{ckpt.get('best_miou', float('nan')):.4f}",
     }.items():
         entry = proto.metadata_props.add()

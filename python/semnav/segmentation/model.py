@@ -113,27 +113,47 @@ class UpsamplingBottleneck(nn.Module):
         return self.act(main + self.branch(x))
 
 
+ENET_CHANNELS = (16, 64, 128)
+
+
+def check_channels(channels: tuple[int, int, int]) -> tuple[int, int, int]:
+    """Channels of stage 1's input, stage 1 and stages 2-5 (ENet: 16, 64, 128). Each must be a
+    multiple of 4 (a bottleneck's inner width is a quarter) and non-decreasing, and the first at
+    least 8 so the initial block convolves more channels than the 3 it pools."""
+    c1, c2, c3 = (int(c) for c in channels)
+    if c1 < 8 or any(c % 4 for c in (c1, c2, c3)) or not c1 <= c2 <= c3:
+        raise ValueError(f"channels {channels}: need multiples of 4, non-decreasing, the first at least 8")
+    return c1, c2, c3
+
+
 class ENetS(nn.Module):
     """The seven-stage network; `repeated_stages` is how many stages after stage 2 repeat its
-    layer order (ENet: 1, the paper: 3, i.e. stages 3-5). Input height and width must be
-    multiples of 8."""
+    layer order (ENet: 1, the paper: 3, i.e. stages 3-5); `channels` are the widths of the
+    initial block, stage 1 and stages 2-5 (ENet's 16 / 64 / 128 by default). Input height and width must be multiples of 8."""
 
-    def __init__(self, num_classes: int, repeated_stages: int = 3, encoder_dropout: float = 0.1) -> None:
+    def __init__(
+        self,
+        num_classes: int,
+        repeated_stages: int = 3,
+        encoder_dropout: float = 0.1,
+        channels: tuple[int, int, int] = ENET_CHANNELS,
+    ) -> None:
         super().__init__()
         self.num_classes = num_classes
-        self.initial = InitialBlock(16)
-        self.down1 = DownsamplingBottleneck(16, 64, 0.01)
-        self.stage1 = nn.Sequential(*[Bottleneck(64, "regular", 0.01) for _ in range(4)])
-        self.down2 = DownsamplingBottleneck(64, 128, encoder_dropout)
-        stages = [nn.Sequential(*[Bottleneck(128, k, encoder_dropout) for k in STAGE_PATTERN])]
+        c1, c2, c3 = check_channels(channels)
+        self.initial = InitialBlock(c1)
+        self.down1 = DownsamplingBottleneck(c1, c2, 0.01)
+        self.stage1 = nn.Sequential(*[Bottleneck(c2, "regular", 0.01) for _ in range(4)])
+        self.down2 = DownsamplingBottleneck(c2, c3, encoder_dropout)
+        stages = [nn.Sequential(*[Bottleneck(c3, k, encoder_dropout) for k in STAGE_PATTERN])]
         for _ in range(repeated_stages):
-            stages.append(nn.Sequential(*[Bottleneck(128, k, encoder_dropout) for k in STAGE_PATTERN]))
+            stages.append(nn.Sequential(*[Bottleneck(c3, k, encoder_dropout) for k in STAGE_PATTERN]))
         self.encoder = nn.Sequential(*stages)  # stages 2 (after down2) .. 2 + repeated_stages
-        self.up6 = UpsamplingBottleneck(128, 64, encoder_dropout)
-        self.stage6 = nn.Sequential(Bottleneck(64, "regular", encoder_dropout), Bottleneck(64, "regular", encoder_dropout))
-        self.up7 = UpsamplingBottleneck(64, 16, encoder_dropout)
-        self.stage7 = Bottleneck(16, "regular", encoder_dropout)
-        self.classifier = nn.ConvTranspose2d(16, num_classes, 3, stride=2, padding=1, output_padding=1)
+        self.up6 = UpsamplingBottleneck(c3, c2, encoder_dropout)
+        self.stage6 = nn.Sequential(Bottleneck(c2, "regular", encoder_dropout), Bottleneck(c2, "regular", encoder_dropout))
+        self.up7 = UpsamplingBottleneck(c2, c1, encoder_dropout)
+        self.stage7 = Bottleneck(c1, "regular", encoder_dropout)
+        self.classifier = nn.ConvTranspose2d(c1, num_classes, 3, stride=2, padding=1, output_padding=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = self.initial(x)
@@ -147,16 +167,50 @@ class ENetS(nn.Module):
 
 
 class LabelsAndConfidence(nn.Module):
-    """Export head: class id (uint8) and softmax confidence (float32) per pixel."""
+    """Export head: class id (uint8) and softmax confidence (float32) per pixel.
+
+    The top class's softmax probability is 1 / sum_c exp(l_c - l_max): the same number as
+    max(softmax(l)) without normalising every channel (ONNX Runtime's channel-axis Softmax cost
+    a third of the whole inference)."""
 
     def __init__(self, model: nn.Module) -> None:
         super().__init__()
         self.model = model
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        probabilities = torch.softmax(self.model(x), dim=1)
-        confidence, labels = probabilities.max(dim=1)
-        return labels.to(torch.uint8), confidence
+        logits = self.model(x)
+        top, labels = logits.max(dim=1, keepdim=True)
+        confidence = 1.0 / torch.exp(logits - top).sum(dim=1)
+        return labels[:, 0].to(torch.uint8), confidence
+
+
+class ConvolutionFormPReLU(nn.Module):
+    """PReLU written as a * x + (1 - a) * relu(x) with both products as depthwise 1x1
+    convolutions: the same function, but ONNX Runtime keeps it in its blocked convolution layout
+    and fuses the sum. Its own PRelu kernel forces a layout reorder around every call and cost
+    20 % of the inference; relu(x) - a * relu(-x) in element-wise operators still cost 12 %."""
+
+    def __init__(self, prelu: nn.PReLU) -> None:
+        super().__init__()
+        slope = prelu.weight.detach().clone()
+        self.channels = slope.numel()
+        self.register_buffer("negative", slope.view(-1, 1, 1, 1))
+        self.register_buffer("positive", (1.0 - slope).view(-1, 1, 1, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.conv2d(x, self.negative, groups=self.channels) + F.conv2d(
+            F.relu(x), self.positive, groups=self.channels
+        )
+
+
+def for_export(model: nn.Module) -> nn.Module:
+    """The model with every PReLU in its export form (in place; the weights are unchanged)."""
+    for name, child in model.named_children():
+        if isinstance(child, nn.PReLU):
+            setattr(model, name, ConvolutionFormPReLU(child))
+        else:
+            for_export(child)
+    return model
 
 
 def count_parameters(model: nn.Module) -> int:

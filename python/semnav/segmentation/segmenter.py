@@ -35,6 +35,8 @@ class OnnxSegmenter:
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
+        # Tiny activations decaying towards zero otherwise run through the slow denormal path.
+        options.add_session_config_entry("session.set_denormal_as_zero", "1")
         if providers is None:  # GPU providers first when this build has them
             preferred = ["TensorrtExecutionProvider", "CUDAExecutionProvider", "CPUExecutionProvider"]
             providers = [p for p in preferred if p in ort.get_available_providers()]

@@ -41,6 +41,7 @@ class TrainConfig(BaseModel):
     crop: tuple[int, int] = (360, 480)  # height, width; multiples of 8
     base_scale: float = Field(default=1.0, gt=0)  # train and validate at this scale of the data
     repeated_stages: int = Field(default=3, ge=0)
+    channels: tuple[int, int, int] = (16, 64, 128)  # initial block, stage 1, stages 2-5 (ENet's)
     seed: int = 0
     device: str = "auto"
     workers: int = Field(default=2, ge=0)
@@ -125,7 +126,7 @@ def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], N
         if rank == 0:
             weights_path.write_text(json.dumps(weights.tolist()))
 
-    model = ENetS(classes.num_classes, config.repeated_stages).to(device)
+    model = ENetS(classes.num_classes, config.repeated_stages, channels=config.channels).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     start_epoch, best = 0, -1.0
     last = out / "last.pt"
@@ -169,7 +170,7 @@ def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], N
             checkpoint = {
                 "model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
                 "best_miou": max(best, miou), "classes": classes.classes, "class_table": classes.name,
-                "repeated_stages": config.repeated_stages, "config": json.loads(config.model_dump_json()),
+                "repeated_stages": config.repeated_stages, "channels": list(config.channels), "config": json.loads(config.model_dump_json()),
             }
             tmp = out / "last.pt.tmp"
             torch.save(checkpoint, tmp)
