@@ -8,17 +8,17 @@ APT_PACKAGES := g++ make pkg-config python3-dev python3-venv libopencv-dev libei
                 libceres-dev libgtest-dev libbenchmark-dev
 PY_DEPS := "scikit-build-core>=0.10" "nanobind>=2.0" "cmake>=3.24" ninja numpy "pydantic>=2" \
            pyyaml "typer>=0.12" rich "evo>=1.28" matplotlib scipy pytest pillow onnxruntime \
-           "torch==2.13.0" onnx onnxscript h5py
+           "torch==2.13.0" onnx onnxscript h5py "ruff==0.17.7"
 CPP_SOURCES := $(shell find cpp python/bindings -type f 2>/dev/null) CMakeLists.txt pyproject.toml
 BUILD_DIR = $(firstword $(wildcard build/cp3*))
 
-.PHONY: demo test setup system-packages ctest pytest clean tsan asan
+.PHONY: demo test setup system-packages ctest pytest lint clean tsan asan
 
 demo: setup
 	$(VENV)/bin/semnav run data/sample --out outputs/demo
 	@echo "demo outputs: $(CURDIR)/outputs/demo"
 
-test: setup ctest pytest
+test: setup lint ctest pytest
 
 setup: system-packages $(VENV)/.built
 
@@ -33,7 +33,7 @@ system-packages:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
 
-$(VENV)/.deps: pyproject.toml
+$(VENV)/.deps: pyproject.toml Makefile
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q $(PY_DEPS)
@@ -48,6 +48,10 @@ ctest: setup
 
 pytest: setup
 	$(PY) -m pytest -q
+
+# Python formatting is checked, not rewritten, so CI fails on unformatted code.
+lint: setup
+	$(VENV)/bin/ruff format --check python tests benchmarks scripts
 
 # C++-only builds under sanitizers, running the unit tests and a short real sequence.
 asan tsan: system-packages $(VENV)/.deps

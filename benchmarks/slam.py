@@ -22,7 +22,12 @@ RUNS = [  # (label, folder, extra config, extra CLI arguments)
     ("7scenes-redkitchen", DATA / "7scenes-redkitchen", {}, []),
     ("7scenes-redkitchen, fed at 30 Hz", DATA / "7scenes-redkitchen", {}, ["--realtime"]),
     ("7scenes-redkitchen, deterministic", DATA / "7scenes-redkitchen", {"deterministic": True}, []),
-    ("7scenes-redkitchen, tracking only", DATA / "7scenes-redkitchen", {"local_mapping": False}, []),
+    (
+        "7scenes-redkitchen, tracking only",
+        DATA / "7scenes-redkitchen",
+        {"local_mapping": False},
+        [],
+    ),
     ("tum-fr3-cabinet-kf", DATA / "tum-fr3-cabinet-kf", {}, []),
     ("sample (redkitchen 0-149)", ROOT / "data" / "sample", {}, []),
 ]
@@ -44,7 +49,17 @@ def run_one(folder: Path, extra: dict, arguments: list[str], work: Path) -> dict
     config = work / "config.yaml"
     config.write_text(yaml.safe_dump(extra))
     out = work / "out"
-    cli = [sys.executable, "-m", "semnav.cli", "run", str(folder), "--out", str(out), "--config", str(config)]
+    cli = [
+        sys.executable,
+        "-m",
+        "semnav.cli",
+        "run",
+        str(folder),
+        "--out",
+        str(out),
+        "--config",
+        str(config),
+    ]
     cli += arguments
     subprocess.run(cli, check=True, capture_output=True, text=True)
     return json.loads((out / "report.json").read_text())
@@ -80,8 +95,8 @@ def main() -> None:
         f"semnav {__version__}, {datetime.date.today().isoformat()}, {cpu_model()}, "
         f"{os.cpu_count()} cores, Python {platform.python_version()}. Default config (1000 ORB "
         "features, local mapping on its own thread), frames fed as fast as they decode unless said "
-        "otherwise (\"fed at 30 Hz\": at their timestamps, as from a live camera; "
-        "\"deterministic\": mapping inline after each keyframe, single-threaded). ATE: "
+        'otherwise ("fed at 30 Hz": at their timestamps, as from a live camera; '
+        '"deterministic": mapping inline after each keyframe, single-threaded). ATE: '
         "SE3-aligned translation RMSE over the tracked frames (evo). Tracking time per frame "
         "includes ORB extraction; frames/s is the whole run, image decoding included.",
         "",

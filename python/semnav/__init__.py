@@ -2,7 +2,7 @@
 
 from semnav._version import __version__
 
-__all__ = ["__version__", "System", "SystemConfig", "open_source"]
+__all__ = ["System", "SystemConfig", "__version__", "open_source"]
 
 
 def __getattr__(name: str):  # lazy: `import semnav` stays cheap for the CLI's --version

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import logging
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -24,12 +24,14 @@ def _version(value: bool) -> None:
 @app.callback()
 def main(
     version: Annotated[
-        Optional[bool],
+        bool | None,
         typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
     ] = None,
     verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log info messages.")] = False,
 ) -> None:
-    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s"
+    )
 
 
 def _fail(error: Exception) -> None:
@@ -43,7 +45,9 @@ def _channels(text: str) -> tuple[int, int, int]:
     except ValueError:
         values = ()
     if len(values) != 3:
-        raise ValueError(f"--channels '{text}': expected three comma-separated integers, e.g. 16,64,128")
+        raise ValueError(
+            f"--channels '{text}': expected three comma-separated integers, e.g. 16,64,128"
+        )
     return values  # type: ignore[return-value]
 
 
@@ -51,14 +55,17 @@ def _channels(text: str) -> tuple[int, int, int]:
 def run(
     source: Annotated[Path, typer.Argument(help="Sequence folder (TUM RGB-D or 7-Scenes).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")],
-    config: Annotated[Optional[Path], typer.Option(help="YAML config overriding defaults.")] = None,
+    config: Annotated[Path | None, typer.Option(help="YAML config overriding defaults.")] = None,
     camera: Annotated[
-        Optional[str], typer.Option(help="Camera preset name or YAML file; overrides camera.yaml.")
+        str | None, typer.Option(help="Camera preset name or YAML file; overrides camera.yaml.")
     ] = None,
-    max_frames: Annotated[Optional[int], typer.Option(min=1, help="Stop after N frames.")] = None,
-    evaluate: Annotated[bool, typer.Option(help="Evaluate against ground truth if present.")] = True,
+    max_frames: Annotated[int | None, typer.Option(min=1, help="Stop after N frames.")] = None,
+    evaluate: Annotated[
+        bool, typer.Option(help="Evaluate against ground truth if present.")
+    ] = True,
     realtime: Annotated[
-        bool, typer.Option(help="Feed frames no faster than their timestamps, as a live camera would.")
+        bool,
+        typer.Option(help="Feed frames no faster than their timestamps, as a live camera would."),
     ] = False,
 ) -> None:
     """Track a sequence and write trajectory, keyframes, config and report to OUT."""
@@ -80,12 +87,19 @@ def run(
             TimeRemainingColumn(),
             transient=True,
         ) as bar:
-            task = bar.add_task("run", total=len(src) if max_frames is None else min(max_frames, len(src)), fps=0.0, state="")
+            task = bar.add_task(
+                "run",
+                total=len(src) if max_frames is None else min(max_frames, len(src)),
+                fps=0.0,
+                state="",
+            )
 
             def progress(done: int, total: int, state: str, fps: float) -> None:
                 bar.update(task, completed=done, fps=fps, state=state)
 
-            outputs = run_sequence(src, out, cfg, max_frames=max_frames, progress=progress, realtime=realtime)
+            outputs = run_sequence(
+                src, out, cfg, max_frames=max_frames, progress=progress, realtime=realtime
+            )
         s = outputs.summary
         typer.echo(
             f"{s['frames']} frames: {s['tracked']} tracked, {s['lost']} lost, {s['skipped']} skipped; "
@@ -94,19 +108,25 @@ def run(
         )
         if "track_total" in s["timings"]:
             t = s["timings"]["track_total"]
-            typer.echo(f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame")
+            typer.echo(
+                f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame"
+            )
         if evaluate and outputs.groundtruth is not None and s["tracked"] >= 3:
             from semnav.eval import evaluate_trajectory, plot_top_view
 
             metrics = evaluate_trajectory(outputs.groundtruth, outputs.trajectory)
-            plot = plot_top_view(outputs.groundtruth, outputs.trajectory, outputs.folder / "top_view.png")
+            plot = plot_top_view(
+                outputs.groundtruth, outputs.trajectory, outputs.folder / "top_view.png"
+            )
             s["evaluation"] = metrics.to_dict()
             write_json(outputs.report, s)
             typer.echo(
                 f"ATE RMSE {metrics.ate_rmse * 100:.2f} cm (median {metrics.ate_median * 100:.2f}, "
                 f"max {metrics.ate_max * 100:.2f}) over {metrics.matched_poses} poses; plot {plot}"
             )
-        typer.echo(f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json)")
+        typer.echo(
+            f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json)"
+        )
     except (SemnavError, ValueError, OSError) as error:
         _fail(error)
 
@@ -116,7 +136,7 @@ def eval_command(
     groundtruth: Annotated[Path, typer.Argument(help="Ground-truth trajectory (TUM format).")],
     estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM format).")],
     sim3: Annotated[bool, typer.Option(help="Align with scale (Sim3) instead of SE3.")] = False,
-    plot: Annotated[Optional[Path], typer.Option(help="Write a top-view PNG here.")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Write a top-view PNG here.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
 ) -> None:
     """ATE (RMSE, mean, median, max) and RPE of ESTIMATE against GROUNDTRUTH."""
@@ -152,10 +172,13 @@ def train_seg(
     learning_rate: float = 5e-4,
     crop_height: int = 360,
     crop_width: int = 480,
-    scale: Annotated[float, typer.Option(help="Train and validate at this scale of the data.")] = 1.0,
+    scale: Annotated[
+        float, typer.Option(help="Train and validate at this scale of the data.")
+    ] = 1.0,
     repeated_stages: Annotated[int, typer.Option(help="Stages repeating stage 2 (paper: 3).")] = 3,
     channels: Annotated[
-        str, typer.Option(help="Widths of the initial block, stage 1 and stages 2-5 (ENet: 16,64,128).")
+        str,
+        typer.Option(help="Widths of the initial block, stage 1 and stages 2-5 (ENet: 16,64,128)."),
     ] = "16,64,128",
     device: str = "auto",
     workers: int = 2,
@@ -169,17 +192,34 @@ def train_seg(
 
     try:
         config = TrainConfig(
-            data=data, out=out, epochs=epochs, batch_size=batch_size, learning_rate=learning_rate,
-            crop=(crop_height, crop_width), base_scale=scale, repeated_stages=repeated_stages,
+            data=data,
+            out=out,
+            epochs=epochs,
+            batch_size=batch_size,
+            learning_rate=learning_rate,
+            crop=(crop_height, crop_width),
+            base_scale=scale,
+            repeated_stages=repeated_stages,
             channels=_channels(channels),
-            device=device, workers=workers, seed=seed,
+            device=device,
+            workers=workers,
+            seed=seed,
         )
-        with Progress(TextColumn("[bold]epoch"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                      TextColumn("loss {task.fields[loss]:.3f}  val mIoU {task.fields[miou]:.1%}")) as bar:
+        with Progress(
+            TextColumn("[bold]epoch"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TextColumn("loss {task.fields[loss]:.3f}  val mIoU {task.fields[miou]:.1%}"),
+        ) as bar:
             task = bar.add_task("train", total=epochs, loss=float("nan"), miou=0.0)
 
             def progress(record: dict) -> None:
-                bar.update(task, completed=record["epoch"] + 1, loss=record["loss"], miou=record.get("val_miou", 0.0))
+                bar.update(
+                    task,
+                    completed=record["epoch"] + 1,
+                    loss=record["loss"],
+                    miou=record.get("val_miou", 0.0),
+                )
 
             train(config, resume=resume, progress=progress)
     except (SemnavError, ValueError, OSError) as error:
@@ -192,7 +232,9 @@ def export_seg(
     out: Annotated[Path, typer.Argument(help="ONNX file to write.")],
     height: int = 472,
     width: int = 472,
-    check_data: Annotated[Optional[Path], typer.Option(help="CamVid folder: compare with PyTorch on val images.")] = None,
+    check_data: Annotated[
+        Path | None, typer.Option(help="CamVid folder: compare with PyTorch on val images.")
+    ] = None,
 ) -> None:
     """Export a checkpoint to ONNX (static 1x3xHxW; outputs labels and confidence)."""
     from semnav.segmentation.export import agreement, export_onnx
@@ -216,7 +258,9 @@ def eval_seg(
     model: Annotated[Path, typer.Argument(help="ONNX model.")],
     data: Annotated[Path, typer.Option(help="CamVid folder.")],
     split: str = "val",
-    out: Annotated[Optional[Path], typer.Option(help="Folder for metrics.json, table and confusion PNG.")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Folder for metrics.json, table and confusion PNG.")
+    ] = None,
     threads: int = 2,
 ) -> None:
     """mIoU, pixel accuracy and per-class IoU of an ONNX model on a CamVid split."""
@@ -237,16 +281,22 @@ def eval_seg(
     except (SemnavError, ValueError, OSError) as error:
         _fail(error)
         return
-    typer.echo(f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(dataset)} images)")
+    typer.echo(
+        f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(dataset)} images)"
+    )
     typer.echo(m.table(classes.classes))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         from semnav.pipeline import write_json
 
-        write_json(out / "metrics.json", {
-            "mean_iou": m.mean_iou, "pixel_accuracy": m.pixel_accuracy,
-            "iou": dict(zip(classes.classes, [None if v != v else float(v) for v in m.iou])),
-        })
+        write_json(
+            out / "metrics.json",
+            {
+                "mean_iou": m.mean_iou,
+                "pixel_accuracy": m.pixel_accuracy,
+                "iou": dict(zip(classes.classes, [None if v != v else float(v) for v in m.iou])),
+            },
+        )
         plot_confusion(m, classes.classes, out / "confusion.png")
 
 

@@ -86,7 +86,9 @@ def run_sequence(
                 time.sleep(wait)
         if isinstance(item, FrameError):
             log.warning("skipping frame %d: %s", item.index, item.message)
-            skipped.append({"index": item.index, "timestamp": item.timestamp, "error": item.message})
+            skipped.append(
+                {"index": item.index, "timestamp": item.timestamp, "error": item.message}
+            )
             system.track(item)
         else:
             result = system.track(item)
@@ -135,8 +137,15 @@ def run_sequence(
         "realtime": realtime,
         "timings": summarize_timings(stats["timings_ms"]),
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "machine": {"processor": platform.processor() or platform.machine(), "python": platform.python_version()},
-        "outputs": {"trajectory": trajectory.name, "keyframes": keyframes.name, "config": config_path.name},
+        "machine": {
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(),
+        },
+        "outputs": {
+            "trajectory": trajectory.name,
+            "keyframes": keyframes.name,
+            "config": config_path.name,
+        },
     }
     report = folder / "report.json"
     write_json(report, summary)

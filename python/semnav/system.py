@@ -1,8 +1,8 @@
 """`semnav.System`: the SLAM core behind a small Python API.
 
-    source = semnav.open_source("data/sample")
-    system = semnav.System(source.camera)
-    for frame in source.frames(): system.track(frame)
+source = semnav.open_source("data/sample")
+system = semnav.System(source.camera)
+for frame in source.frames(): system.track(frame)
 """
 
 from __future__ import annotations

@@ -3,11 +3,11 @@
 from pathlib import Path
 
 import numpy as np
-
 import semnav
 from semnav.config import SystemConfig
 from semnav.eval import evaluate_trajectory
 from semnav.pipeline import run_sequence
+
 from tests.conftest import SAMPLE, shared
 
 

@@ -1,10 +1,9 @@
 import json
 from pathlib import Path
 
-from typer.testing import CliRunner
-
 from semnav import __version__
 from semnav.cli import app
+from typer.testing import CliRunner
 
 runner = CliRunner()
 
@@ -24,7 +23,9 @@ def test_run_on_missing_folder_fails_clearly(tmp_path: Path):
 def test_run_with_malformed_config_fails_clearly(tum_folder: Path, tmp_path: Path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text("orb:\n  num_features: -3\n")
-    result = runner.invoke(app, ["run", str(tum_folder), "--out", str(tmp_path / "o"), "--config", str(cfg)])
+    result = runner.invoke(
+        app, ["run", str(tum_folder), "--out", str(tmp_path / "o"), "--config", str(cfg)]
+    )
     assert result.exit_code == 2
     assert "orb.num_features" in result.output
 
@@ -49,7 +50,9 @@ def test_eval_command(tmp_path: Path):
     lines = "".join(f"{i}.0 {0.1 * i} 0 {0.05 * i * i} 0 0 0 1\n" for i in range(1, 8))
     (tmp_path / "gt.txt").write_text(lines)
     (tmp_path / "est.txt").write_text(lines)
-    result = runner.invoke(app, ["eval", str(tmp_path / "gt.txt"), str(tmp_path / "est.txt"), "--json"])
+    result = runner.invoke(
+        app, ["eval", str(tmp_path / "gt.txt"), str(tmp_path / "est.txt"), "--json"]
+    )
     assert result.exit_code == 0, result.output
     assert json.loads(result.output)["ate_rmse"] < 1e-9
 
@@ -65,7 +68,9 @@ def test_realtime_feeds_no_faster_than_timestamps(tum_folder: Path, tmp_path: Pa
     import time
 
     start = time.perf_counter()
-    result = runner.invoke(app, ["run", str(tum_folder), "--out", str(tmp_path / "o"), "--realtime"])
+    result = runner.invoke(
+        app, ["run", str(tum_folder), "--out", str(tmp_path / "o"), "--realtime"]
+    )
     assert result.exit_code == 0, result.output
     assert time.perf_counter() - start >= 4 / 30
     assert json.loads((tmp_path / "o" / "report.json").read_text())["realtime"] is True

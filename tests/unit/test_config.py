@@ -2,7 +2,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from semnav.config import (
     SystemConfig,
     camera_presets,
@@ -69,7 +68,9 @@ def test_missing_config_file(tmp_path: Path):
 
 def test_camera_needs_five_distortion_coefficients(tmp_path: Path):
     path = tmp_path / "cam.yaml"
-    path.write_text("width: 640\nheight: 480\nfx: 500\nfy: 500\ncx: 320\ncy: 240\ndistortion: [0.1]\n")
+    path.write_text(
+        "width: 640\nheight: 480\nfx: 500\nfy: 500\ncx: 320\ncy: 240\ndistortion: [0.1]\n"
+    )
     with pytest.raises(ConfigError, match="5 coefficients"):
         load_camera_config(path)
 

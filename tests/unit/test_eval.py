@@ -3,7 +3,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-
 from semnav.errors import SourceError
 from semnav.eval import evaluate_trajectory, plot_top_view
 

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-
 from semnav.errors import ConfigError, SourceError
 from semnav.segmentation.classes import UNCLASSIFIED, ClassTable, load_class_table
 from semnav.segmentation.metrics import ConfusionMatrix
@@ -62,9 +61,8 @@ def test_channels_are_configurable_and_checked():
 
 
 def test_export_form_is_the_same_function():
-    from torch import nn
-
     from semnav.segmentation.model import ENetS, LabelsAndConfidence, for_export
+    from torch import nn
 
     torch.manual_seed(0)
     model = ENetS(5, repeated_stages=1, channels=(8, 32, 64))
@@ -148,7 +146,8 @@ def test_ade20k_and_cityscapes_layouts(tmp_path: Path):
     (ade / "annotations" / "validation").mkdir(parents=True)
     Image.fromarray(np.zeros((8, 8, 3), np.uint8)).save(ade / "images" / "validation" / "a.jpg")
     Image.fromarray(np.array([[0, 1, 150, 151]] * 8, np.uint8)[:, :4].repeat(2, 1)).save(
-        ade / "annotations" / "validation" / "a.png")
+        ade / "annotations" / "validation" / "a.png"
+    )
     table = ClassTable(name="ade", classes=[f"c{i}" for i in range(150)])
     label = Ade20k(ade, "validation", table)[0].label
     assert list(label[0, ::2]) == [UNCLASSIFIED, 0, 149, UNCLASSIFIED]
@@ -156,8 +155,12 @@ def test_ade20k_and_cityscapes_layouts(tmp_path: Path):
     cs = tmp_path / "cityscapes"
     (cs / "leftImg8bit" / "val" / "ulm").mkdir(parents=True)
     (cs / "gtFine" / "val" / "ulm").mkdir(parents=True)
-    Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(cs / "leftImg8bit" / "val" / "ulm" / "ulm_1_leftImg8bit.png")
-    Image.fromarray(np.array([[7, 26, 0, 33]] * 4, np.uint8)).save(cs / "gtFine" / "val" / "ulm" / "ulm_1_gtFine_labelIds.png")
+    Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(
+        cs / "leftImg8bit" / "val" / "ulm" / "ulm_1_leftImg8bit.png"
+    )
+    Image.fromarray(np.array([[7, 26, 0, 33]] * 4, np.uint8)).save(
+        cs / "gtFine" / "val" / "ulm" / "ulm_1_gtFine_labelIds.png"
+    )
     table = ClassTable(name="cs", classes=[f"c{i}" for i in range(19)])
     assert list(Cityscapes(cs, "val", table)[0].label[0]) == [0, 13, UNCLASSIFIED, 18]
 
@@ -165,7 +168,6 @@ def test_ade20k_and_cityscapes_layouts(tmp_path: Path):
 def test_sun_rgbd_and_nyuv2_files(tmp_path: Path):
     import h5py
     from scipy.io import savemat
-
     from semnav.segmentation.datasets import NyuV2Labelled, SunRgbd
 
     scene = tmp_path / "sun" / "kv1" / "scene1"
@@ -173,7 +175,14 @@ def test_sun_rgbd_and_nyuv2_files(tmp_path: Path):
     Image.fromarray(np.zeros((4, 6, 3), np.uint8)).save(scene / "image" / "x.jpg")
     savemat(scene / "seg.mat", {"seglabel": np.array([[0, 1, 2, 3, 4, 5]] * 4)})
     table = ClassTable(name="t", classes=["a", "b", "c"])
-    assert list(SunRgbd(tmp_path / "sun", table)[0].label[0]) == [UNCLASSIFIED, 0, 1, 2, UNCLASSIFIED, UNCLASSIFIED]
+    assert list(SunRgbd(tmp_path / "sun", table)[0].label[0]) == [
+        UNCLASSIFIED,
+        0,
+        1,
+        2,
+        UNCLASSIFIED,
+        UNCLASSIFIED,
+    ]
 
     path = tmp_path / "nyu.mat"
     with h5py.File(path, "w") as f:  # MATLAB v7.3 stores arrays transposed
@@ -193,22 +202,39 @@ def test_train_resume_export_and_onnx_inference(tmp_path: Path):
     from semnav.segmentation.train import TrainConfig, train
 
     root = _camvid_fixture(tmp_path / "camvid")
-    config = TrainConfig(data=root, out=tmp_path / "run", epochs=1, batch_size=2, crop=(48, 64),
-                         repeated_stages=1, channels=(8, 32, 64), workers=0)
+    config = TrainConfig(
+        data=root,
+        out=tmp_path / "run",
+        epochs=1,
+        batch_size=2,
+        crop=(48, 64),
+        repeated_stages=1,
+        channels=(8, 32, 64),
+        workers=0,
+    )
     first = train(config)
     assert first["epoch"] == 0 and np.isfinite(first["loss"])
     config.epochs = 2
     second = train(config)  # resumes from last.pt: only epoch 1 runs
     assert second["epoch"] == 1
-    log = [json.loads(line) for line in (tmp_path / "run" / "train_log.jsonl").read_text().splitlines()]
+    log = [
+        json.loads(line) for line in (tmp_path / "run" / "train_log.jsonl").read_text().splitlines()
+    ]
     assert [r["epoch"] for r in log] == [0, 1]
 
     onnx_path = export_onnx(tmp_path / "run" / "last.pt", tmp_path / "m.onnx", height=48, width=64)
-    images = [np.asarray(Image.open(p).convert("RGB")) for p in sorted((root / "val" / "images").iterdir())]
+    images = [
+        np.asarray(Image.open(p).convert("RGB"))
+        for p in sorted((root / "val" / "images").iterdir())
+    ]
     assert agreement(tmp_path / "run" / "last.pt", onnx_path, images) >= 0.999
 
     segmenter = OnnxSegmenter(onnx_path, CAMVID, threads=1)
-    assert json.loads(segmenter.session.get_modelmeta().custom_metadata_map["semnav.channels"]) == [8, 32, 64]
+    assert json.loads(segmenter.session.get_modelmeta().custom_metadata_map["semnav.channels"]) == [
+        8,
+        32,
+        64,
+    ]
     frame = np.zeros((64, 96, 3), np.uint8)  # larger than the model: centre crop
     labels, confidence = segmenter.segment(frame)
     assert labels.shape == (64, 96) and labels.dtype == np.uint8

@@ -2,11 +2,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
+from semnav.errors import SourceError
 from semnav.sources import FrameError, RGBDFrame, SevenScenesSource, TumSource, open_source
 from semnav.sources.tum import associate
+
 from tests.conftest import CAMERA_YAML, make_tum_folder, write_png
-from semnav.errors import SourceError
 
 
 def test_tum_reads_associations_camera_and_groundtruth(tum_folder: Path):
@@ -143,10 +143,14 @@ def test_a_bad_frame_is_reported_and_the_rest_still_read(tum_folder: Path, kind:
 def test_seven_scenes_raw_folder(tmp_path: Path):
     root = tmp_path / "seq-01"
     root.mkdir()
-    (root / "camera.yaml").write_text(CAMERA_YAML.replace("depth_scale: 5000.0", "depth_scale: 1000.0\ninvalid_depth: [0, 65535]"))
+    (root / "camera.yaml").write_text(
+        CAMERA_YAML.replace("depth_scale: 5000.0", "depth_scale: 1000.0\ninvalid_depth: [0, 65535]")
+    )
     rng = np.random.default_rng(1)
     for i in range(3):
-        write_png(root / f"frame-{i:06d}.color.png", rng.integers(0, 255, (48, 64, 3), dtype=np.uint8))
+        write_png(
+            root / f"frame-{i:06d}.color.png", rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+        )
         depth = np.full((48, 64), 1500, np.uint16)  # 1.5 m in millimetres
         depth[5, 5] = 65535
         write_png(root / f"frame-{i:06d}.depth.png", depth)

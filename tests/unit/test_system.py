@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 import semnav
 from semnav.config import SystemConfig
 from semnav.errors import SourceError

@@ -11,7 +11,11 @@ def resize(image: np.ndarray, label: np.ndarray | None, width: int, height: int)
     from PIL import Image
 
     out_image = np.asarray(Image.fromarray(image).resize((width, height), Image.BILINEAR))
-    out_label = None if label is None else np.asarray(Image.fromarray(label).resize((width, height), Image.NEAREST))
+    out_label = (
+        None
+        if label is None
+        else np.asarray(Image.fromarray(label).resize((width, height), Image.NEAREST))
+    )
     return out_image, out_label
 
 

@@ -69,7 +69,9 @@ class PairedFolderDataset:
         image_path, label_path = self.pairs[index]
         image, label = read_image(image_path), read_label(label_path)
         if image.shape[:2] != label.shape:
-            raise SourceError(f"{label_path}: label is {label.shape[::-1]}, image is {image.shape[1::-1]}")
+            raise SourceError(
+                f"{label_path}: label is {label.shape[::-1]}, image is {image.shape[1::-1]}"
+            )
         return Sample(image_path.stem, image, self.raw_label(label))
 
 
@@ -80,8 +82,12 @@ class CamVid(PairedFolderDataset):
         folder = Path(root) / split
         if not (folder / "images").is_dir():
             raise SourceError(f"{folder}: no images/ folder (expected a CamVid split)")
-        images = sorted(p for p in (folder / "images").iterdir() if p.suffix.lower() in (".jpg", ".png"))
-        super().__init__([(p, folder / "labels" / f"{p.stem}.png") for p in images], classes, str(folder))
+        images = sorted(
+            p for p in (folder / "images").iterdir() if p.suffix.lower() in (".jpg", ".png")
+        )
+        super().__init__(
+            [(p, folder / "labels" / f"{p.stem}.png") for p in images], classes, str(folder)
+        )
 
 
 class Ade20k(PairedFolderDataset):
@@ -94,7 +100,11 @@ class Ade20k(PairedFolderDataset):
         if not images_dir.is_dir():
             raise SourceError(f"{images_dir}: not found (expected ADEChallengeData2016 layout)")
         images = sorted(images_dir.glob("*.jpg"))
-        super().__init__([(p, root / "annotations" / split / f"{p.stem}.png") for p in images], classes, str(root))
+        super().__init__(
+            [(p, root / "annotations" / split / f"{p.stem}.png") for p in images],
+            classes,
+            str(root),
+        )
 
     def raw_label(self, label: np.ndarray) -> np.ndarray:
         shifted = label.astype(np.int32) - 1  # 0 (other) -> -1 -> ignored
@@ -103,8 +113,27 @@ class Ade20k(PairedFolderDataset):
 
 
 # Cityscapes labelId -> trainId (the 19 evaluated classes); everything else is ignored.
-CITYSCAPES_TRAIN_IDS = {7: 0, 8: 1, 11: 2, 12: 3, 13: 4, 17: 5, 19: 6, 20: 7, 21: 8, 22: 9, 23: 10, 24: 11,
-                        25: 12, 26: 13, 27: 14, 28: 15, 31: 16, 32: 17, 33: 18}
+CITYSCAPES_TRAIN_IDS = {
+    7: 0,
+    8: 1,
+    11: 2,
+    12: 3,
+    13: 4,
+    17: 5,
+    19: 6,
+    20: 7,
+    21: 8,
+    22: 9,
+    23: 10,
+    24: 11,
+    25: 12,
+    26: 13,
+    27: 14,
+    28: 15,
+    31: 16,
+    32: 17,
+    33: 18,
+}
 
 
 class Cityscapes(PairedFolderDataset):
@@ -119,7 +148,9 @@ class Cityscapes(PairedFolderDataset):
         pairs = []
         for p in sorted(images_dir.glob("*/*_leftImg8bit.png")):
             stem = p.name[: -len("_leftImg8bit.png")]
-            pairs.append((p, root / "gtFine" / split / p.parent.name / f"{stem}_gtFine_labelIds.png"))
+            pairs.append(
+                (p, root / "gtFine" / split / p.parent.name / f"{stem}_gtFine_labelIds.png")
+            )
         super().__init__(pairs, classes, str(root))
         self.lookup = np.full(256, UNCLASSIFIED, dtype=np.uint8)
         for label_id, train_id in CITYSCAPES_TRAIN_IDS.items():
@@ -161,9 +192,13 @@ class SunRgbd:
         except (KeyError, ValueError, OSError) as error:
             raise SourceError(f"{scene / 'seg.mat'}: no readable 'seglabel' ({error})") from None
         if seg.shape != image.shape[:2]:
-            raise SourceError(f"{scene / 'seg.mat'}: seglabel is {seg.shape}, image is {image.shape[:2]}")
+            raise SourceError(
+                f"{scene / 'seg.mat'}: seglabel is {seg.shape}, image is {image.shape[:2]}"
+            )
         shifted = seg.astype(np.int32) - 1
-        label = np.where((shifted >= 0) & (shifted < self.classes.num_classes), shifted, UNCLASSIFIED).astype(np.uint8)
+        label = np.where(
+            (shifted >= 0) & (shifted < self.classes.num_classes), shifted, UNCLASSIFIED
+        ).astype(np.uint8)
         return Sample(scene.name, image, label)
 
 
@@ -171,7 +206,9 @@ class NyuV2Labelled:
     """`nyu_depth_v2_labeled.mat` (MATLAB v7.3 / HDF5): `images` (N, 3, W, H) and `labels`
     (N, W, H), 0 = unlabelled, k = class k; `indices` picks a split."""
 
-    def __init__(self, path: str | Path, classes: ClassTable, indices: list[int] | None = None) -> None:
+    def __init__(
+        self, path: str | Path, classes: ClassTable, indices: list[int] | None = None
+    ) -> None:
         import h5py
 
         self.path = Path(path)
@@ -186,7 +223,9 @@ class NyuV2Labelled:
                 raise SourceError(f"{self.path}: has no '{key}' dataset")
         count = self.file["images"].shape[0]
         if self.file["labels"].shape[0] != count:
-            raise SourceError(f"{self.path}: {count} images but {self.file['labels'].shape[0]} label maps")
+            raise SourceError(
+                f"{self.path}: {count} images but {self.file['labels'].shape[0]} label maps"
+            )
         self.indices = list(range(count)) if indices is None else indices
         self.classes = classes
 
@@ -195,9 +234,15 @@ class NyuV2Labelled:
 
     def __getitem__(self, index: int) -> Sample:
         i = self.indices[index]
-        image = np.ascontiguousarray(np.transpose(self.file["images"][i], (2, 1, 0))).astype(np.uint8)
-        raw = np.ascontiguousarray(np.transpose(self.file["labels"][i], (1, 0))).astype(np.int32) - 1
-        label = np.where((raw >= 0) & (raw < self.classes.num_classes), raw, UNCLASSIFIED).astype(np.uint8)
+        image = np.ascontiguousarray(np.transpose(self.file["images"][i], (2, 1, 0))).astype(
+            np.uint8
+        )
+        raw = (
+            np.ascontiguousarray(np.transpose(self.file["labels"][i], (1, 0))).astype(np.int32) - 1
+        )
+        label = np.where((raw >= 0) & (raw < self.classes.num_classes), raw, UNCLASSIFIED).astype(
+            np.uint8
+        )
         return Sample(f"nyu-{i:04d}", image, label)
 
 
@@ -206,6 +251,8 @@ def enet_class_weights(dataset, num_classes: int, c: float = 1.02) -> np.ndarray
     counts = np.zeros(num_classes, dtype=np.int64)
     for i in range(len(dataset)):
         label = dataset[i].label
-        counts += np.bincount(label[label < num_classes].ravel(), minlength=num_classes)[:num_classes]
+        counts += np.bincount(label[label < num_classes].ravel(), minlength=num_classes)[
+            :num_classes
+        ]
     p = counts / max(counts.sum(), 1)
     return (1.0 / np.log(c + p)).astype(np.float32)

@@ -55,7 +55,9 @@ class _Deployable:
         return Deployable().eval()
 
 
-def export_onnx(checkpoint: str | Path, out: str | Path, height: int = 472, width: int = 472) -> Path:
+def export_onnx(
+    checkpoint: str | Path, out: str | Path, height: int = 472, width: int = 472
+) -> Path:
     """Writes a static 1x3xHxW model with outputs `labels` (uint8) and `confidence`."""
     import onnx
     import torch

@@ -12,8 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from semnav.segmentation.classes import UNCLASSIFIED
-
 
 class ConfusionMatrix:
     """Counts (true class, predicted class); an extra last column holds pixels predicted as
@@ -25,7 +23,9 @@ class ConfusionMatrix:
 
     def update(self, truth: np.ndarray, prediction: np.ndarray) -> None:
         if truth.shape != prediction.shape:
-            raise ValueError(f"truth {truth.shape} and prediction {prediction.shape} differ in shape")
+            raise ValueError(
+                f"truth {truth.shape} and prediction {prediction.shape} differ in shape"
+            )
         n = self.num_classes
         valid = truth < n  # ignored and unclassified ground truth (255) drop out
         t = truth[valid].astype(np.int64)
@@ -79,7 +79,9 @@ def plot_confusion(metrics: SegmentationMetrics, class_names: list[str], out: st
     ax.set_xlabel("predicted")
     ax.set_ylabel("true")
     fig.colorbar(im, ax=ax)
-    ax.set_title(f"mIoU {metrics.mean_iou * 100:.1f}%, pixel accuracy {metrics.pixel_accuracy * 100:.1f}%")
+    ax.set_title(
+        f"mIoU {metrics.mean_iou * 100:.1f}%, pixel accuracy {metrics.pixel_accuracy * 100:.1f}%"
+    )
     out = Path(out)
     fig.savefig(out, bbox_inches="tight")
     plt.close(fig)

@@ -15,7 +15,16 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-STAGE_PATTERN = ("regular", "dilated2", "asymmetric5", "dilated4", "regular", "dilated8", "asymmetric5", "dilated16")
+STAGE_PATTERN = (
+    "regular",
+    "dilated2",
+    "asymmetric5",
+    "dilated4",
+    "regular",
+    "dilated8",
+    "asymmetric5",
+    "dilated16",
+)
 
 
 class InitialBlock(nn.Module):
@@ -45,7 +54,9 @@ def _main_conv(kind: str, channels: int) -> nn.Module:
     raise ValueError(f"unknown bottleneck kind '{kind}'")
 
 
-def _branch(reduce: nn.Module, main: nn.Module, inner: int, out_channels: int, dropout: float) -> nn.Sequential:
+def _branch(
+    reduce: nn.Module, main: nn.Module, inner: int, out_channels: int, dropout: float
+) -> nn.Sequential:
     """The bottleneck branch: reduce, BN, PReLU, main convolution, BN, PReLU, 1x1 expand, BN,
     spatial dropout (the same layer order, so the same parameter names, in every bottleneck)."""
     return nn.Sequential(
@@ -67,7 +78,13 @@ class Bottleneck(nn.Module):
     def __init__(self, channels: int, kind: str = "regular", dropout: float = 0.1) -> None:
         super().__init__()
         inner = channels // 4
-        self.branch = _branch(nn.Conv2d(channels, inner, 1, bias=False), _main_conv(kind, inner), inner, channels, dropout)
+        self.branch = _branch(
+            nn.Conv2d(channels, inner, 1, bias=False),
+            _main_conv(kind, inner),
+            inner,
+            channels,
+            dropout,
+        )
         self.act = nn.PReLU(channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -85,7 +102,9 @@ class DownsamplingBottleneck(nn.Module):
         self.branch = _branch(
             nn.Conv2d(in_channels, inner, 2, stride=2, bias=False),
             nn.Conv2d(inner, inner, 3, padding=1, bias=False),
-            inner, out_channels, dropout,
+            inner,
+            out_channels,
+            dropout,
         )
         self.act = nn.PReLU(out_channels)
 
@@ -99,12 +118,16 @@ class UpsamplingBottleneck(nn.Module):
     def __init__(self, in_channels: int, out_channels: int, dropout: float) -> None:
         super().__init__()
         inner = in_channels // 4
-        self.main = nn.Sequential(nn.Conv2d(in_channels, out_channels, 1, bias=False), nn.BatchNorm2d(out_channels))
+        self.main = nn.Sequential(
+            nn.Conv2d(in_channels, out_channels, 1, bias=False), nn.BatchNorm2d(out_channels)
+        )
         self.unpool = nn.MaxUnpool2d(2, stride=2)
         self.branch = _branch(
             nn.Conv2d(in_channels, inner, 1, bias=False),
             nn.ConvTranspose2d(inner, inner, 3, stride=2, padding=1, output_padding=1, bias=False),
-            inner, out_channels, dropout,
+            inner,
+            out_channels,
+            dropout,
         )
         self.act = nn.PReLU(out_channels)
 
@@ -122,7 +145,9 @@ def check_channels(channels: tuple[int, int, int]) -> tuple[int, int, int]:
     least 8 so the initial block convolves more channels than the 3 it pools."""
     c1, c2, c3 = (int(c) for c in channels)
     if c1 < 8 or any(c % 4 for c in (c1, c2, c3)) or not c1 <= c2 <= c3:
-        raise ValueError(f"channels {channels}: need multiples of 4, non-decreasing, the first at least 8")
+        raise ValueError(
+            f"channels {channels}: need multiples of 4, non-decreasing, the first at least 8"
+        )
     return c1, c2, c3
 
 
@@ -147,13 +172,19 @@ class ENetS(nn.Module):
         self.down2 = DownsamplingBottleneck(c2, c3, encoder_dropout)
         stages = [nn.Sequential(*[Bottleneck(c3, k, encoder_dropout) for k in STAGE_PATTERN])]
         for _ in range(repeated_stages):
-            stages.append(nn.Sequential(*[Bottleneck(c3, k, encoder_dropout) for k in STAGE_PATTERN]))
+            stages.append(
+                nn.Sequential(*[Bottleneck(c3, k, encoder_dropout) for k in STAGE_PATTERN])
+            )
         self.encoder = nn.Sequential(*stages)  # stages 2 (after down2) .. 2 + repeated_stages
         self.up6 = UpsamplingBottleneck(c3, c2, encoder_dropout)
-        self.stage6 = nn.Sequential(Bottleneck(c2, "regular", encoder_dropout), Bottleneck(c2, "regular", encoder_dropout))
+        self.stage6 = nn.Sequential(
+            Bottleneck(c2, "regular", encoder_dropout), Bottleneck(c2, "regular", encoder_dropout)
+        )
         self.up7 = UpsamplingBottleneck(c2, c1, encoder_dropout)
         self.stage7 = Bottleneck(c1, "regular", encoder_dropout)
-        self.classifier = nn.ConvTranspose2d(c1, num_classes, 3, stride=2, padding=1, output_padding=1)
+        self.classifier = nn.ConvTranspose2d(
+            c1, num_classes, 3, stride=2, padding=1, output_padding=1
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = self.initial(x)
@@ -232,7 +263,11 @@ def count_flops(model: nn.Module, height: int, width: int) -> int:
             k = module.kernel_size[0] * module.kernel_size[1]
             total += 2 * out.numel() * k * module.in_channels // module.groups
 
-    handles = [m.register_forward_hook(hook) for m in model.modules() if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d))]
+    handles = [
+        m.register_forward_hook(hook)
+        for m in model.modules()
+        if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d))
+    ]
     was_training = model.training
     model.eval()
     with torch.no_grad():

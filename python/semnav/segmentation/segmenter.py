@@ -38,21 +38,31 @@ class OnnxSegmenter:
         # Tiny activations decaying towards zero otherwise run through the slow denormal path.
         options.add_session_config_entry("session.set_denormal_as_zero", "1")
         if providers is None:  # GPU providers first when this build has them
-            preferred = ["TensorrtExecutionProvider", "CUDAExecutionProvider", "CPUExecutionProvider"]
+            preferred = [
+                "TensorrtExecutionProvider",
+                "CUDAExecutionProvider",
+                "CPUExecutionProvider",
+            ]
             providers = [p for p in preferred if p in ort.get_available_providers()]
         try:
             self.session = ort.InferenceSession(str(path), options, providers=providers)
         except Exception as error:  # onnxruntime raises its own exception types
             raise SourceError(f"{path}: not a loadable ONNX model ({error})") from None
         inputs = self.session.get_inputs()
-        if len(inputs) != 1 or len(inputs[0].shape) != 4 or not all(isinstance(d, int) for d in inputs[0].shape):
+        if (
+            len(inputs) != 1
+            or len(inputs[0].shape) != 4
+            or not all(isinstance(d, int) for d in inputs[0].shape)
+        ):
             raise SourceError(f"{path}: expected one static 1x3xHxW input")
         _, channels, self.height, self.width = inputs[0].shape
         if channels != 3:
             raise SourceError(f"{path}: model input has {channels} channels, expected 3")
         outputs = [o.name for o in self.session.get_outputs()]
         if outputs[:2] != ["labels", "confidence"]:
-            raise SourceError(f"{path}: expected outputs 'labels' and 'confidence', found {outputs}")
+            raise SourceError(
+                f"{path}: expected outputs 'labels' and 'confidence', found {outputs}"
+            )
         meta = self.session.get_modelmeta().custom_metadata_map
         if METADATA_CLASSES not in meta:
             raise SourceError(f"{path}: no '{METADATA_CLASSES}' metadata (not exported by semnav)")
@@ -70,20 +80,29 @@ class OnnxSegmenter:
 
     def _run(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = (rgb.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
-        labels, confidence = self.session.run(["labels", "confidence"], {self.session.get_inputs()[0].name: x})
+        labels, confidence = self.session.run(
+            ["labels", "confidence"], {self.session.get_inputs()[0].name: x}
+        )
         return labels[0].astype(np.uint8), confidence[0].astype(np.float32)
 
     def segment(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Labels (uint8) and confidence (float32) at the frame's size: the centred network-
         sized crop is segmented, the rest is UNCLASSIFIED."""
-        if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        if (
+            not isinstance(rgb, np.ndarray)
+            or rgb.dtype != np.uint8
+            or rgb.ndim != 3
+            or rgb.shape[2] != 3
+        ):
             raise SourceError(
                 f"segmenter: expected an RGB uint8 (H, W, 3) image, got "
                 f"{getattr(rgb, 'dtype', type(rgb))} {getattr(rgb, 'shape', '')}"
             )
         h, w = rgb.shape[:2]
         if h < self.height or w < self.width:
-            raise SourceError(f"segmenter: image {w}x{h} is smaller than the model input {self.width}x{self.height}")
+            raise SourceError(
+                f"segmenter: image {w}x{h} is smaller than the model input {self.width}x{self.height}"
+            )
         y0, x0 = (h - self.height) // 2, (w - self.width) // 2
         crop = np.ascontiguousarray(rgb[y0 : y0 + self.height, x0 : x0 + self.width])
         crop_labels, crop_confidence = self._run(crop)

@@ -53,7 +53,9 @@ def _dist():
 
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world > 1 and not dist.is_initialized():
-        dist.init_process_group("nccl" if os.environ.get("SEMNAV_DDP_BACKEND", "") != "gloo" else "gloo")
+        dist.init_process_group(
+            "nccl" if os.environ.get("SEMNAV_DDP_BACKEND", "") != "gloo" else "gloo"
+        )
     rank = dist.get_rank() if world > 1 else 0
     return world, rank
 
@@ -65,7 +67,11 @@ class _TorchSet:
 
     def __len__(self) -> int:
         n = len(self.dataset)
-        return min(n, self.config.max_train_images) if self.train and self.config.max_train_images else n
+        return (
+            min(n, self.config.max_train_images)
+            if self.train and self.config.max_train_images
+            else n
+        )
 
     def __getitem__(self, index: int):
         import torch
@@ -73,7 +79,9 @@ class _TorchSet:
         sample = self.dataset[index]
         if self.train:
             rng = np.random.default_rng((self.config.seed, self.epoch, index))
-            image, label = augment(sample.image, sample.label, tuple(self.config.crop), rng, self.config.base_scale)
+            image, label = augment(
+                sample.image, sample.label, tuple(self.config.crop), rng, self.config.base_scale
+            )
         else:
             h, w = sample.label.shape
             th = max(8, round(h * self.config.base_scale / 8) * 8)
@@ -100,7 +108,9 @@ def evaluate(model, loader, num_classes: int, device) -> tuple[float, float]:
     return m.mean_iou, m.pixel_accuracy
 
 
-def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], None] | None = None) -> dict:
+def train(
+    config: TrainConfig, resume: bool = True, progress: Callable[[dict], None] | None = None
+) -> dict:
     """Trains (or continues) and returns the last epoch's record."""
     import torch
     from torch import nn
@@ -110,7 +120,9 @@ def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], N
     world, rank = _dist()
     torch.manual_seed(config.seed)
     if config.device == "auto":
-        device = torch.device(f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu")
+        device = torch.device(
+            f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu"
+        )
     else:
         device = torch.device(config.device)
     classes = load_class_table(config.class_table)
@@ -127,7 +139,9 @@ def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], N
             weights_path.write_text(json.dumps(weights.tolist()))
 
     model = ENetS(classes.num_classes, config.repeated_stages, channels=config.channels).to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+    optimizer = torch.optim.Adam(
+        model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
+    )
     start_epoch, best = 0, -1.0
     last = out / "last.pt"
     if resume and last.is_file():
@@ -138,14 +152,28 @@ def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], N
     net = nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
     train_torch = _TorchSet(train_set, config, True)
-    sampler = torch.utils.data.DistributedSampler(train_torch, shuffle=True, seed=config.seed) if world > 1 else None
+    sampler = (
+        torch.utils.data.DistributedSampler(train_torch, shuffle=True, seed=config.seed)
+        if world > 1
+        else None
+    )
     generator = torch.Generator().manual_seed(config.seed)
     loader = torch.utils.data.DataLoader(
-        train_torch, batch_size=config.batch_size, shuffle=sampler is None, sampler=sampler,
-        num_workers=config.workers, drop_last=True, generator=generator, persistent_workers=False,
+        train_torch,
+        batch_size=config.batch_size,
+        shuffle=sampler is None,
+        sampler=sampler,
+        num_workers=config.workers,
+        drop_last=True,
+        generator=generator,
+        persistent_workers=False,
     )
-    val_loader = torch.utils.data.DataLoader(_TorchSet(val_set, config, False), batch_size=1, num_workers=config.workers)
-    criterion = nn.CrossEntropyLoss(weight=torch.from_numpy(weights).to(device), ignore_index=UNCLASSIFIED)
+    val_loader = torch.utils.data.DataLoader(
+        _TorchSet(val_set, config, False), batch_size=1, num_workers=config.workers
+    )
+    criterion = nn.CrossEntropyLoss(
+        weight=torch.from_numpy(weights).to(device), ignore_index=UNCLASSIFIED
+    )
     iterations = config.epochs * max(1, len(loader))
     record: dict = {}
     for epoch in range(start_epoch, config.epochs):
@@ -162,15 +190,25 @@ def train(config: TrainConfig, resume: bool = True, progress: Callable[[dict], N
             loss.backward()
             optimizer.step()
             losses.append(float(loss.detach()))
-        record = {"epoch": epoch, "loss": float(np.mean(losses)) if losses else float("nan"),
-                  "lr": optimizer.param_groups[0]["lr"], "seconds": time.perf_counter() - start}
+        record = {
+            "epoch": epoch,
+            "loss": float(np.mean(losses)) if losses else float("nan"),
+            "lr": optimizer.param_groups[0]["lr"],
+            "seconds": time.perf_counter() - start,
+        }
         if rank == 0:
             miou, accuracy = evaluate(model, val_loader, classes.num_classes, device)
             record.update(val_miou=miou, val_pixel_accuracy=accuracy)
             checkpoint = {
-                "model": model.state_dict(), "optimizer": optimizer.state_dict(), "epoch": epoch,
-                "best_miou": max(best, miou), "classes": classes.classes, "class_table": classes.name,
-                "repeated_stages": config.repeated_stages, "channels": list(config.channels), "config": json.loads(config.model_dump_json()),
+                "model": model.state_dict(),
+                "optimizer": optimizer.state_dict(),
+                "epoch": epoch,
+                "best_miou": max(best, miou),
+                "classes": classes.classes,
+                "class_table": classes.name,
+                "repeated_stages": config.repeated_stages,
+                "channels": list(config.channels),
+                "config": json.loads(config.model_dump_json()),
             }
             tmp = out / "last.pt.tmp"
             torch.save(checkpoint, tmp)

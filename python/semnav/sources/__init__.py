@@ -5,4 +5,4 @@ from semnav.sources.open import open_source
 from semnav.sources.sevenscenes import SevenScenesSource
 from semnav.sources.tum import TumSource
 
-__all__ = ["FrameError", "RGBDFrame", "Source", "SevenScenesSource", "TumSource", "open_source"]
+__all__ = ["FrameError", "RGBDFrame", "SevenScenesSource", "Source", "TumSource", "open_source"]

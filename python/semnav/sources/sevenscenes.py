@@ -29,7 +29,9 @@ class SevenScenesSource(Source):
             if match:
                 indices.append(int(match.group(1)))
         if not indices:
-            raise SourceError(f"{self.root}: no frame-XXXXXX.color.png files; not a 7-Scenes folder")
+            raise SourceError(
+                f"{self.root}: no frame-XXXXXX.color.png files; not a 7-Scenes folder"
+            )
         indices.sort()
         for index in indices:
             depth = self.root / f"frame-{index:06d}.depth.png"
@@ -72,6 +74,8 @@ class SevenScenesSource(Source):
         for stamp, T in poses:
             q = Rotation.from_matrix(T[:3, :3]).as_quat()
             t = T[:3, 3]
-            lines.append(f"{stamp:.6f} {t[0]:.7f} {t[1]:.7f} {t[2]:.7f} " + " ".join(f"{v:.7f}" for v in q))
+            lines.append(
+                f"{stamp:.6f} {t[0]:.7f} {t[1]:.7f} {t[2]:.7f} " + " ".join(f"{v:.7f}" for v in q)
+            )
         path.write_text("\n".join(lines) + "\n")
         return path
