@@ -1,7 +1,10 @@
 """Segmentation inference benchmark: ONNX Runtime on the CPU, 472x472 centre crops of 640x480
-frames, for the shipped model(s); writes benchmarks/results/seg.md.
+frames, for the shipped model and any others given; writes benchmarks/results/seg.md.
 
-    .venv/bin/python benchmarks/seg.py [--model models/enets_camvid.onnx] [--threads 2]
+    .venv/bin/python benchmarks/seg.py [--model models/enets_camvid.onnx ...] [--threads 2]
+
+Several models are timed interleaved (one frame each in turn) so that the shared machine's
+speed changes hit them alike and their ratios are comparable.
 """
 
 from __future__ import annotations
@@ -22,35 +25,48 @@ def main() -> None:
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", type=Path, default=ROOT / "models" / "enets_camvid.onnx")
+    parser.add_argument("--model", type=Path, action="append")
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--runs", type=int, default=30)
+    parser.add_argument("--runs", type=int, default=60)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "seg.md")
     args = parser.parse_args()
-    segmenter = OnnxSegmenter(args.model, threads=args.threads)
+    models = args.model or [ROOT / "models" / "enets_camvid.onnx"]
+    segmenters = [OnnxSegmenter(m, threads=args.threads) for m in models]
     frame = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
-    for _ in range(3):
-        segmenter.segment(frame)
-    times = []
-    for _ in range(args.runs):
-        start = time.perf_counter()
-        segmenter.segment(frame)
-        times.append((time.perf_counter() - start) * 1000)
-    t = np.array(times)
-    w, h = segmenter.input_size
+    times: list[list[float]] = [[] for _ in models]
+    for run in range(args.runs + 3):
+        for k, segmenter in enumerate(segmenters):
+            start = time.perf_counter()
+            segmenter.segment(frame)
+            if run >= 3:  # the first calls allocate and plan
+                times[k].append((time.perf_counter() - start) * 1000)
     lines = [
         "# Segmentation inference benchmark",
         "",
         f"{datetime.date.today().isoformat()}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores, ONNX Runtime CPU provider with {args.threads} threads; "
-        f"model `{args.model.name}` ({args.model.stat().st_size / 1e6:.1f} MB) at {w}x{h}, the centre "
-        "crop of a 640x480 frame (cropping and the unclassified border included).",
+        f"{args.runs} frames per model, models interleaved; time per 640x480 frame including the "
+        "centre crop and the unclassified border.",
         "",
-        "| model | input | median ms | p95 ms | images/s |",
-        "|---|---|---|---|---|",
-        f"| {args.model.name} | {w}x{h} | {np.median(t):.1f} | {np.percentile(t, 95):.1f} | {1000 / np.median(t):.1f} |",
+        "| model | input | parameters | GFLOPs | size MB | median ms | p95 ms | images/s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for model, segmenter, t in zip(models, segmenters, times, strict=True):
+        meta = segmenter.session.get_modelmeta().custom_metadata_map
+        w, h = segmenter.input_size
+        params = meta.get("semnav.parameters", "?")
+        lines.append(
+            f"| {model.name} | {w}x{h} | {params} | {meta.get('semnav.gflops', '?')} | "
+            f"{model.stat().st_size / 1e6:.1f} | {np.median(t):.1f} | {np.percentile(t, 95):.1f} | "
+            f"{1000 / np.median(t):.1f} |"
+        )
+    lines += [
         "",
-        "Command: `.venv/bin/python benchmarks/seg.py`",
+        "Command: `.venv/bin/python benchmarks/seg.py "
+        + " ".join(
+            f"--model {m.relative_to(ROOT) if m.is_relative_to(ROOT) else m}" for m in models
+        )
+        + "`",
         "",
     ]
     args.out.write_text("\n".join(lines))

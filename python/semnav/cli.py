@@ -165,8 +165,14 @@ def eval_command(
 
 @app.command("train-seg")
 def train_seg(
-    data: Annotated[Path, typer.Option(help="CamVid folder (train/ and val/).")],
+    data: Annotated[Path, typer.Option(help="Data set folder (or NYUv2 .mat file).")],
     out: Annotated[Path, typer.Option(help="Run folder: checkpoints, class weights, log.")],
+    dataset: Annotated[
+        str, typer.Option(help="Layout: camvid, ade20k, cityscapes, sunrgbd or nyuv2.")
+    ] = "camvid",
+    class_table: Annotated[
+        str, typer.Option(help="Class table name (configs/labels) or YAML file.")
+    ] = "camvid",
     epochs: Annotated[int, typer.Option(min=1)] = 300,
     batch_size: Annotated[int, typer.Option(min=1)] = 8,
     learning_rate: float = 5e-4,
@@ -194,6 +200,8 @@ def train_seg(
         config = TrainConfig(
             data=data,
             out=out,
+            dataset=dataset,
+            class_table=class_table,
             epochs=epochs,
             batch_size=batch_size,
             learning_rate=learning_rate,

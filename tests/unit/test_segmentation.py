@@ -256,6 +256,58 @@ def test_train_resume_export_and_onnx_inference(tmp_path: Path):
         OnnxSegmenter(tmp_path / "absent.onnx")
 
 
+def test_every_layout_gives_training_and_validation_sets(tmp_path: Path):
+    from scipy.io import savemat
+
+    from semnav.segmentation.datasets import train_and_val
+    from semnav.segmentation.train import TrainConfig, train
+
+    city = tmp_path / "cityscapes"
+    for split in ("train", "val"):
+        for k in range(2):
+            (city / "leftImg8bit" / split / "bonn").mkdir(parents=True, exist_ok=True)
+            (city / "gtFine" / split / "bonn").mkdir(parents=True, exist_ok=True)
+            stem = f"bonn_{k:06d}_000019"
+            image = np.random.default_rng(k).integers(0, 255, (48, 64, 3), dtype=np.uint8)
+            Image.fromarray(image).save(
+                city / "leftImg8bit" / split / "bonn" / f"{stem}_leftImg8bit.png"
+            )
+            label = np.full((48, 64), 7, np.uint8)  # road
+            label[:, 32:] = 26  # car
+            Image.fromarray(label).save(
+                city / "gtFine" / split / "bonn" / f"{stem}_gtFine_labelIds.png"
+            )
+    train_set, val_set = train_and_val("cityscapes", city, load_class_table("cityscapes"))
+    assert len(train_set) == len(val_set) == 2
+    assert set(np.unique(val_set[0].label)) == {0, 13}
+
+    sun = tmp_path / "sunrgbd"
+    for k in range(12):
+        (sun / f"scene{k:02d}" / "image").mkdir(parents=True)
+        Image.fromarray(np.zeros((6, 8, 3), np.uint8)).save(
+            sun / f"scene{k:02d}" / "image" / "a.jpg"
+        )
+        savemat(sun / f"scene{k:02d}" / "seg.mat", {"seglabel": np.full((6, 8), 2, np.uint16)})
+    train_set, val_set = train_and_val("sunrgbd", sun, CAMVID)
+    assert (len(train_set), len(val_set)) == (11, 1) and val_set[0].name == "scene09"
+    with pytest.raises(ValueError, match="unknown data set"):
+        train_and_val("voc", sun, CAMVID)
+
+    config = TrainConfig(
+        data=city,
+        out=tmp_path / "run",
+        dataset="cityscapes",
+        epochs=1,
+        batch_size=2,
+        crop=(48, 64),
+        repeated_stages=0,
+        channels=(8, 16, 32),
+        workers=0,
+    )
+    record = train(config)
+    assert record["epoch"] == 0 and 0.0 <= record["val_miou"] <= 1.0
+
+
 def test_class_table_errors(tmp_path: Path):
     with pytest.raises(ConfigError, match="not found"):
         load_class_table("no-such-table")

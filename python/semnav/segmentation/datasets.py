@@ -157,7 +157,9 @@ class Cityscapes(PairedFolderDataset):
             self.lookup[label_id] = train_id
 
     def raw_label(self, label: np.ndarray) -> np.ndarray:
-        return self.lookup[label]
+        train_ids = self.lookup[label]
+        train_ids[train_ids >= self.classes.num_classes] = UNCLASSIFIED  # a smaller class table
+        return train_ids
 
 
 class SunRgbd:
@@ -244,6 +246,47 @@ class NyuV2Labelled:
             np.uint8
         )
         return Sample(f"nyu-{i:04d}", image, label)
+
+
+class Subset:
+    """The samples of `dataset` at `indices`."""
+
+    def __init__(self, dataset, indices: list[int]) -> None:
+        if not indices:
+            raise SourceError("data set split is empty")
+        self.dataset, self.indices = dataset, indices
+        self.classes = dataset.classes
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def __getitem__(self, index: int) -> Sample:
+        return self.dataset[self.indices[index]]
+
+
+DATASETS = ("camvid", "ade20k", "cityscapes", "sunrgbd", "nyuv2")
+HOLD_OUT_EVERY = 10  # SUN RGB-D and NYUv2 ship no split here: every 10th sample validates
+
+
+def train_and_val(kind: str, root: str | Path, classes: ClassTable):
+    """(training, validation) sets of a data set layout: the published splits where the layout
+    has them (CamVid train/val, ADE20K training/validation, Cityscapes train/val), otherwise a
+    fixed hold-out of every HOLD_OUT_EVERY-th sample."""
+    if kind == "camvid":
+        return CamVid(root, "train", classes), CamVid(root, "val", classes)
+    if kind == "ade20k":
+        return Ade20k(root, "training", classes), Ade20k(root, "validation", classes)
+    if kind == "cityscapes":
+        return Cityscapes(root, "train", classes), Cityscapes(root, "val", classes)
+    if kind in ("sunrgbd", "nyuv2"):
+        full = SunRgbd(root, classes) if kind == "sunrgbd" else NyuV2Labelled(root, classes)
+        if len(full) < 2:
+            raise SourceError(f"{root}: {len(full)} sample(s), need two to hold one out")
+        every = min(HOLD_OUT_EVERY, len(full))
+        val = [i for i in range(len(full)) if i % every == every - 1]
+        train = [i for i in range(len(full)) if i % every != every - 1]
+        return Subset(full, train), Subset(full, val)
+    raise ValueError(f"unknown data set '{kind}' (one of {', '.join(DATASETS)})")
 
 
 def enet_class_weights(dataset, num_classes: int, c: float = 1.02) -> np.ndarray:

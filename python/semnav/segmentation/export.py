@@ -62,6 +62,8 @@ def export_onnx(
     import onnx
     import torch
 
+    from semnav.segmentation.model import count_flops, count_parameters
+
     if height % 8 or width % 8:
         raise ValueError(f"input {width}x{height}: height and width must be multiples of 8")
     model, ckpt = load_checkpoint(checkpoint)
@@ -85,6 +87,8 @@ def export_onnx(
         "semnav.repeated_stages": str(ckpt["repeated_stages"]),
         "semnav.channels": json.dumps(list(ckpt.get("channels", [16, 64, 128]))),
         "semnav.validation_miou": f"{ckpt.get('best_miou', float('nan')):.4f}",
+        "semnav.parameters": str(count_parameters(model)),
+        "semnav.gflops": f"{count_flops(model, height, width) / 1e9:.2f}",
     }.items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = key, value

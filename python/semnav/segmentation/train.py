@@ -14,6 +14,7 @@ import json
 import os
 import time
 from collections.abc import Callable
+from typing import Literal
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from semnav.segmentation.augment import augment, resize
 from semnav.segmentation.classes import UNCLASSIFIED, load_class_table
-from semnav.segmentation.datasets import CamVid, enet_class_weights
+from semnav.segmentation.datasets import enet_class_weights, train_and_val
 from semnav.segmentation.metrics import ConfusionMatrix
 
 IMAGE_MEAN = (0.485, 0.456, 0.406)
@@ -33,6 +34,7 @@ class TrainConfig(BaseModel):
 
     data: Path
     out: Path
+    dataset: Literal["camvid", "ade20k", "cityscapes", "sunrgbd", "nyuv2"] = "camvid"
     class_table: str = "camvid"
     epochs: int = Field(default=300, ge=1)
     batch_size: int = Field(default=8, ge=1)
@@ -126,8 +128,7 @@ def train(
     else:
         device = torch.device(config.device)
     classes = load_class_table(config.class_table)
-    train_set = CamVid(config.data, "train", classes)
-    val_set = CamVid(config.data, "val", classes)
+    train_set, val_set = train_and_val(config.dataset, config.data, classes)
     out = config.out
     out.mkdir(parents=True, exist_ok=True)
     weights_path = out / "class_weights.json"
