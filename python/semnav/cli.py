@@ -264,33 +264,41 @@ def export_seg(
 @app.command("eval-seg")
 def eval_seg(
     model: Annotated[Path, typer.Argument(help="ONNX model.")],
-    data: Annotated[Path, typer.Option(help="CamVid folder.")],
-    split: str = "val",
+    data: Annotated[Path, typer.Option(help="Data set folder (or NYUv2 .mat file).")],
+    dataset: Annotated[
+        str, typer.Option(help="Layout: camvid, ade20k, cityscapes, sunrgbd or nyuv2.")
+    ] = "camvid",
+    class_table: Annotated[
+        str, typer.Option(help="Class table name (configs/labels) or YAML file.")
+    ] = "camvid",
+    split: Annotated[str, typer.Option(help="val or train.")] = "val",
     out: Annotated[
         Path | None, typer.Option(help="Folder for metrics.json, table and confusion PNG.")
     ] = None,
     threads: int = 2,
 ) -> None:
-    """mIoU, pixel accuracy and per-class IoU of an ONNX model on a CamVid split."""
+    """mIoU, pixel accuracy and per-class IoU of an ONNX model on a data set split."""
     from semnav.segmentation.classes import load_class_table
-    from semnav.segmentation.datasets import CamVid
+    from semnav.segmentation.datasets import train_and_val
     from semnav.segmentation.metrics import ConfusionMatrix, plot_confusion
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     try:
-        classes = load_class_table("camvid")
-        dataset = CamVid(data, split, classes)
+        if split not in ("train", "val"):
+            raise ValueError(f"--split '{split}': expected val or train")
+        classes = load_class_table(class_table)
+        samples = train_and_val(dataset, data, classes)[split == "val"]
         segmenter = OnnxSegmenter(model, classes, threads=threads)
         confusion = ConfusionMatrix(classes.num_classes)
-        for i in range(len(dataset)):
-            sample = dataset[i]
+        for i in range(len(samples)):
+            sample = samples[i]
             confusion.update(sample.label, segmenter.segment_resized(sample.image))
         m = confusion.metrics()
     except (SemnavError, ValueError, OSError) as error:
         _fail(error)
         return
     typer.echo(
-        f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(dataset)} images)"
+        f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(samples)} images)"
     )
     typer.echo(m.table(classes.classes))
     if out is not None:

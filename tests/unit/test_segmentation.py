@@ -308,6 +308,50 @@ def test_every_layout_gives_training_and_validation_sets(tmp_path: Path):
     assert record["epoch"] == 0 and 0.0 <= record["val_miou"] <= 1.0
 
 
+def test_segmentation_commands_end_to_end(tmp_path: Path):
+    from typer.testing import CliRunner
+
+    from semnav.cli import app
+
+    runner = CliRunner()
+    root = _camvid_fixture(tmp_path / "camvid")
+    common = ["--data", str(root), "--out", str(tmp_path / "run"), "--epochs", "1"]
+    small = ["--batch-size", "2", "--crop-height", "48", "--crop-width", "64", "--workers", "0"]
+    bad = runner.invoke(app, ["train-seg", *common, *small, "--channels", "8,32"])
+    assert bad.exit_code == 2 and "three comma-separated integers" in bad.output
+    bad = runner.invoke(app, ["train-seg", *common, *small, "--channels", "6,32,64"])
+    assert bad.exit_code == 2 and "channels" in bad.output
+    trained = runner.invoke(
+        app, ["train-seg", *common, *small, "--channels", "8,16,32", "--repeated-stages", "0"]
+    )
+    assert trained.exit_code == 0, trained.output
+    onnx_path = tmp_path / "m.onnx"
+    exported = runner.invoke(
+        app,
+        [
+            "export-seg",
+            str(tmp_path / "run" / "last.pt"),
+            str(onnx_path),
+            "--height",
+            "48",
+            "--width",
+            "64",
+            "--check-data",
+            str(root),
+        ],
+    )
+    assert exported.exit_code == 0, exported.output
+    assert "agree on 100" in exported.output or "agree on 99.9" in exported.output
+    evaluated = runner.invoke(
+        app, ["eval-seg", str(onnx_path), "--data", str(root), "--out", str(tmp_path / "eval")]
+    )
+    assert evaluated.exit_code == 0, evaluated.output
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert 0.0 <= metrics["mean_iou"] <= 1.0
+    bad = runner.invoke(app, ["eval-seg", str(onnx_path), "--data", str(root), "--split", "test"])
+    assert bad.exit_code == 2 and "expected val or train" in bad.output
+
+
 def test_class_table_errors(tmp_path: Path):
     with pytest.raises(ConfigError, match="not found"):
         load_class_table("no-such-table")
