@@ -163,16 +163,22 @@ def eval_command(
     )
 
 
+# Options shared by the segmentation commands.
+DataOption = Annotated[Path, typer.Option(help="Data set folder (or NYUv2 .mat file).")]
+DatasetOption = Annotated[
+    str, typer.Option(help="Layout: camvid, ade20k, cityscapes, sunrgbd or nyuv2.")
+]
+ClassTableOption = Annotated[
+    str, typer.Option(help="Class table name (configs/labels) or YAML file.")
+]
+
+
 @app.command("train-seg")
 def train_seg(
-    data: Annotated[Path, typer.Option(help="Data set folder (or NYUv2 .mat file).")],
+    data: DataOption,
     out: Annotated[Path, typer.Option(help="Run folder: checkpoints, class weights, log.")],
-    dataset: Annotated[
-        str, typer.Option(help="Layout: camvid, ade20k, cityscapes, sunrgbd or nyuv2.")
-    ] = "camvid",
-    class_table: Annotated[
-        str, typer.Option(help="Class table name (configs/labels) or YAML file.")
-    ] = "camvid",
+    dataset: DatasetOption = "camvid",
+    class_table: ClassTableOption = "camvid",
     epochs: Annotated[int, typer.Option(min=1)] = 300,
     batch_size: Annotated[int, typer.Option(min=1)] = 8,
     learning_rate: float = 5e-4,
@@ -264,13 +270,9 @@ def export_seg(
 @app.command("eval-seg")
 def eval_seg(
     model: Annotated[Path, typer.Argument(help="ONNX model.")],
-    data: Annotated[Path, typer.Option(help="Data set folder (or NYUv2 .mat file).")],
-    dataset: Annotated[
-        str, typer.Option(help="Layout: camvid, ade20k, cityscapes, sunrgbd or nyuv2.")
-    ] = "camvid",
-    class_table: Annotated[
-        str, typer.Option(help="Class table name (configs/labels) or YAML file.")
-    ] = "camvid",
+    data: DataOption,
+    dataset: DatasetOption = "camvid",
+    class_table: ClassTableOption = "camvid",
     split: Annotated[str, typer.Option(help="val or train.")] = "val",
     out: Annotated[
         Path | None, typer.Option(help="Folder for metrics.json, table and confusion PNG.")
