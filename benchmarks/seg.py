@@ -3,8 +3,10 @@ frames, for the shipped model and any others given; writes benchmarks/results/se
 
     .venv/bin/python benchmarks/seg.py [--model models/enets_camvid.onnx ...] [--threads 2]
 
-Several models are timed interleaved (one frame each in turn) so that the shared machine's
-speed changes hit them alike and their ratios are comparable.
+Several models are timed in alternating blocks (five rounds, each model a block of frames in
+turn) so that the shared machine's speed changes hit them alike and their ratios are
+comparable; blocks, not single frames, because ONNX Runtime's worker threads keep spinning for
+a while after a run and would slow whichever session runs next.
 """
 
 from __future__ import annotations
@@ -34,22 +36,24 @@ def main() -> None:
     segmenters = [OnnxSegmenter(m, threads=args.threads) for m in models]
     frame = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
     times: list[list[float]] = [[] for _ in models]
-    for run in range(args.runs + 3):
+    rounds, per_round = 5, max(2, args.runs // 5)
+    for _ in range(rounds):
         for k, segmenter in enumerate(segmenters):
-            start = time.perf_counter()
-            segmenter.segment(frame)
-            if run >= 3:  # the first calls allocate and plan
+            segmenter.segment(frame)  # first call of a block: the other sessions' threads settle
+            for _ in range(per_round):
+                start = time.perf_counter()
+                segmenter.segment(frame)
                 times[k].append((time.perf_counter() - start) * 1000)
     lines = [
         "# Segmentation inference benchmark",
         "",
         f"{datetime.date.today().isoformat()}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores, ONNX Runtime CPU provider with {args.threads} threads; "
-        f"{args.runs} frames per model, models interleaved; time per 640x480 frame including the "
+        f"{args.runs} frames per model in alternating blocks; time per 640x480 frame including the "
         "centre crop and the unclassified border.",
         "",
-        "| model | input | parameters | GFLOPs | size MB | median ms | p95 ms | images/s |",
-        "|---|---|---|---|---|---|---|---|",
+        "| model | input | parameters | GFLOPs | size MB | median ms | p95 ms | min ms | images/s |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for model, segmenter, t in zip(models, segmenters, times, strict=True):
         meta = segmenter.session.get_modelmeta().custom_metadata_map
@@ -57,7 +61,7 @@ def main() -> None:
         params = meta.get("semnav.parameters", "?")
         lines.append(
             f"| {model.name} | {w}x{h} | {params} | {meta.get('semnav.gflops', '?')} | "
-            f"{model.stat().st_size / 1e6:.1f} | {np.median(t):.1f} | {np.percentile(t, 95):.1f} | "
+            f"{model.stat().st_size / 1e6:.1f} | {np.median(t):.1f} | {np.percentile(t, 95):.1f} | {np.min(t):.1f} | "
             f"{1000 / np.median(t):.1f} |"
         )
     lines += [
