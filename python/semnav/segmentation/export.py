@@ -35,7 +35,9 @@ class _Deployable:
     """Normalisation + network + labels/confidence head, as one module for export."""
 
     @staticmethod
-    def build(model):
+    def build(model, export_form: bool = True):
+        """`export_form`: PReLUs in the form ONNX Runtime runs fast (the same function); the
+        agreement check compares against the model as trained (False)."""
         import torch
         from torch import nn
 
@@ -45,7 +47,8 @@ class _Deployable:
         class Deployable(nn.Module):
             def __init__(self) -> None:
                 super().__init__()
-                self.head = LabelsAndConfidence(for_export(copy.deepcopy(model)))
+                network = for_export(copy.deepcopy(model)) if export_form else model
+                self.head = LabelsAndConfidence(network)
                 self.register_buffer("mean", torch.tensor(IMAGE_MEAN).view(1, 3, 1, 1))
                 self.register_buffer("std", torch.tensor(IMAGE_STD).view(1, 3, 1, 1))
 
@@ -104,7 +107,7 @@ def agreement(checkpoint: str | Path, onnx_model: str | Path, images: list[np.nd
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     model, _ = load_checkpoint(checkpoint)
-    deployable = _Deployable.build(model)
+    deployable = _Deployable.build(model, export_form=False)
     segmenter = OnnxSegmenter(onnx_model)
     same = total = 0
     for image in images:
