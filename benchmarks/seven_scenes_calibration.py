@@ -28,6 +28,8 @@ import numpy as np
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
+from semnav.eval.trajectory import evaluate_trajectory
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "7scenes-redkitchen"
 DEPTH_FOCAL, CX, CY = 585.0, 320.0, 240.0
@@ -122,6 +124,14 @@ def increment_slopes(gt: dict[str, np.ndarray], est: dict[str, np.ndarray], wind
     return rot, trans
 
 
+def pinhole_camera_yaml(focal: float) -> str:
+    """camera.yaml of a distortion-free 640x480 pinhole with depth in 1/5000 m."""
+    return (
+        f"width: 640\nheight: 480\nfx: {focal}\nfy: {focal}\ncx: {CX}\ncy: {CY}\n"
+        "distortion: [0.0, 0.0, 0.0, 0.0, 0.0]\ndepth_scale: 5000.0\n"
+    )
+
+
 def write_variant(
     seq: Sequence, out: Path, fc: float, zoom: float, shift: tuple[float, float]
 ) -> None:
@@ -143,22 +153,7 @@ def write_variant(
     for frame in seq.frames:
         raw = np.asarray(Image.open(seq.root / frame[3]))
         Image.fromarray(np.where(inside, raw[vd, ud], 0).astype(raw.dtype)).save(out / frame[3])
-    (out / "camera.yaml").write_text(
-        f"width: 640\nheight: 480\nfx: {fc}\nfy: {fc}\ncx: {CX}\ncy: {CY}\n"
-        "distortion: [0.0, 0.0, 0.0, 0.0, 0.0]\ndepth_scale: 5000.0\n"
-    )
-
-
-def ate_rmse(gt: dict[str, np.ndarray], est: dict[str, np.ndarray]) -> float:
-    """Position RMSE after the best rigid alignment (Umeyama without scale), metres."""
-    stamps = sorted(set(gt) & set(est), key=float)
-    P = np.array([gt[s][:3, 3] for s in stamps])
-    Q = np.array([est[s][:3, 3] for s in stamps])
-    Pc, Qc = P - P.mean(0), Q - Q.mean(0)
-    U, _, Vt = np.linalg.svd(Pc.T @ Qc)
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    aligned = Qc @ (U @ D @ Vt).T + P.mean(0)
-    return float(np.sqrt(np.mean(np.sum((aligned - P) ** 2, axis=1))))
+    (out / "camera.yaml").write_text(pinhole_camera_yaml(fc))
 
 
 def main() -> None:
@@ -223,10 +218,10 @@ def main() -> None:
         ]
         for item in args.trajectory:
             label, _, path = item.rpartition("=")
-            est = read_poses(Path(path))
-            rot, trans = increment_slopes(seq.gt, est)
+            rot, trans = increment_slopes(seq.gt, read_poses(Path(path)))
+            ate = evaluate_trajectory(seq.root / "groundtruth.txt", path).ate_rmse
             values = " | ".join(f"{v:.3f}" for v in (*rot, *trans))
-            lines.append(f"| {label or path} | {100 * ate_rmse(seq.gt, est):.2f} | {values} |")
+            lines.append(f"| {label or path} | {100 * ate:.2f} | {values} |")
         lines.append("")
     args.out.write_text("\n".join(lines))
     print("\n".join(lines))

@@ -24,7 +24,9 @@ from scipy.spatial.transform import Rotation
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
-from seven_scenes_calibration import ate_rmse, increment_slopes, read_poses  # noqa: E402
+from seven_scenes_calibration import increment_slopes, pinhole_camera_yaml, read_poses  # noqa: E402
+
+from semnav.eval.trajectory import evaluate_trajectory  # noqa: E402
 
 TEXEL = 0.0025  # metres per texture pixel
 # Room walls: (axis, coordinate, in-plane axes for texture u and v).
@@ -97,10 +99,7 @@ def write_sequence(out: Path, frames: int, focal: float) -> None:
         assoc.append(f"{stamp} rgb/{stamp}.png {stamp} depth/{stamp}.png")
     (out / "groundtruth.txt").write_text("\n".join(gt) + "\n")
     (out / "associations.txt").write_text("\n".join(assoc) + "\n")
-    (out / "camera.yaml").write_text(
-        f"width: 640\nheight: 480\nfx: {focal}\nfy: {focal}\ncx: 320.0\ncy: 240.0\n"
-        "distortion: [0.0, 0.0, 0.0, 0.0, 0.0]\ndepth_scale: 5000.0\n"
-    )
+    (out / "camera.yaml").write_text(pinhole_camera_yaml(focal))
 
 
 def main() -> None:
@@ -136,6 +135,9 @@ def main() -> None:
         gt = read_poses(work / "room" / "groundtruth.txt")
         est = read_poses(work / "out" / "trajectory.txt")
         rot, trans = increment_slopes(gt, est)
+        ate = evaluate_trajectory(
+            work / "room" / "groundtruth.txt", work / "out" / "trajectory.txt"
+        ).ate_rmse
     lines = [
         "# Synthetic room: tracker bias with an exact camera model",
         "",
@@ -144,7 +146,7 @@ def main() -> None:
         "",
         "| tracked | ATE cm | pitch (x) | yaw (y) | roll (z) | t x | t y | t z |",
         "|---|---|---|---|---|---|---|---|",
-        f"| {len(est)}/{args.frames} | {100 * ate_rmse(gt, est):.2f} | "
+        f"| {len(est)}/{args.frames} | {100 * ate:.2f} | "
         + " | ".join(f"{v:.3f}" for v in (*rot, *trans))
         + " |",
         "",
