@@ -247,8 +247,10 @@ def export_seg(
     height: int = 472,
     width: int = 472,
     check_data: Annotated[
-        Path | None, typer.Option(help="CamVid folder: compare with PyTorch on val images.")
+        Path | None, typer.Option(help="Data set folder: compare with PyTorch on val images.")
     ] = None,
+    dataset: DatasetOption = "camvid",
+    class_table: ClassTableOption = "camvid",
 ) -> None:
     """Export a checkpoint to ONNX (static 1x3xHxW; outputs labels and confidence)."""
     from semnav.segmentation.export import agreement, export_onnx
@@ -258,9 +260,9 @@ def export_seg(
         typer.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
         if check_data is not None:
             from semnav.segmentation.classes import load_class_table
-            from semnav.segmentation.datasets import CamVid
+            from semnav.segmentation.datasets import train_and_val
 
-            val = CamVid(check_data, "val", load_class_table("camvid"))
+            _, val = train_and_val(dataset, check_data, load_class_table(class_table))
             share = agreement(checkpoint, path, [val[i].image for i in range(min(10, len(val)))])
             typer.echo(f"ONNX Runtime and PyTorch agree on {share:.4%} of pixels")
     except (SemnavError, ValueError, OSError) as error:
