@@ -32,6 +32,8 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(Threads REQUIRED)
 find_package(Ceres 2 REQUIRED)
+find_package(JPEG REQUIRED)
+find_package(ZLIB REQUIRED)
 
 if(SEMNAV_BUILD_TESTS)
   enable_testing()

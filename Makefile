@@ -5,7 +5,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
 APT_PACKAGES := g++ make pkg-config python3-dev python3-venv libopencv-dev libeigen3-dev \
-                libceres-dev libgtest-dev libbenchmark-dev
+                libceres-dev libgtest-dev libbenchmark-dev \
+                libjpeg-dev zlib1g-dev
 PY_DEPS := "scikit-build-core>=0.10" "nanobind>=2.0" "cmake>=3.24" ninja numpy "pydantic>=2" \
            pyyaml "typer>=0.12" rich "evo>=1.28" matplotlib scipy pytest pillow onnxruntime \
            "torch==2.13.0" onnx onnxscript h5py "ruff==0.17.7"
@@ -15,7 +16,7 @@ BUILD_DIR = $(firstword $(wildcard build/cp3*))
 .PHONY: demo test setup system-packages ctest pytest lint clean tsan asan
 
 demo: setup
-	$(VENV)/bin/semnav run data/sample --out outputs/demo
+	$(VENV)/bin/semnav run data/sample --out outputs/demo --overwrite
 	@echo "demo outputs: $(CURDIR)/outputs/demo"
 
 test: setup lint ctest pytest

@@ -18,7 +18,7 @@ semnav_module(matching DEPS semnav::map semnav::features semnav::camera)
 semnav_module(optimization DEPS semnav::map semnav::core Ceres::ceres)
 semnav_module(tracking DEPS semnav::map semnav::matching semnav::geometry semnav::optimization semnav::features)
 semnav_module(mapping DEPS semnav::map semnav::matching semnav::geometry semnav::optimization)
-semnav_module(io DEPS semnav::map opencv_imgcodecs opencv_imgproc)
+semnav_module(io DEPS semnav::map opencv_imgcodecs opencv_imgproc JPEG::JPEG ZLIB::ZLIB)
 semnav_module(system DEPS semnav::tracking semnav::mapping semnav::io)
 
 add_executable(semnav_run_tum apps/run_tum.cpp)

@@ -176,7 +176,7 @@ NB_MODULE(_core, m) {
 
     nb::class_<TrackResult>(m, "TrackResult")
         .def_prop_ro("state", [](const TrackResult& r) { return std::string(to_string(r.state)); })
-        .def_prop_ro("T_w_c", [](const TrackResult& r) { return to_numpy(r.T_w_c); })
+        .def_prop_ro("T_w_c", [](const TrackResult& r) { return to_numpy(r.T_w_c); }, nb::rv_policy::move)
         .def_ro("new_keyframe", &TrackResult::new_keyframe)
         .def_ro("inliers", &TrackResult::inliers)
         .def_ro("reason", &TrackResult::reason);

@@ -16,7 +16,54 @@ void PinholeCamera::validate() const {
     if (!std::isfinite(cx) || !std::isfinite(cy)) fail("cx and cy must be finite");
     for (double d : distortion)
         if (!std::isfinite(d)) fail("distortion coefficients must be finite");
-    if (!(baseline > 0)) fail("baseline must be positive");
+    if (!(baseline > 0) || !std::isfinite(baseline)) fail("baseline must be positive and finite");
+    if (!(cx >= 0 && cx < width && cy >= 0 && cy < height))
+        fail("principal point (cx " + std::to_string(cx) + ", cy " + std::to_string(cy) + ") must lie inside the " +
+             std::to_string(width) + "x" + std::to_string(height) + " image");
+    if (has_distortion()) check_undistortion();
+}
+
+Vec2 PinholeCamera::distort_normalized(const Vec2& x) const {
+    const double k1 = distortion[0], k2 = distortion[1], p1 = distortion[2], p2 = distortion[3], k3 = distortion[4];
+    const double r2 = x.squaredNorm();
+    const double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    return {x.x() * radial + 2 * p1 * x.x() * x.y() + p2 * (r2 + 2 * x.x() * x.x()),
+            x.y() * radial + p1 * (r2 + 2 * x.y() * x.y()) + 2 * p2 * x.x() * x.y()};
+}
+
+// Undistortion must be a one-to-one map over the image, or keypoints land at wrong rays with
+// no error: sample the image's rows and columns, undistort with the same routine tracking
+// uses, and require that re-distorting gives the pixel back and that order along each row and
+// column is kept (a fold in the distortion model reverses it).
+void PinholeCamera::check_undistortion() const {
+    constexpr int kSamples = 17;
+    std::vector<Vec2> pixels;
+    for (int j = 0; j < kSamples; ++j)
+        for (int i = 0; i < kSamples; ++i)
+            pixels.emplace_back((width - 1) * i / double(kSamples - 1), (height - 1) * j / double(kSamples - 1));
+    std::vector<Vec2> ideal = pixels;
+    undistort(ideal);
+    double worst = 0;
+    for (size_t k = 0; k < pixels.size(); ++k) {
+        const Vec2 x((ideal[k].x() - cx) / fx, (ideal[k].y() - cy) / fy);
+        const Vec2 d = distort_normalized(x);
+        const Vec2 back(fx * d.x() + cx, fy * d.y() + cy);
+        const double error = (back - pixels[k]).norm();
+        worst = std::isfinite(error) ? std::max(worst, error) : 1e9;
+    }
+    bool ordered = true;
+    for (int j = 0; j < kSamples; ++j)
+        for (int i = 1; i < kSamples; ++i) {
+            ordered &= ideal[j * kSamples + i].x() > ideal[j * kSamples + i - 1].x();
+            ordered &= ideal[i * kSamples + j].y() > ideal[(i - 1) * kSamples + j].y();
+        }
+    if (worst > 0.5 || !ordered)
+        throw InputError("camera: distortion [" + std::to_string(distortion[0]) + ", " + std::to_string(distortion[1]) +
+                         ", " + std::to_string(distortion[2]) + ", " + std::to_string(distortion[3]) + ", " +
+                         std::to_string(distortion[4]) +
+                         "] cannot be undone over the image (undistortion " +
+                         (ordered ? "misses pixels by up to " + std::to_string(worst) + " px" : "folds the image") +
+                         "); check the coefficients and their order k1 k2 p1 p2 k3");
 }
 
 bool PinholeCamera::has_distortion() const {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "semnav/core/error.hpp"
 
@@ -15,6 +16,17 @@ void OrbConfig::validate() const {
         throw InputError("orb.scale_factor must be in (1, 2)");
     if (fast_threshold < 1 || fast_min_threshold < 1 || fast_min_threshold > fast_threshold)
         throw InputError("orb.fast thresholds must satisfy 1 <= min <= initial");
+}
+
+void OrbConfig::validate_for_image(int width, int height) const {
+    validate();
+    const double top = std::min(width, height) / std::pow(scale_factor, num_levels - 1);
+    if (top < kMinLevelPixels)
+        throw InputError("orb.num_levels " + std::to_string(num_levels) + " with orb.scale_factor " +
+                         std::to_string(scale_factor) + " shrinks the " + std::to_string(width) + "x" +
+                         std::to_string(height) + " image to " + std::to_string(static_cast<int>(top)) +
+                         " px at the top level; it needs at least " + std::to_string(kMinLevelPixels) +
+                         ": use fewer levels or a smaller scale factor");
 }
 
 ScalePyramid::ScalePyramid(const OrbConfig& config) {

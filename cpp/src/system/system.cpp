@@ -11,14 +11,23 @@ namespace semnav {
 
 void SystemConfig::validate() const {
     camera.validate();
-    orb.validate();
+    orb.validate_for_image(camera.width, camera.height);
     tracking.validate();
     mapping.validate();
+    if (tracking.min_init_features > orb.num_features)
+        throw InputError("tracking.min_init_features (" + std::to_string(tracking.min_init_features) +
+                         ") must not exceed orb.num_features (" + std::to_string(orb.num_features) +
+                         "): the map could never start");
+    if (tracking.min_inliers > orb.num_features)
+        throw InputError("tracking.min_inliers (" + std::to_string(tracking.min_inliers) +
+                         ") must not exceed orb.num_features (" + std::to_string(orb.num_features) + ")");
     if (!(depth.min_depth > 0 && depth.max_depth > depth.min_depth))
         throw InputError("depth: need 0 < min_depth < max_depth");
     if (!(depth.edge_tolerance >= 0)) throw InputError("depth.edge_tolerance must be >= 0");
-    if (!(depth.border_fraction >= 0 && depth.border_fraction < 0.5))
-        throw InputError("depth.border_fraction must be in [0, 0.5)");
+    if (!std::isfinite(depth.max_depth)) throw InputError("depth.max_depth must be finite");
+    if (!(depth.border_fraction >= 0 && depth.border_fraction <= DepthConfig::kMaxBorderFraction))
+        throw InputError("depth.border_fraction must be in [0, " + std::to_string(DepthConfig::kMaxBorderFraction) +
+                         "]: a larger border leaves too little of the image with depth");
 }
 
 System::System(const SystemConfig& config)

@@ -32,7 +32,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
             result.initialized = true;
             result.inliers = frame.num_matches();
         } else {
-            result.reason = "not enough features with valid depth to start the map";
+            result.reason = initialization_failure(frame);
         }
         result.state = state_;
         result.T_w_c = frame.T_c_w.inverse();
@@ -99,6 +99,17 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     result.inliers = ok ? inliers_ : 0;
     if (ok) last_ = std::move(frame);
     return result;
+}
+
+std::string Tracker::initialization_failure(const Frame& frame) const {
+    // Fixed phrases (no numbers), so a run can count frames by reason and say why it failed.
+    size_t with_depth = 0;
+    for (float d : frame.features->depth)
+        if (d > 0) ++with_depth;
+    if (frame.size() == 0) return "no features in the image (blank, dark or textureless)";
+    if (frame.size() < static_cast<size_t>(config_.min_init_features)) return "too few features to start the map";
+    if (with_depth == 0) return "no valid depth at any feature (check depth_scale and the depth range)";
+    return "not enough features with valid depth to start the map";
 }
 
 bool Tracker::initialize(Frame& frame) {

@@ -52,3 +52,36 @@ TEST(PinholeCamera, ValidateNamesTheBadField) {
         EXPECT_NE(std::string(e.what()).find("fx"), std::string::npos);
     }
 }
+
+TEST(PinholeCamera, ValidateRefusesPrincipalPointOutsideTheImage) {
+    PinholeCamera cam;
+    cam.validate();
+    cam.cx = -5000;
+    EXPECT_THROW(cam.validate(), InputError);
+    cam.cx = 319.5;
+    cam.cy = 480;
+    EXPECT_THROW(cam.validate(), InputError);
+}
+
+TEST(PinholeCamera, ValidateAcceptsRealDistortionAndRefusesOnesThatCannotBeUndone) {
+    PinholeCamera cam;
+    cam.fx = 517.3, cam.fy = 516.5, cam.cx = 318.6, cam.cy = 255.3;
+    cam.distortion = {0.2624, -0.9531, -0.0054, 0.0026, 1.1633};  // TUM freiburg1
+    EXPECT_NO_THROW(cam.validate());
+    cam.distortion = {50, -80, 0, 0, 100};  // OpenCV's iterative undistortion diverges
+    EXPECT_THROW(cam.validate(), InputError);
+    cam.distortion = {-2.0, 0, 0, 0, 0};  // barrel so strong the image folds back on itself
+    EXPECT_THROW(cam.validate(), InputError);
+}
+
+TEST(PinholeCamera, DistortNormalizedMatchesOpenCv) {
+    PinholeCamera cam;
+    cam.distortion = {0.2624, -0.9531, -0.0054, 0.0026, 1.1633};
+    const std::vector<cv::Point3d> points{{0.3, -0.2, 1.0}};
+    std::vector<cv::Point2d> projected;
+    cv::projectPoints(points, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), cv::Matx33d::eye(),
+                      std::vector<double>(cam.distortion.begin(), cam.distortion.end()), projected);
+    const Vec2 d = cam.distort_normalized(Vec2(0.3, -0.2));
+    EXPECT_NEAR(d.x(), projected[0].x, 1e-12);
+    EXPECT_NEAR(d.y(), projected[0].y, 1e-12);
+}

@@ -44,3 +44,19 @@ TEST(SystemInput, RejectsBadConfig) {
     c.tracking.keyframe_tracked_ratio = 1.5;
     EXPECT_THROW(System{c}, InputError);
 }
+
+TEST(SystemInput, RejectsSettingsThatCanNeverTrack) {
+    SystemConfig c = config();
+    c.orb.num_levels = 16;  // each valid alone; together the top level is under a pixel
+    c.orb.scale_factor = 1.99;
+    EXPECT_THROW(System{c}, InputError);
+    c = config();
+    c.tracking.min_init_features = c.orb.num_features + 1;
+    EXPECT_THROW(System{c}, InputError);
+    c = config();
+    c.depth.border_fraction = 0.49;
+    EXPECT_THROW(System{c}, InputError);
+    c = config();
+    c.camera.cx = -5000;
+    EXPECT_THROW(System{c}, InputError);
+}

@@ -33,6 +33,11 @@ struct PinholeCamera {
 
     /// Undistorts pixel coordinates (in place). No-op without distortion.
     void undistort(std::vector<Vec2>& pixels) const;
+    /// The OpenCV distortion model applied to ideal normalised coordinates.
+    Vec2 distort_normalized(const Vec2& x) const;
+
+private:
+    void check_undistortion() const;
 };
 
 }  // namespace semnav

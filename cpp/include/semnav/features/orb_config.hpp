@@ -12,6 +12,13 @@ struct OrbConfig {
     int fast_min_threshold = 7;   ///< fallback where a cell has no corner at the initial one
 
     void validate() const;
+    /// Also checks that the top pyramid level of a width x height image keeps room for
+    /// features (kMinLevelPixels on its shorter side).
+    void validate_for_image(int width, int height) const;
+
+    /// FAST needs 19 px of margin on each side (OpenCV ORB's edge threshold) and a few pixels
+    /// between; a smaller level has no place for a corner, and an empty one breaks resizing.
+    static constexpr int kMinLevelPixels = 40;
 };
 
 /// Scale of every pyramid level and the squared-sigma used to weight residuals.

@@ -20,6 +20,8 @@ struct DepthConfig {
     /// registration errors and lens effects are largest (7-Scenes: measured 6.0 -> 5.2 cm ATE
     /// on redkitchen). Such keypoints still constrain the pose as 2D observations.
     double border_fraction = 0.1;
+    /// Beyond this the central window with depth is under 40% of each side: too little to track.
+    static constexpr double kMaxBorderFraction = 0.3;
 };
 
 /// Immutable per-image features shared by a Frame and the KeyFrame made from it:

@@ -53,6 +53,7 @@ public:
 
 private:
     bool initialize(Frame& frame);
+    std::string initialization_failure(const Frame& frame) const;
     bool track_with_motion_model(Frame& frame);
     bool track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing);
     bool track_local_map(Frame& frame, int min_inliers);
