@@ -99,6 +99,7 @@ def run_one(
         str(out),
         "--config",
         str(config),
+        "--overwrite",
     ]
     if camera is not None:
         cli += ["--camera", str(camera_file(folder, camera, work))]

@@ -128,6 +128,7 @@ def main() -> None:
                 "--config",
                 str(work / "config.yaml"),
                 "--no-evaluate",
+                "--overwrite",
             ],
             check=True,
             capture_output=True,

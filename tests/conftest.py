@@ -13,12 +13,14 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
 SAMPLE = ROOT / "data" / "sample"
 
-CAMERA_YAML = """width: 64
-height: 48
-fx: 50.0
-fy: 50.0
-cx: 32.0
-cy: 24.0
+# The smallest frame the default 8-level pyramid accepts (its top level keeps 40 px).
+WIDTH, HEIGHT = 192, 144
+CAMERA_YAML = """width: 192
+height: 144
+fx: 150.0
+fy: 150.0
+cx: 96.0
+cy: 72.0
 distortion: [0.0, 0.0, 0.0, 0.0, 0.0]
 depth_scale: 5000.0
 """
@@ -59,16 +61,18 @@ def make_tum_folder(
     camera: bool = True,
     groundtruth: bool = True,
 ) -> Path:
-    """A TUM-layout folder of 64x48 frames: rgb/, depth/, lists, optional associations,
+    """A TUM-layout folder of 192x144 frames: rgb/, depth/, lists, optional associations,
     camera.yaml and ground truth."""
     rng = np.random.default_rng(0)
     (root / "rgb").mkdir(parents=True)
     (root / "depth").mkdir()
     depth_stamps = stamps if depth_stamps is None else depth_stamps
     for t in stamps:
-        write_png(root / "rgb" / f"{t:.6f}.png", rng.integers(0, 255, (48, 64, 3), dtype=np.uint8))
+        write_png(
+            root / "rgb" / f"{t:.6f}.png", rng.integers(0, 255, (HEIGHT, WIDTH, 3), dtype=np.uint8)
+        )
     for t in depth_stamps:
-        depth = np.full((48, 64), 10000, dtype=np.uint16)  # 2 m
+        depth = np.full((HEIGHT, WIDTH), 10000, dtype=np.uint16)  # 2 m
         depth[0, 0] = 0
         write_png(root / "depth" / f"{t:.6f}.png", depth)
     (root / "rgb.txt").write_text("# rgb\n" + "".join(f"{t:.6f} rgb/{t:.6f}.png\n" for t in stamps))

@@ -2,17 +2,49 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
+import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, TypeVar
 
 import typer
 
 from semnav._version import __version__
-from semnav.errors import SemnavError
+from semnav.errors import describe
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="semnav: semantic RGB-D SLAM")
+
+EXIT_ERROR = 2  # bad input, or a failure the message explains
+EXIT_NOTHING_TRACKED = 3  # the run finished but no frame has a pose; the message says why
+EXIT_INTERRUPTED = {"SIGINT": 130, "SIGTERM": 143}  # 128 + signal number, as shells report
+
+_verbose = False
+Command = TypeVar("Command", bound=Callable[..., Any])
+
+
+def user_facing(command: Command) -> Command:
+    """The CLI's one error boundary: any failure becomes one line on stderr naming the input
+    and the problem, and a non-zero exit; `-v` adds the traceback."""
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except (typer.Exit, typer.Abort, typer.TyperException):
+            raise  # typer's own exits and usage errors
+        except KeyboardInterrupt:
+            typer.secho("interrupted", fg=typer.colors.YELLOW, err=True)
+            raise typer.Exit(code=EXIT_INTERRUPTED["SIGINT"]) from None
+        except Exception as error:  # noqa: BLE001 - this is the boundary
+            if _verbose:
+                traceback.print_exc()
+            typer.secho(f"error: {describe(error)}", fg=typer.colors.RED, err=True)
+            raise typer.Exit(code=EXIT_ERROR) from None
+
+    return wrapper  # type: ignore[return-value]
 
 
 def _version(value: bool) -> None:
@@ -27,16 +59,15 @@ def main(
         bool | None,
         typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
     ] = None,
-    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Log info messages.")] = False,
+    verbose: Annotated[
+        bool, typer.Option("--verbose", "-v", help="Log info messages; tracebacks on errors.")
+    ] = False,
 ) -> None:
+    global _verbose
+    _verbose = verbose
     logging.basicConfig(
         level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(message)s"
     )
-
-
-def _fail(error: Exception) -> None:
-    typer.secho(f"error: {error}", fg=typer.colors.RED, err=True)
-    raise typer.Exit(code=2)
 
 
 def _channels(text: str) -> tuple[int, int, int]:
@@ -52,6 +83,7 @@ def _channels(text: str) -> tuple[int, int, int]:
 
 
 @app.command()
+@user_facing
 def run(
     source: Annotated[Path, typer.Argument(help="Sequence folder (TUM RGB-D or 7-Scenes).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")],
@@ -67,71 +99,86 @@ def run(
         bool,
         typer.Option(help="Feed frames no faster than their timestamps, as a live camera would."),
     ] = False,
+    overwrite: Annotated[
+        bool, typer.Option(help="Replace an earlier run in OUT (its files are removed first).")
+    ] = False,
 ) -> None:
     """Track a sequence and write trajectory, keyframes, config and report to OUT."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from semnav.config import load_system_config
-    from semnav.pipeline import run_sequence, write_json
+    from semnav.pipeline import run_sequence
     from semnav.sources import open_source
 
-    try:
-        cfg = load_system_config(config)
-        src = open_source(source, camera)
-        with Progress(
-            TextColumn("[bold]tracking"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total}"),
-            TextColumn("{task.fields[fps]:.1f} frames/s"),
-            TextColumn("{task.fields[state]}"),
-            TimeRemainingColumn(),
-            transient=True,
-        ) as bar:
-            task = bar.add_task(
-                "run",
-                total=len(src) if max_frames is None else min(max_frames, len(src)),
-                fps=0.0,
-                state="",
-            )
-
-            def progress(done: int, total: int, state: str, fps: float) -> None:
-                bar.update(task, completed=done, fps=fps, state=state)
-
-            outputs = run_sequence(
-                src, out, cfg, max_frames=max_frames, progress=progress, realtime=realtime
-            )
-        s = outputs.summary
-        typer.echo(
-            f"{s['frames']} frames: {s['tracked']} tracked, {s['lost']} lost, {s['skipped']} skipped; "
-            f"{s['keyframes']} keyframes, {s['map_points']} map points; "
-            f"{s['frames_per_second']:.1f} frames/s"
+    cfg = load_system_config(config)
+    src = open_source(source, camera)
+    with Progress(
+        TextColumn("[bold]tracking"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TextColumn("{task.fields[fps]:.1f} frames/s"),
+        TextColumn("{task.fields[state]}"),
+        TimeRemainingColumn(),
+        transient=True,
+    ) as bar:
+        task = bar.add_task(
+            "run",
+            total=len(src) if max_frames is None else min(max_frames, len(src)),
+            fps=0.0,
+            state="",
         )
-        if "track_total" in s["timings"]:
-            t = s["timings"]["track_total"]
-            typer.echo(
-                f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame"
-            )
-        if evaluate and outputs.groundtruth is not None and s["tracked"] >= 3:
-            from semnav.eval import evaluate_trajectory, plot_top_view
 
-            metrics = evaluate_trajectory(outputs.groundtruth, outputs.trajectory)
-            plot = plot_top_view(
-                outputs.groundtruth, outputs.trajectory, outputs.folder / "top_view.png"
-            )
-            s["evaluation"] = metrics.to_dict()
-            write_json(outputs.report, s)
-            typer.echo(
-                f"ATE RMSE {metrics.ate_rmse * 100:.2f} cm (median {metrics.ate_median * 100:.2f}, "
-                f"max {metrics.ate_max * 100:.2f}) over {metrics.matched_poses} poses; plot {plot}"
-            )
-        typer.echo(
-            f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json)"
+        def progress(done: int, total: int, state: str, fps: float) -> None:
+            bar.update(task, completed=done, fps=fps, state=state)
+
+        outputs = run_sequence(
+            src,
+            out,
+            cfg,
+            max_frames=max_frames,
+            progress=progress,
+            realtime=realtime,
+            overwrite=overwrite,
+            evaluate=evaluate,
         )
-    except (SemnavError, ValueError, OSError) as error:
-        _fail(error)
+    s = outputs.summary
+    if outputs.interrupted:
+        typer.secho(
+            f"interrupted by {s['interrupted_by']} after {s['frames']} frames; "
+            "wrote what was tracked",
+            fg=typer.colors.YELLOW,
+            err=True,
+        )
+    typer.echo(
+        f"{s['frames']} frames: {s['tracked']} tracked, {s['lost']} lost, "
+        f"{s['not_initialized']} before the map started, {s['skipped']} skipped; "
+        f"{s['keyframes']} keyframes, {s['map_points']} map points; "
+        f"{s['frames_per_second']:.1f} frames/s"
+    )
+    if "track_total" in s["timings"]:
+        t = s["timings"]["track_total"]
+        typer.echo(f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame")
+    if "evaluation" in s:
+        m = s["evaluation"]
+        typer.echo(
+            f"ATE RMSE {m['ate_rmse'] * 100:.2f} cm (median {m['ate_median'] * 100:.2f}, "
+            f"max {m['ate_max'] * 100:.2f}) over {m['matched_poses']} poses; "
+            f"plot {outputs.folder / s['top_view']}"
+        )
+    elif "evaluation_error" in s and s["tracked"] > 0:
+        typer.secho(f"not evaluated: {s['evaluation_error']}", fg=typer.colors.YELLOW, err=True)
+    typer.echo(
+        f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json)"
+    )
+    if outputs.interrupted:
+        raise typer.Exit(code=EXIT_INTERRUPTED.get(s["interrupted_by"], 130))
+    if s["diagnosis"]:
+        typer.secho(f"error: {s['diagnosis']}", fg=typer.colors.RED, err=True)
+        raise typer.Exit(code=EXIT_NOTHING_TRACKED)
 
 
 @app.command("eval")
+@user_facing
 def eval_command(
     groundtruth: Annotated[Path, typer.Argument(help="Ground-truth trajectory (TUM format).")],
     estimate: Annotated[Path, typer.Argument(help="Estimated trajectory (TUM format).")],
@@ -142,13 +189,9 @@ def eval_command(
     """ATE (RMSE, mean, median, max) and RPE of ESTIMATE against GROUNDTRUTH."""
     from semnav.eval import evaluate_trajectory, plot_top_view
 
-    try:
-        metrics = evaluate_trajectory(groundtruth, estimate, sim3=sim3)
-        if plot is not None:
-            plot_top_view(groundtruth, estimate, plot, sim3=sim3)
-    except (SemnavError, ValueError, OSError) as error:
-        _fail(error)
-        return
+    metrics = evaluate_trajectory(groundtruth, estimate, sim3=sim3)
+    if plot is not None:
+        plot_top_view(groundtruth, estimate, plot, sim3=sim3)
     if as_json:
         typer.echo(json.dumps(metrics.to_dict(), indent=2))
         return
@@ -174,6 +217,7 @@ ClassTableOption = Annotated[
 
 
 @app.command("train-seg")
+@user_facing
 def train_seg(
     data: DataOption,
     out: Annotated[Path, typer.Option(help="Run folder: checkpoints, class weights, log.")],
@@ -202,45 +246,43 @@ def train_seg(
 
     from semnav.segmentation.train import TrainConfig, train
 
-    try:
-        config = TrainConfig(
-            data=data,
-            out=out,
-            dataset=dataset,
-            class_table=class_table,
-            epochs=epochs,
-            batch_size=batch_size,
-            learning_rate=learning_rate,
-            crop=(crop_height, crop_width),
-            base_scale=scale,
-            repeated_stages=repeated_stages,
-            channels=_channels(channels),
-            device=device,
-            workers=workers,
-            seed=seed,
-        )
-        with Progress(
-            TextColumn("[bold]epoch"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total}"),
-            TextColumn("loss {task.fields[loss]:.3f}  val mIoU {task.fields[miou]:.1%}"),
-        ) as bar:
-            task = bar.add_task("train", total=epochs, loss=float("nan"), miou=0.0)
+    config = TrainConfig(
+        data=data,
+        out=out,
+        dataset=dataset,
+        class_table=class_table,
+        epochs=epochs,
+        batch_size=batch_size,
+        learning_rate=learning_rate,
+        crop=(crop_height, crop_width),
+        base_scale=scale,
+        repeated_stages=repeated_stages,
+        channels=_channels(channels),
+        device=device,
+        workers=workers,
+        seed=seed,
+    )
+    with Progress(
+        TextColumn("[bold]epoch"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TextColumn("loss {task.fields[loss]:.3f}  val mIoU {task.fields[miou]:.1%}"),
+    ) as bar:
+        task = bar.add_task("train", total=epochs, loss=float("nan"), miou=0.0)
 
-            def progress(record: dict) -> None:
-                bar.update(
-                    task,
-                    completed=record["epoch"] + 1,
-                    loss=record["loss"],
-                    miou=record.get("val_miou", 0.0),
-                )
+        def progress(record: dict) -> None:
+            bar.update(
+                task,
+                completed=record["epoch"] + 1,
+                loss=record["loss"],
+                miou=record.get("val_miou", 0.0),
+            )
 
-            train(config, resume=resume, progress=progress)
-    except (SemnavError, ValueError, OSError) as error:
-        _fail(error)
+        train(config, resume=resume, progress=progress)
 
 
 @app.command("export-seg")
+@user_facing
 def export_seg(
     checkpoint: Annotated[Path, typer.Argument(help="Training checkpoint (.pt).")],
     out: Annotated[Path, typer.Argument(help="ONNX file to write.")],
@@ -255,21 +297,19 @@ def export_seg(
     """Export a checkpoint to ONNX (static 1x3xHxW; outputs labels and confidence)."""
     from semnav.segmentation.export import agreement, export_onnx
 
-    try:
-        path = export_onnx(checkpoint, out, height, width)
-        typer.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
-        if check_data is not None:
-            from semnav.segmentation.classes import load_class_table
-            from semnav.segmentation.datasets import train_and_val
+    path = export_onnx(checkpoint, out, height, width)
+    typer.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    if check_data is not None:
+        from semnav.segmentation.classes import load_class_table
+        from semnav.segmentation.datasets import train_and_val
 
-            _, val = train_and_val(dataset, check_data, load_class_table(class_table))
-            share = agreement(checkpoint, path, [val[i].image for i in range(min(10, len(val)))])
-            typer.echo(f"ONNX Runtime and PyTorch agree on {share:.4%} of pixels")
-    except (SemnavError, ValueError, OSError) as error:
-        _fail(error)
+        _, val = train_and_val(dataset, check_data, load_class_table(class_table))
+        share = agreement(checkpoint, path, [val[i].image for i in range(min(10, len(val)))])
+        typer.echo(f"ONNX Runtime and PyTorch agree on {share:.4%} of pixels")
 
 
 @app.command("eval-seg")
+@user_facing
 def eval_seg(
     model: Annotated[Path, typer.Argument(help="ONNX model.")],
     data: DataOption,
@@ -287,27 +327,23 @@ def eval_seg(
     from semnav.segmentation.metrics import ConfusionMatrix, plot_confusion
     from semnav.segmentation.segmenter import OnnxSegmenter
 
-    try:
-        if split not in ("train", "val"):
-            raise ValueError(f"--split '{split}': expected val or train")
-        classes = load_class_table(class_table)
-        samples = train_and_val(dataset, data, classes)[split == "val"]
-        segmenter = OnnxSegmenter(model, classes, threads=threads)
-        confusion = ConfusionMatrix(classes.num_classes)
-        for i in range(len(samples)):
-            sample = samples[i]
-            confusion.update(sample.label, segmenter.segment_resized(sample.image))
-        m = confusion.metrics()
-    except (SemnavError, ValueError, OSError) as error:
-        _fail(error)
-        return
+    if split not in ("train", "val"):
+        raise ValueError(f"--split '{split}': expected val or train")
+    classes = load_class_table(class_table)
+    samples = train_and_val(dataset, data, classes)[split == "val"]
+    segmenter = OnnxSegmenter(model, classes, threads=threads)
+    confusion = ConfusionMatrix(classes.num_classes)
+    for i in range(len(samples)):
+        sample = samples[i]
+        confusion.update(sample.label, segmenter.segment_resized(sample.image))
+    m = confusion.metrics()
     typer.echo(
         f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(samples)} images)"
     )
     typer.echo(m.table(classes.classes))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        from semnav.pipeline import write_json
+        from semnav.outputs import write_json
 
         write_json(
             out / "metrics.json",

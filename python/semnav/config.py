@@ -10,6 +10,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     field_validator,
     model_validator,
@@ -26,8 +27,12 @@ def config_dir() -> Path:
     return Path(__file__).resolve().parents[2] / "configs"
 
 
+MAX_CONFIG_BYTES = 1 << 20  # a config is a few hundred bytes; a larger file is not one
+
+
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    # Unknown keys are typos and inf / nan are never a setting: both are refused.
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 class DepthCameraConfig(_Strict):
@@ -60,6 +65,9 @@ class CameraConfig(_Strict):
     baseline: float = Field(default=0.08, gt=0)
     depth_camera: DepthCameraConfig | None = None
 
+    # The file it was read from, for error messages (not a setting).
+    _source: str = PrivateAttr(default="camera")
+
     @model_validator(mode="after")
     def _registration_needs_pinhole_colour(self) -> CameraConfig:
         if self.depth_camera is not None and any(self.distortion):
@@ -67,6 +75,26 @@ class CameraConfig(_Strict):
                 "depth_camera (depth registration) needs a distortion-free colour camera"
             )
         return self
+
+    @model_validator(mode="after")
+    def _usable_by_the_core(self) -> CameraConfig:
+        """The C++ camera's own checks: principal point inside the image, a distortion model
+        that undistortion can invert over the whole image."""
+        try:
+            self.to_core().validate()
+        except ValueError as error:
+            raise ValueError(str(error).removeprefix("camera: ")) from None
+        return self
+
+    def to_core(self) -> Any:
+        """The compiled `_core.PinholeCamera`."""
+        from semnav import _core
+
+        cam = _core.PinholeCamera()
+        for key in ("width", "height", "fx", "fy", "cx", "cy", "baseline"):
+            setattr(cam, key, getattr(self, key))
+        cam.distortion = list(self.distortion)
+        return cam
 
     @field_validator("distortion")
     @classmethod
@@ -83,12 +111,29 @@ class OrbSettings(_Strict):
     fast_threshold: int = Field(default=20, ge=1)
     fast_min_threshold: int = Field(default=7, ge=1)
 
+    @model_validator(mode="after")
+    def _thresholds_ordered(self) -> OrbSettings:
+        if self.fast_min_threshold > self.fast_threshold:
+            raise ValueError(
+                f"fast_min_threshold ({self.fast_min_threshold}) must not exceed "
+                f"fast_threshold ({self.fast_threshold}): it is the fallback for cells with no corner"
+            )
+        return self
+
 
 class DepthSettings(_Strict):
     min_depth: float = Field(default=0.2, gt=0)
     max_depth: float = Field(default=6.0, gt=0)
     edge_tolerance: float = Field(default=0.05, ge=0)
-    border_fraction: float = Field(default=0.1, ge=0, lt=0.5)
+    border_fraction: float = Field(default=0.1, ge=0, le=0.3)
+
+    @model_validator(mode="after")
+    def _range_ordered(self) -> DepthSettings:
+        if self.min_depth >= self.max_depth:
+            raise ValueError(
+                f"min_depth ({self.min_depth}) must be below max_depth ({self.max_depth})"
+            )
+        return self
 
 
 class TrackingSettings(_Strict):
@@ -126,17 +171,26 @@ class SystemConfig(_Strict):
     mapping: MappingSettings = Field(default_factory=MappingSettings)
     local_mapping: bool = True
     deterministic: bool = False
+    _source: str = PrivateAttr(default="the default config")
+
+    @model_validator(mode="after")
+    def _feature_counts_consistent(self) -> SystemConfig:
+        for key in ("min_init_features", "min_inliers"):
+            value = getattr(self.tracking, key)
+            if value > self.orb.num_features:
+                raise ValueError(
+                    f"tracking.{key} ({value}) must not exceed orb.num_features "
+                    f"({self.orb.num_features}): no frame could ever reach it"
+                )
+        return self
 
     def to_core(self, camera: CameraConfig) -> Any:
-        """The compiled `_core.SystemConfig` for this config and camera."""
+        """The compiled `_core.SystemConfig` for this config and camera; checks what needs
+        both (the pyramid's top level on this image size) and names both files."""
         from semnav import _core
 
         core = _core.SystemConfig()
-        cam = _core.PinholeCamera()
-        for key in ("width", "height", "fx", "fy", "cx", "cy", "baseline"):
-            setattr(cam, key, getattr(camera, key))
-        cam.distortion = list(camera.distortion)
-        core.camera = cam
+        core.camera = camera.to_core()
         for section in ("orb", "depth", "tracking", "mapping"):
             target = getattr(core, section)
             for key, value in getattr(self, section).model_dump().items():
@@ -147,17 +201,34 @@ class SystemConfig(_Strict):
         try:
             core.validate()
         except ValueError as error:
-            raise ConfigError(str(error)) from None
+            raise ConfigError(f"{self._source} with {camera._source}: {error}") from None
         return core
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"{path}: config file not found")
+    if not path.is_file():
+        raise ConfigError(f"{path}: not a regular file")
     try:
-        data = yaml.safe_load(path.read_text())
+        with path.open("rb") as file:
+            raw = file.read(MAX_CONFIG_BYTES + 1)
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read ({error.strerror})") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: larger than 1 MiB; not a config file")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (binary data)") from None
+    if "\x00" in text:
+        raise ConfigError(f"{path}: not a text file (contains NUL bytes)")
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+        raise ConfigError(f"{path}: not valid YAML ({' '.join(str(error).split())})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: YAML nested too deeply") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -168,8 +239,9 @@ def _read_yaml(path: Path) -> dict[str, Any]:
 def _format(error: ValidationError) -> str:
     parts = []
     for e in error.errors():
-        where = ".".join(str(x) for x in e["loc"]) or "(top level)"
-        parts.append(f"{where}: {e['msg']}")
+        message = e["msg"].removeprefix("Value error, ")
+        where = ".".join(str(x) for x in e["loc"])
+        parts.append(f"{where}: {message}" if where else message)
     return "; ".join(parts)
 
 
@@ -179,17 +251,21 @@ def load_system_config(path: str | Path | None) -> SystemConfig:
         return SystemConfig()
     path = Path(path)
     try:
-        return SystemConfig.model_validate(_read_yaml(path))
+        config = SystemConfig.model_validate(_read_yaml(path))
     except ValidationError as error:
         raise ConfigError(f"{path}: {_format(error)}") from None
+    config._source = str(path)
+    return config
 
 
 def load_camera_config(path: str | Path) -> CameraConfig:
     path = Path(path)
     try:
-        return CameraConfig.model_validate(_read_yaml(path))
+        camera = CameraConfig.model_validate(_read_yaml(path))
     except ValidationError as error:
         raise ConfigError(f"{path}: {_format(error)}") from None
+    camera._source = str(path)
+    return camera
 
 
 def camera_presets() -> dict[str, Path]:

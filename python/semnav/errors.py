@@ -1,4 +1,6 @@
-"""Errors that name the bad input; the CLI prints them without a traceback."""
+"""Errors that name the bad input; the CLI prints them as one line, without a traceback."""
+
+from __future__ import annotations
 
 
 class SemnavError(Exception):
@@ -11,3 +13,31 @@ class ConfigError(SemnavError, ValueError):
 
 class SourceError(SemnavError, ValueError):
     """A dataset folder, file or frame is missing or malformed."""
+
+
+class OutputError(SemnavError, OSError):
+    """An output folder or file cannot be written, or holds an earlier run."""
+
+
+class Interrupted(SemnavError):
+    """SIGINT or SIGTERM arrived; the run stops and writes what it has."""
+
+    def __init__(self, signal_name: str) -> None:
+        super().__init__(f"interrupted by {signal_name}")
+        self.signal_name = signal_name
+
+
+def describe(error: BaseException) -> str:
+    """One line that names the input and the problem, for any exception."""
+    if isinstance(error, SemnavError):
+        return str(error)
+    if isinstance(error, OSError):
+        where = error.filename or ""
+        what = error.strerror or str(error)
+        return f"{where}: {what}" if where else what
+    if isinstance(error, UnicodeDecodeError):
+        return f"not a text file ({error.reason} at byte {error.start})"
+    text = " ".join(str(error).split()) or type(error).__name__
+    if len(text) > 300:
+        text = text[:300] + "..."
+    return f"{type(error).__name__}: {text}"

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import platform
 import resource
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,12 +18,19 @@ import numpy as np
 
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
+from semnav.errors import Interrupted, SemnavError, describe
+from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
 from semnav.sources.frame import FrameError, Source
 from semnav.system import System
 
 log = logging.getLogger("semnav")
 
 ProgressCallback = Callable[[int, int, str, float], None]  # done, total, state, frames/s
+
+# Under --realtime a recording's timestamp gap is waited out up to this long (a live camera
+# would not pause for an hour); the rest of the replay keeps its pace after the gap.
+MAX_REALTIME_WAIT_S = 1.0
+CHECKPOINT_EVERY_S = 2.0  # report.json and keyframes.txt are rewritten this often
 
 
 @dataclass
@@ -34,12 +43,9 @@ class RunOutputs:
     groundtruth: Path | None
     summary: dict[str, Any]
 
-
-def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Writes through a temporary file and a rename, so a crash never leaves half a file."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    tmp.replace(path)
+    @property
+    def interrupted(self) -> bool:
+        return bool(self.summary.get("interrupted"))
 
 
 def summarize_timings(samples: dict[str, list[float]]) -> dict[str, dict[str, float]]:
@@ -55,6 +61,48 @@ def summarize_timings(samples: dict[str, list[float]]) -> dict[str, dict[str, fl
     return out
 
 
+@contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise `Interrupted` in the main thread, so the run can write what
+    it has; outside the main thread (no signal handlers there) this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(number: int, _frame: object) -> None:
+        raise Interrupted(signal.Signals(number).name)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def diagnose(stats: dict[str, Any], reasons: dict[str, int], skipped: int) -> str | None:
+    """Why a run tracked no frame, in a sentence a user can act on; None if it tracked."""
+    if stats["tracked"] > 0:
+        return None
+    frames = stats["frames"]
+    if frames == 0:
+        return "the source delivered no frames"
+    if skipped == frames:
+        return f"all {frames} frames were unreadable (see skipped_frames in report.json)"
+    if not reasons:
+        return f"no frame of {frames} could be tracked"
+    reason, count = max(reasons.items(), key=lambda kv: kv[1])
+    hint = ""
+    if "depth" in reason:
+        hint = (
+            "; check the camera's depth_scale (units per metre: 5000 for TUM, 1000 for "
+            "millimetres) and depth.min_depth / max_depth"
+        )
+    elif "features" in reason:
+        hint = "; the images may be blank, dark or out of focus, or orb settings too strict"
+    return f"no frame tracked: {reason} in {count} of {frames} frames{hint}"
+
+
 def run_sequence(
     source: Source,
     out: str | Path,
@@ -62,31 +110,179 @@ def run_sequence(
     max_frames: int | None = None,
     progress: ProgressCallback | None = None,
     realtime: bool = False,
+    overwrite: bool = False,
+    evaluate: bool = True,
 ) -> RunOutputs:
-    """Tracks every frame of `source` and writes to `out`: trajectory.txt (all tracked
-    frames, TUM format), keyframes.txt, config.yaml and report.json. With `realtime`, frames
-    are fed no faster than their timestamps (a recording replayed as if live); otherwise as
-    fast as they decode."""
+    """Tracks every frame of `source` and writes to `out`: trajectory.txt (streamed while
+    tracking, then the mapped poses), keyframes.txt, config.yaml, report.json, and with
+    ground truth groundtruth.txt / top_view.png and the ATE. With `realtime`, frames are fed
+    no faster than their timestamps (a recording replayed as if live).
+
+    Before any frame is tracked: `out` is checked (an earlier run is refused unless
+    `overwrite`; it must be writable), the config is checked against the camera, and the
+    ground truth is read. SIGINT / SIGTERM stop the run, which then writes everything it
+    has with `"interrupted": true`."""
     config = config or SystemConfig()
-    folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
+    config.to_core(source.camera)  # validates config x camera, naming both files
+    folder = prepare_run_folder(Path(out), overwrite)
+    groundtruth = _groundtruth(source, folder) if evaluate else None
     system = System(source.camera, config)
     total = len(source) if max_frames is None else min(max_frames, len(source))
-    skipped: list[dict[str, Any]] = []
-    lost_reasons: dict[str, int] = {}
-    start = time.perf_counter()
-    done = 0
+    paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
+    dump_config(config, source.camera, paths["config.yaml"])
+    live = LiveTrajectory(paths["trajectory.txt"])
+    run = _RunState(source, folder, realtime)
+    try:
+        with stop_on_signals():
+            try:
+                _track_all(system, source, max_frames, total, progress, realtime, live, run)
+            except Interrupted as stop:
+                run.interrupted_by = stop.signal_name
+            except KeyboardInterrupt:
+                run.interrupted_by = "SIGINT"
+            # The rest is written even if a second signal arrives meanwhile.
+            with _signals_ignored():
+                live.close()
+                system.finish()
+                wall = time.perf_counter() - run.start
+                system.save_trajectory(paths["trajectory.txt"])
+                system.save_keyframe_trajectory(paths["keyframes.txt"])
+                summary = run.summary(system, wall, final=True)
+                report = folder / "report.json"
+                if groundtruth is not None:
+                    summary.update(_evaluate(groundtruth, paths["trajectory.txt"], folder, summary))
+                write_json(report, summary)
+    finally:
+        live.close()
+    return RunOutputs(
+        folder,
+        paths["trajectory.txt"],
+        paths["keyframes.txt"],
+        paths["config.yaml"],
+        folder / "report.json",
+        groundtruth,
+        summary,
+    )
+
+
+@contextmanager
+def _signals_ignored() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+class _RunState:
+    """Counts and reasons gathered while tracking, and the report built from them."""
+
+    def __init__(self, source: Source, folder: Path, realtime: bool) -> None:
+        self.source = source
+        self.folder = folder
+        self.realtime = realtime
+        self.skipped: list[dict[str, Any]] = []
+        self.reasons: dict[str, int] = {}
+        self.done = 0
+        self.gaps: list[dict[str, float]] = []
+        self.interrupted_by: str | None = None
+        self.start = time.perf_counter()
+        self.last_checkpoint = self.start
+
+    def summary(self, system: System, wall: float, final: bool) -> dict[str, Any]:
+        stats = system.stats()
+        not_tracked = dict(self.reasons)
+        summary = {
+            "semnav_version": __version__,
+            "status": (
+                "interrupted" if self.interrupted_by else "complete" if final else "running"
+            ),
+            "interrupted": self.interrupted_by is not None,
+            "interrupted_by": self.interrupted_by,
+            "source": str(self.source.root),
+            "source_type": self.source.name,
+            "frames": stats["frames"],
+            "tracked": stats["tracked"],
+            "lost": stats["lost"],
+            "not_initialized": stats["not_initialized"],
+            "skipped": stats["skipped"],
+            "skipped_frames": self.skipped,
+            "lost_reasons": not_tracked,
+            "diagnosis": diagnose(stats, not_tracked, len(self.skipped)),
+            "keyframes": stats["keyframes"],
+            "map_points": stats["map_points"],
+            "keyframes_created": stats["keyframes_created"],
+            "keyframes_culled": stats["keyframes_culled"],
+            "points_created": stats["points_created"],
+            "points_triangulated": stats["points_triangulated"],
+            "points_culled": stats["points_culled"],
+            "points_fused": stats["points_fused"],
+            "ba_outliers": stats["ba_outliers"],
+            "max_mapper_queue": stats["max_mapper_queue"],
+            "wall_time_s": wall,
+            "frames_per_second": self.done / wall if wall > 0 else 0.0,
+            "realtime": self.realtime,
+            "realtime_gaps": self.gaps,
+            "timings": summarize_timings(stats["timings_ms"]),
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "machine": {
+                "processor": platform.processor() or platform.machine(),
+                "python": platform.python_version(),
+            },
+            "outputs": {
+                "trajectory": "trajectory.txt",
+                "keyframes": "keyframes.txt",
+                "config": "config.yaml",
+            },
+        }
+        return summary
+
+    def checkpoint(self, system: System) -> None:
+        """Rewrites report.json (status "running") and keyframes.txt atomically."""
+        now = time.perf_counter()
+        if now - self.last_checkpoint < CHECKPOINT_EVERY_S:
+            return
+        self.last_checkpoint = now
+        system.save_keyframe_trajectory(self.folder / "keyframes.txt")
+        write_json(self.folder / "report.json", self.summary(system, now - self.start, False))
+
+
+def _track_all(
+    system: System,
+    source: Source,
+    max_frames: int | None,
+    total: int,
+    progress: ProgressCallback | None,
+    realtime: bool,
+    live: LiveTrajectory,
+    run: _RunState,
+) -> None:
     state = "not_initialized"
+    clock_offset = 0.0  # seconds of recording skipped over by capped gaps
     first_stamp: float | None = None
     for item in source.frames(max_frames=max_frames):
         if realtime:
             first_stamp = item.timestamp if first_stamp is None else first_stamp
-            wait = (item.timestamp - first_stamp) - (time.perf_counter() - start)
+            wait = (item.timestamp - first_stamp - clock_offset) - (time.perf_counter() - run.start)
+            if wait > MAX_REALTIME_WAIT_S:
+                log.warning(
+                    "frame %d: %.1f s gap in the timestamps; replaying it as %.1f s",
+                    item.index,
+                    wait,
+                    MAX_REALTIME_WAIT_S,
+                )
+                run.gaps.append({"index": item.index, "gap_s": wait})
+                clock_offset += wait - MAX_REALTIME_WAIT_S
+                wait = MAX_REALTIME_WAIT_S
             if wait > 0:
                 time.sleep(wait)
         if isinstance(item, FrameError):
             log.warning("skipping frame %d: %s", item.index, item.message)
-            skipped.append(
+            run.skipped.append(
                 {"index": item.index, "timestamp": item.timestamp, "error": item.message}
             )
             system.track(item)
@@ -94,66 +290,42 @@ def run_sequence(
             result = system.track(item)
             state = result.state
             if result.reason:
-                lost_reasons[result.reason] = lost_reasons.get(result.reason, 0) + 1
-        done += 1
+                run.reasons[result.reason] = run.reasons.get(result.reason, 0) + 1
+            if state == "ok":
+                live.append(item.timestamp, result.T_w_c)
+        run.done += 1
+        run.checkpoint(system)
         if progress:
-            elapsed = time.perf_counter() - start
-            progress(done, total, state, done / elapsed if elapsed > 0 else 0.0)
-    system.finish()
-    wall = time.perf_counter() - start
+            elapsed = time.perf_counter() - run.start
+            progress(run.done, total, state, run.done / elapsed if elapsed > 0 else 0.0)
 
-    trajectory = folder / "trajectory.txt"
-    keyframes = folder / "keyframes.txt"
-    system.save_trajectory(trajectory)
-    system.save_keyframe_trajectory(keyframes)
-    config_path = folder / "config.yaml"
-    dump_config(config, source.camera, config_path)
-    groundtruth = _groundtruth(source, folder)
 
-    stats = system.stats()
-    summary = {
-        "semnav_version": __version__,
-        "source": str(source.root),
-        "source_type": source.name,
-        "frames": stats["frames"],
-        "tracked": stats["tracked"],
-        "lost": stats["lost"],
-        "not_initialized": stats["not_initialized"],
-        "skipped": stats["skipped"],
-        "skipped_frames": skipped,
-        "lost_reasons": lost_reasons,
-        "keyframes": stats["keyframes"],
-        "map_points": stats["map_points"],
-        "keyframes_created": stats["keyframes_created"],
-        "keyframes_culled": stats["keyframes_culled"],
-        "points_created": stats["points_created"],
-        "points_triangulated": stats["points_triangulated"],
-        "points_culled": stats["points_culled"],
-        "points_fused": stats["points_fused"],
-        "ba_outliers": stats["ba_outliers"],
-        "max_mapper_queue": stats["max_mapper_queue"],
-        "wall_time_s": wall,
-        "frames_per_second": done / wall if wall > 0 else 0.0,
-        "realtime": realtime,
-        "timings": summarize_timings(stats["timings_ms"]),
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "machine": {
-            "processor": platform.processor() or platform.machine(),
-            "python": platform.python_version(),
-        },
-        "outputs": {
-            "trajectory": trajectory.name,
-            "keyframes": keyframes.name,
-            "config": config_path.name,
-        },
-    }
-    report = folder / "report.json"
-    write_json(report, summary)
-    return RunOutputs(folder, trajectory, keyframes, config_path, report, groundtruth, summary)
+def _evaluate(
+    groundtruth: Path, trajectory: Path, folder: Path, summary: dict[str, Any]
+) -> dict[str, Any]:
+    """ATE and the top view; a failure is reported in the report, never lost with it."""
+    if summary["tracked"] < 3:
+        return {"evaluation_error": f"only {summary['tracked']} tracked frames; ATE needs 3"}
+    from semnav.eval import evaluate_trajectory, plot_top_view
+
+    try:
+        metrics = evaluate_trajectory(groundtruth, trajectory)
+        plot = plot_top_view(groundtruth, trajectory, folder / "top_view.png")
+    except (SemnavError, ValueError, OSError) as error:
+        log.warning("evaluation failed: %s", describe(error))
+        return {"evaluation_error": describe(error)}
+    return {"evaluation": metrics.to_dict(), "top_view": plot.name}
 
 
 def _groundtruth(source: Source, folder: Path) -> Path | None:
-    if source.groundtruth_path is not None:
-        return source.groundtruth_path
-    writer = getattr(source, "write_groundtruth", None)
-    return writer(folder / "groundtruth.txt") if writer else None
+    """The ground-truth file, read and checked now so a bad one stops the run before it
+    starts (a 7-Scenes folder's pose files become OUT/groundtruth.txt)."""
+    from semnav.eval.trajectory import read_trajectory
+
+    path = source.groundtruth_path
+    if path is None:
+        writer = getattr(source, "write_groundtruth", None)
+        path = writer(folder / "groundtruth.txt") if writer else None
+    if path is not None:
+        read_trajectory(path)
+    return path

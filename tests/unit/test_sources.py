@@ -13,12 +13,12 @@ def test_tum_reads_associations_camera_and_groundtruth(tum_folder: Path):
     source = open_source(tum_folder)
     assert isinstance(source, TumSource)
     assert len(source) == 5
-    assert source.camera.fx == 50.0
+    assert source.camera.fx == 150.0
     assert source.groundtruth_path == tum_folder / "groundtruth.txt"
     frames = list(source.frames())
     assert all(isinstance(f, RGBDFrame) for f in frames)
     f = frames[0]
-    assert f.rgb.shape == (48, 64, 3) and f.rgb.dtype == np.uint8
+    assert f.rgb.shape == (144, 192, 3) and f.rgb.dtype == np.uint8
     assert f.depth.dtype == np.float32
     assert f.depth[1, 1] == pytest.approx(2.0)
     assert f.depth[0, 0] == 0.0  # 0 = no measurement
@@ -112,7 +112,7 @@ def _one_bad_frame(folder: Path, kind: str) -> FrameError:
     elif kind == "corrupt":
         (folder / "rgb" / f"{stamp}.png").write_bytes(b"\x89PNG\r\n\x1a\n garbage")
     elif kind == "depth8":
-        write_png(folder / "depth" / f"{stamp}.png", np.zeros((48, 64), np.uint8))
+        write_png(folder / "depth" / f"{stamp}.png", np.zeros((144, 192), np.uint8))
     elif kind == "depthsize":
         write_png(folder / "depth" / f"{stamp}.png", np.zeros((24, 32), np.uint16))
     elif kind == "rgbsize":
@@ -128,10 +128,10 @@ def _one_bad_frame(folder: Path, kind: str) -> FrameError:
     "kind, message",
     [
         ("missing", "file not found"),
-        ("corrupt", "not a readable image"),
+        ("corrupt", "truncated PNG"),
         ("depth8", "16-bit unsigned or 32-bit float"),
         ("depthsize", "depth is 32x24"),
-        ("rgbsize", "camera is 64x48"),
+        ("rgbsize", "camera is 192x144"),
     ],
 )
 def test_a_bad_frame_is_reported_and_the_rest_still_read(tum_folder: Path, kind: str, message: str):
@@ -149,9 +149,9 @@ def test_seven_scenes_raw_folder(tmp_path: Path):
     rng = np.random.default_rng(1)
     for i in range(3):
         write_png(
-            root / f"frame-{i:06d}.color.png", rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+            root / f"frame-{i:06d}.color.png", rng.integers(0, 255, (144, 192, 3), dtype=np.uint8)
         )
-        depth = np.full((48, 64), 1500, np.uint16)  # 1.5 m in millimetres
+        depth = np.full((144, 192), 1500, np.uint16)  # 1.5 m in millimetres
         depth[5, 5] = 65535
         write_png(root / f"frame-{i:06d}.depth.png", depth)
         pose = np.eye(4)
@@ -174,7 +174,7 @@ def test_seven_scenes_missing_depth_is_named(tmp_path: Path):
     root = tmp_path / "seq"
     root.mkdir()
     (root / "camera.yaml").write_text(CAMERA_YAML)
-    write_png(root / "frame-000000.color.png", np.zeros((48, 64, 3), np.uint8))
+    write_png(root / "frame-000000.color.png", np.zeros((144, 192, 3), np.uint8))
     with pytest.raises(SourceError, match="frame-000000.depth.png"):
         open_source(root)
 
@@ -183,7 +183,7 @@ def test_seven_scenes_bad_pose_is_named(tmp_path: Path):
     root = tmp_path / "seq"
     root.mkdir()
     (root / "camera.yaml").write_text(CAMERA_YAML)
-    write_png(root / "frame-000000.color.png", np.zeros((48, 64, 3), np.uint8))
+    write_png(root / "frame-000000.color.png", np.zeros((144, 192, 3), np.uint8))
     write_png(root / "frame-000000.depth.png", np.zeros((48, 64), np.uint16))
     (root / "frame-000000.pose.txt").write_text("1 2 3\n")
     with pytest.raises(SourceError, match="pose.txt"):

@@ -14,7 +14,7 @@ def test_system_rejects_wrong_image_types(tum_folder):
         system.track(RGBDFrame(0, 1.0, frame.rgb.astype(np.float32), frame.depth))
     with pytest.raises(SourceError, match=r"\(H, W\)"):
         system.track(RGBDFrame(0, 1.0, frame.rgb, frame.depth[..., None]))
-    with pytest.raises(SourceError, match="camera is 64x48"):
+    with pytest.raises(SourceError, match="camera is 192x144"):
         system.track(RGBDFrame(0, 1.0, frame.rgb[:24], frame.depth[:24]))
 
 
@@ -30,6 +30,5 @@ def test_system_rejects_time_going_backwards(tum_folder):
 def test_system_validates_config(tum_folder):
     source = semnav.open_source(tum_folder)
     config = SystemConfig()
-    config.depth.max_depth = 0.1  # below min_depth
     with pytest.raises(ValueError, match="min_depth"):
-        semnav.System(source.camera, config)
+        config.depth.max_depth = 0.1  # below min_depth

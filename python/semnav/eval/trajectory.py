@@ -33,29 +33,93 @@ class TrajectoryMetrics:
         return asdict(self)
 
 
-def _read(path: str | Path):
-    from evo.tools import file_interface
+MAX_TRAJECTORY_BYTES = 256 << 20  # a day at 30 Hz is ~200 MB of TUM lines
+
+
+def read_trajectory(path: str | Path):
+    """A TUM trajectory file (timestamp tx ty tz qx qy qz qw per line) as an evo
+    PoseTrajectory3D, every line checked: eight finite numbers, a non-zero quaternion,
+    increasing timestamps. Raises SourceError naming the file and line."""
+    from evo.core.trajectory import PoseTrajectory3D
 
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise SourceError(f"{path}: trajectory file not found")
+    if not path.is_file():
+        raise SourceError(f"{path}: not a regular file")
+    if path.stat().st_size > MAX_TRAJECTORY_BYTES:
+        raise SourceError(f"{path}: larger than 256 MiB; not a trajectory file")
     try:
-        return file_interface.read_tum_trajectory_file(str(path))
-    except Exception as error:  # evo raises its own FileInterfaceException and ValueErrors
-        raise SourceError(f"{path}: not a TUM trajectory ({error})") from None
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise SourceError(f"{path}: not a text file") from None
+    except OSError as error:
+        raise SourceError(f"{path}: cannot read ({error.strerror})") from None
+    rows = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        fields = line.replace(",", " ").split()
+        if len(fields) != 8:
+            raise SourceError(
+                f"{path}:{number}: expected 8 numbers (timestamp tx ty tz qx qy qz qw), "
+                f"found {len(fields)} fields"
+            )
+        try:
+            values = [float(v) for v in fields]
+        except ValueError:
+            raise SourceError(f"{path}:{number}: not a number in '{line[:80]}'") from None
+        if not all(np.isfinite(values)):
+            raise SourceError(f"{path}:{number}: NaN or infinite value")
+        if np.linalg.norm(values[4:]) < 1e-6:
+            raise SourceError(f"{path}:{number}: zero quaternion (not a rotation)")
+        if rows and values[0] <= rows[-1][0]:
+            raise SourceError(
+                f"{path}:{number}: timestamp {values[0]:.6f} does not increase "
+                f"(previous {rows[-1][0]:.6f})"
+            )
+        rows.append(values)
+    if not rows:
+        raise SourceError(f"{path}: no poses in the file")
+    data = np.asarray(rows, dtype=np.float64)
+    quat = data[:, [7, 4, 5, 6]]  # evo wants w x y z
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return PoseTrajectory3D(
+        positions_xyz=data[:, 1:4], orientations_quat_wxyz=quat, timestamps=data[:, 0]
+    )
 
 
 def _synced(groundtruth: str | Path, estimate: str | Path):
     from evo.core import sync
 
-    ref, est = _read(groundtruth), _read(estimate)
+    ref, est = read_trajectory(groundtruth), read_trajectory(estimate)
     try:
         ref, est = sync.associate_trajectories(ref, est, max_diff=MAX_TIME_DIFFERENCE)
     except Exception as error:
         raise SourceError(f"{estimate}: no timestamps match {groundtruth} ({error})") from None
     if ref.num_poses < 3:
         raise SourceError(f"{estimate}: only {ref.num_poses} poses match the ground truth")
+    for path, trajectory in ((groundtruth, ref), (estimate, est)):
+        spread = np.ptp(trajectory.positions_xyz, axis=0).max()
+        if spread < 1e-9:
+            raise SourceError(
+                f"{path}: all {trajectory.num_poses} matched positions are identical; "
+                "a trajectory that does not move cannot be aligned"
+            )
     return ref, est
+
+
+def _aligned(ref, est, sim3: bool):
+    """A copy of `est` aligned to `ref` (Umeyama); degenerate geometry is a SourceError."""
+    from evo.core.geometry import GeometryException
+
+    aligned = copy.deepcopy(est)
+    try:
+        aligned.align(ref, correct_scale=sim3)
+    except (GeometryException, np.linalg.LinAlgError) as error:
+        raise SourceError(f"cannot align the trajectories ({error})") from None
+    return aligned
 
 
 def evaluate_trajectory(
@@ -65,8 +129,7 @@ def evaluate_trajectory(
     from evo.core import metrics
 
     ref, est = _synced(groundtruth, estimate)
-    est_aligned = copy.deepcopy(est)
-    est_aligned.align(ref, correct_scale=sim3)
+    est_aligned = _aligned(ref, est, sim3)
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((ref, est_aligned))
     a = ape.get_all_statistics()
@@ -104,7 +167,7 @@ def plot_top_view(
     import matplotlib.pyplot as plt
 
     ref, est = _synced(groundtruth, estimate)
-    est.align(ref, correct_scale=sim3)
+    est = _aligned(ref, est, sim3)
     p_ref, p_est = ref.positions_xyz, est.positions_xyz
     centred = p_ref - p_ref.mean(axis=0)
     _, _, axes = np.linalg.svd(centred, full_matrices=False)

@@ -11,6 +11,8 @@ import numpy as np
 from semnav.errors import SourceError
 from semnav.segmentation.segmenter import METADATA_CLASSES
 
+MIN_INPUT = 16  # px; the network downsamples by 8, so smaller inputs leave no feature map
+
 
 def load_checkpoint(path: str | Path):
     """(model in eval mode, checkpoint dict)."""
@@ -21,13 +23,19 @@ def load_checkpoint(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise SourceError(f"{path}: checkpoint not found")
+    if path.suffix == ".onnx":
+        raise SourceError(f"{path}: an ONNX model, not a training checkpoint (.pt)")
     try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
+        # weights_only: a checkpoint is data; a pickle from elsewhere must not run code.
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
         channels = tuple(checkpoint.get("channels", ENET_CHANNELS))  # older checkpoints: ENet's
         model = ENetS(len(checkpoint["classes"]), checkpoint["repeated_stages"], channels=channels)
         model.load_state_dict(checkpoint["model"])
-    except (KeyError, RuntimeError, EOFError, ValueError) as error:
-        raise SourceError(f"{path}: not a semnav segmentation checkpoint ({error})") from None
+    except Exception as error:  # noqa: BLE001 - pickle, zip and torch each raise their own
+        first = str(error).strip().splitlines()[0][:200] if str(error).strip() else ""
+        raise SourceError(
+            f"{path}: not a semnav segmentation checkpoint ({type(error).__name__}: {first})"
+        ) from None
     return model.eval(), checkpoint
 
 
@@ -67,8 +75,11 @@ def export_onnx(
 
     from semnav.segmentation.model import count_flops, count_parameters
 
-    if height % 8 or width % 8:
-        raise ValueError(f"input {width}x{height}: height and width must be multiples of 8")
+    if height < MIN_INPUT or width < MIN_INPUT or height % 8 or width % 8:
+        raise ValueError(
+            f"input {width}x{height}: height and width must be multiples of 8, at least "
+            f"{MIN_INPUT} (the network downsamples by 8)"
+        )
     model, ckpt = load_checkpoint(checkpoint)
     deployable = _Deployable.build(model)
     out = Path(out)

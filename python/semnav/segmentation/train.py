@@ -14,12 +14,13 @@ import json
 import os
 import time
 from collections.abc import Callable
-from typing import Literal
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from semnav.errors import SourceError
 from semnav.segmentation.augment import augment, resize
 from semnav.segmentation.classes import UNCLASSIFIED, load_class_table
 from semnav.segmentation.datasets import enet_class_weights, train_and_val
@@ -146,10 +147,16 @@ def train(
     start_epoch, best = 0, -1.0
     last = out / "last.pt"
     if resume and last.is_file():
-        checkpoint = torch.load(last, map_location=device, weights_only=False)
-        model.load_state_dict(checkpoint["model"])
-        optimizer.load_state_dict(checkpoint["optimizer"])
-        start_epoch, best = checkpoint["epoch"] + 1, checkpoint.get("best_miou", -1.0)
+        try:
+            checkpoint = torch.load(last, map_location=device, weights_only=True)
+            model.load_state_dict(checkpoint["model"])
+            optimizer.load_state_dict(checkpoint["optimizer"])
+            start_epoch, best = checkpoint["epoch"] + 1, checkpoint.get("best_miou", -1.0)
+        except Exception as error:  # noqa: BLE001 - pickle, zip and torch each raise their own
+            raise SourceError(
+                f"{last}: cannot resume from this checkpoint ({type(error).__name__}); "
+                "delete it or pass --no-resume to start afresh"
+            ) from None
     net = nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
     train_torch = _TorchSet(train_set, config, True)

@@ -54,12 +54,19 @@ class SevenScenesSource(Source):
             path = self.root / f"frame-{index:06d}.pose.txt"
             if not path.is_file():
                 continue
+            if path.stat().st_size > 4096:
+                raise SourceError(f"{path}: too large for a 4x4 pose matrix")
             try:
                 pose = np.loadtxt(path, dtype=np.float64)
-            except ValueError:
+            except (ValueError, UnicodeDecodeError):
                 raise SourceError(f"{path}: not a 4x4 matrix of numbers") from None
             if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
                 raise SourceError(f"{path}: expected a finite 4x4 camera-to-world matrix")
+            R = pose[:3, :3]
+            if not np.allclose(pose[3], [0, 0, 0, 1]) or not np.allclose(
+                R @ R.T, np.eye(3), atol=1e-2
+            ):
+                raise SourceError(f"{path}: not a rigid transform (rotation part not orthonormal)")
             out.append((files.timestamp, pose))
         return out
 

@@ -9,12 +9,17 @@ from semnav.errors import SourceError
 from semnav.sources.frame import FrameFiles, Source, check_increasing
 
 MAX_PAIR_DIFFERENCE = 0.02  # seconds; TUM's associate.py default
+MAX_LIST_BYTES = 64 << 20  # a list of a million frames is ~50 MB
 
 
 def _data_lines(path: Path) -> list[tuple[int, list[str]]]:
     """(line number, fields) of non-comment lines."""
+    if not path.is_file():
+        raise SourceError(f"{path}: not a regular file")
+    if path.stat().st_size > MAX_LIST_BYTES:
+        raise SourceError(f"{path}: larger than 64 MiB; not a TUM list file")
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except OSError as error:
         raise SourceError(f"{path}: cannot read ({error.strerror})") from None
     except UnicodeDecodeError:

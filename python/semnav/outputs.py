@@ -1,0 +1,121 @@
+"""A run's output folder: refused when it holds an earlier run, written atomically, and
+streamed while tracking so an interrupted or killed run keeps what it had tracked."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from semnav.errors import OutputError
+
+# Everything a run writes; `--overwrite` removes exactly these (never anything else).
+RUN_FILES = (
+    "trajectory.txt",
+    "keyframes.txt",
+    "config.yaml",
+    "report.json",
+    "groundtruth.txt",
+    "top_view.png",
+)
+TRAJECTORY_HEADER = "# timestamp tx ty tz qx qy qz qw (camera to world, metres)\n"
+
+
+def write_text_atomically(path: Path, text: str) -> None:
+    """Writes through a temporary file, fsync and a rename: a crash or a full disk never
+    leaves half a file, and the previous file stays until the new one is complete."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        with tmp.open("w") as file:
+            file.write(text)
+            file.flush()
+            os.fsync(file.fileno())
+        tmp.replace(path)
+    except OSError as error:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write ({error.strerror or error})") from None
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    write_text_atomically(Path(path), json.dumps(data, indent=2) + "\n")
+
+
+def prepare_run_folder(folder: Path, overwrite: bool) -> Path:
+    """Creates `folder`, refuses one that holds an earlier run unless `overwrite` (which
+    removes that run's files first), and checks it is writable before any work is done."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{folder}: exists and is not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise OutputError(f"{folder}: cannot create the output folder ({error.strerror})") from None
+    earlier = [name for name in RUN_FILES if (folder / name).exists()]
+    if earlier and not overwrite:
+        raise OutputError(
+            f"{folder}: holds an earlier run ({', '.join(earlier)}); "
+            "choose another --out or pass --overwrite to replace it"
+        )
+    for name in earlier:
+        try:
+            (folder / name).unlink()
+        except OSError as error:
+            raise OutputError(f"{folder / name}: cannot remove ({error.strerror})") from None
+    probe = folder / ".semnav-write-test"
+    try:
+        probe.write_text("")
+        probe.unlink()
+    except OSError as error:
+        raise OutputError(f"{folder}: output folder is not writable ({error.strerror})") from None
+    return folder
+
+
+def tum_line(timestamp: float, T_w_c: np.ndarray) -> str:
+    """One TUM trajectory line (timestamp tx ty tz qx qy qz qw)."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(T_w_c[:3, :3]).as_quat()
+    t = T_w_c[:3, 3]
+    return (
+        f"{timestamp:.6f} {t[0]:.7f} {t[1]:.7f} {t[2]:.7f} "
+        f"{q[0]:.7f} {q[1]:.7f} {q[2]:.7f} {q[3]:.7f}\n"
+    )
+
+
+class LiveTrajectory:
+    """trajectory.txt written as frames are tracked: each pose as tracking reported it,
+    flushed at once and synced to disk every `sync_every_s`, so a run that is killed or
+    loses power keeps every frame it tracked. The finished run replaces it atomically with
+    the mapped (bundle-adjusted) trajectory."""
+
+    def __init__(self, path: Path, sync_every_s: float = 1.0) -> None:
+        self.path = path
+        self._sync_every_s = sync_every_s
+        self._last_sync = time.monotonic()
+        try:
+            self._file: TextIO | None = path.open("w")
+            self._file.write(TRAJECTORY_HEADER)
+            self._file.flush()
+        except OSError as error:
+            raise OutputError(f"{path}: cannot write ({error.strerror})") from None
+
+    def append(self, timestamp: float, T_w_c: np.ndarray) -> None:
+        if self._file is None:
+            return
+        self._file.write(tum_line(timestamp, T_w_c))
+        self._file.flush()
+        now = time.monotonic()
+        if now - self._last_sync >= self._sync_every_s:
+            os.fsync(self._file.fileno())
+            self._last_sync = now
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+            self._file = None
