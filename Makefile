@@ -13,7 +13,7 @@ PY_DEPS := "scikit-build-core>=0.10" "nanobind>=2.0" "cmake>=3.24" ninja numpy "
 CPP_SOURCES := $(shell find cpp python/bindings -type f 2>/dev/null) CMakeLists.txt pyproject.toml
 BUILD_DIR = $(firstword $(wildcard build/cp3*))
 
-.PHONY: demo test setup system-packages ctest pytest lint clean tsan asan
+.PHONY: demo test setup system-packages ctest pytest lint clean tsan asan fuzz
 
 demo: setup
 	$(VENV)/bin/semnav run data/sample --out outputs/demo --overwrite
@@ -62,6 +62,22 @@ asan tsan: system-packages $(VENV)/.deps
 	TSAN_OPTIONS="halt_on_error=1 suppressions=$(CURDIR)/cpp/apps/tsan.supp" ctest --test-dir build/$@ --output-on-failure
 	TSAN_OPTIONS="halt_on_error=1 suppressions=$(CURDIR)/cpp/apps/tsan.supp" SEMNAV_THREADED=1 \
 	  build/$@/cpp/semnav_run_tum data/sample 585 585 320 240 5000 150
+
+# Mutation fuzzing: the C++ readers and settings under ASan/UBSan, then every input kind
+# through the CLI and the API; writes benchmarks/results/fuzz.md.
+FUZZ_CASES ?= 5500
+fuzz: setup
+	$(VENV)/bin/cmake -S . -B build/fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DSEMNAV_SANITIZE=address,undefined
+	$(VENV)/bin/cmake --build build/fuzz --target semnav_fuzz_inputs
+	ASAN_OPTIONS=halt_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+	  build/fuzz/cpp/semnav_fuzz_inputs data/sample $(FUZZ_CASES) 1 > build/fuzz/cpp.md
+	$(PY) -m tests.fuzz.cli_fuzz --cases $(FUZZ_CASES) --table build/fuzz/cli.md
+	{ echo "# Fuzzing (make fuzz, $(FUZZ_CASES) cases each)"; echo; cat build/fuzz/cli.md; echo; \
+	  echo "C++ readers and settings under ASan + UBSan (build/fuzz/cpp/semnav_fuzz_inputs, seed 1;"; \
+	  echo "a sanitizer report would have stopped the run):"; echo; cat build/fuzz/cpp.md; } \
+	  > benchmarks/results/fuzz.md
+	@cat benchmarks/results/fuzz.md
 
 clean:
 	rm -rf build outputs $(VENV)

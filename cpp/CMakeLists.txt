@@ -23,6 +23,8 @@ semnav_module(system DEPS semnav::tracking semnav::mapping semnav::io)
 
 add_executable(semnav_run_tum apps/run_tum.cpp)
 target_link_libraries(semnav_run_tum PRIVATE semnav::system)
+add_executable(semnav_fuzz_inputs apps/fuzz_inputs.cpp)
+target_link_libraries(semnav_fuzz_inputs PRIVATE semnav::system)
 
 if(SEMNAV_BUILD_TESTS)
   find_package(GTest REQUIRED)
@@ -32,4 +34,7 @@ if(SEMNAV_BUILD_TESTS)
   target_link_libraries(semnav_tests PRIVATE semnav::system GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(semnav_tests DISCOVERY_TIMEOUT 60)
+  # A few hundred mutated inputs on every test run; `make fuzz` runs thousands under ASan/UBSan.
+  add_test(NAME FuzzInputs.MutatedFilesAndSettings
+           COMMAND semnav_fuzz_inputs ${PROJECT_SOURCE_DIR}/data/sample 300 7)
 endif()

@@ -13,12 +13,13 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 from semnav._version import __version__
-from semnav.errors import describe
+from semnav.errors import ConfigError, describe, expected
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="semnav: semantic RGB-D SLAM")
 
-EXIT_ERROR = 2  # bad input, or a failure the message explains
+EXIT_ERROR = 2  # bad input: the message names it
 EXIT_NOTHING_TRACKED = 3  # the run finished but no frame has a pose; the message says why
+EXIT_INTERNAL = 4  # an error semnav did not expect: a bug, reported as one
 EXIT_INTERRUPTED = {"SIGINT": 130, "SIGTERM": 143}  # 128 + signal number, as shells report
 
 _verbose = False
@@ -42,7 +43,7 @@ def user_facing(command: Command) -> Command:
             if _verbose:
                 traceback.print_exc()
             typer.secho(f"error: {describe(error)}", fg=typer.colors.RED, err=True)
-            raise typer.Exit(code=EXIT_ERROR) from None
+            raise typer.Exit(code=EXIT_ERROR if expected(error) else EXIT_INTERNAL) from None
 
     return wrapper  # type: ignore[return-value]
 
@@ -76,7 +77,7 @@ def _channels(text: str) -> tuple[int, int, int]:
     except ValueError:
         values = ()
     if len(values) != 3:
-        raise ValueError(
+        raise ConfigError(
             f"--channels '{text}': expected three comma-separated integers, e.g. 16,64,128"
         )
     return values  # type: ignore[return-value]
@@ -328,7 +329,7 @@ def eval_seg(
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     if split not in ("train", "val"):
-        raise ValueError(f"--split '{split}': expected val or train")
+        raise ConfigError(f"--split '{split}': expected val or train")
     classes = load_class_table(class_table)
     samples = train_and_val(dataset, data, classes)[split == "val"]
     segmenter = OnnxSegmenter(model, classes, threads=threads)

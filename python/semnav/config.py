@@ -205,7 +205,7 @@ class SystemConfig(_Strict):
         return core
 
 
-def _read_yaml(path: Path) -> dict[str, Any]:
+def read_yaml(path: Path) -> dict[str, Any]:
     if not path.exists():
         raise ConfigError(f"{path}: config file not found")
     if not path.is_file():
@@ -236,7 +236,7 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
-def _format(error: ValidationError) -> str:
+def format_validation_error(error: ValidationError) -> str:
     parts = []
     for e in error.errors():
         message = e["msg"].removeprefix("Value error, ")
@@ -251,9 +251,9 @@ def load_system_config(path: str | Path | None) -> SystemConfig:
         return SystemConfig()
     path = Path(path)
     try:
-        config = SystemConfig.model_validate(_read_yaml(path))
+        config = SystemConfig.model_validate(read_yaml(path))
     except ValidationError as error:
-        raise ConfigError(f"{path}: {_format(error)}") from None
+        raise ConfigError(f"{path}: {format_validation_error(error)}") from None
     config._source = str(path)
     return config
 
@@ -261,9 +261,9 @@ def load_system_config(path: str | Path | None) -> SystemConfig:
 def load_camera_config(path: str | Path) -> CameraConfig:
     path = Path(path)
     try:
-        camera = CameraConfig.model_validate(_read_yaml(path))
+        camera = CameraConfig.model_validate(read_yaml(path))
     except ValidationError as error:
-        raise ConfigError(f"{path}: {_format(error)}") from None
+        raise ConfigError(f"{path}: {format_validation_error(error)}") from None
     camera._source = str(path)
     return camera
 

@@ -27,17 +27,19 @@ class Interrupted(SemnavError):
         self.signal_name = signal_name
 
 
+def expected(error: BaseException) -> bool:
+    """Whether `error` is one semnav raises on purpose for bad input (or the system's
+    refusal of a file); anything else reaching the user is a bug in semnav."""
+    return isinstance(error, SemnavError) or (isinstance(error, OSError) and bool(error.filename))
+
+
 def describe(error: BaseException) -> str:
     """One line that names the input and the problem, for any exception."""
     if isinstance(error, SemnavError):
         return str(error)
-    if isinstance(error, OSError):
-        where = error.filename or ""
-        what = error.strerror or str(error)
-        return f"{where}: {what}" if where else what
-    if isinstance(error, UnicodeDecodeError):
-        return f"not a text file ({error.reason} at byte {error.start})"
+    if isinstance(error, OSError) and error.filename:
+        return f"{error.filename}: {error.strerror or error}"
     text = " ".join(str(error).split()) or type(error).__name__
     if len(text) > 300:
         text = text[:300] + "..."
-    return f"{type(error).__name__}: {text}"
+    return f"unexpected {type(error).__name__}: {text} (a semnav bug: -v shows the traceback)"

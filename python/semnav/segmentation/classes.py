@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from semnav.config import config_dir
+from semnav.config import config_dir, format_validation_error, read_yaml
 from semnav.errors import ConfigError
 
 UNCLASSIFIED = 255  # label of pixels outside the segmented crop, and of ignored ground truth
@@ -41,6 +40,6 @@ def load_class_table(name_or_path: str | Path) -> ClassTable:
     if not path.is_file():
         raise ConfigError(f"class table '{name_or_path}' not found")
     try:
-        return ClassTable.model_validate(yaml.safe_load(path.read_text()))
-    except (ValidationError, yaml.YAMLError) as error:
-        raise ConfigError(f"{path}: {error}") from None
+        return ClassTable.model_validate(read_yaml(path))
+    except ValidationError as error:
+        raise ConfigError(f"{path}: {format_validation_error(error)}") from None

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from semnav.errors import SourceError
+from semnav.errors import ConfigError, SourceError
 from semnav.segmentation.classes import UNCLASSIFIED, ClassTable
 
 
@@ -286,7 +286,7 @@ def train_and_val(kind: str, root: str | Path, classes: ClassTable):
         val = [i for i in range(len(full)) if i % every == every - 1]
         train = [i for i in range(len(full)) if i % every != every - 1]
         return Subset(full, train), Subset(full, val)
-    raise ValueError(f"unknown data set '{kind}' (one of {', '.join(DATASETS)})")
+    raise ConfigError(f"unknown data set '{kind}' (one of {', '.join(DATASETS)})")
 
 
 def enet_class_weights(dataset, num_classes: int, c: float = 1.02) -> np.ndarray:

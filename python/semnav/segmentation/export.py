@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from semnav.errors import SourceError
+from semnav.errors import ConfigError, SourceError
 from semnav.segmentation.segmenter import METADATA_CLASSES
 
 MIN_INPUT = 16  # px; the network downsamples by 8, so smaller inputs leave no feature map
@@ -76,7 +76,7 @@ def export_onnx(
     from semnav.segmentation.model import count_flops, count_parameters
 
     if height < MIN_INPUT or width < MIN_INPUT or height % 8 or width % 8:
-        raise ValueError(
+        raise ConfigError(
             f"input {width}x{height}: height and width must be multiples of 8, at least "
             f"{MIN_INPUT} (the network downsamples by 8)"
         )

@@ -15,6 +15,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from semnav.errors import ConfigError
+
 STAGE_PATTERN = (
     "regular",
     "dilated2",
@@ -145,7 +147,7 @@ def check_channels(channels: tuple[int, int, int]) -> tuple[int, int, int]:
     least 8 so the initial block convolves more channels than the 3 it pools."""
     c1, c2, c3 = (int(c) for c in channels)
     if c1 < 8 or any(c % 4 for c in (c1, c2, c3)) or not c1 <= c2 <= c3:
-        raise ValueError(
+        raise ConfigError(
             f"channels {channels}: need multiples of 4, non-decreasing, the first at least 8"
         )
     return c1, c2, c3
