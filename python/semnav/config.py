@@ -30,9 +30,20 @@ def config_dir() -> Path:
 MAX_CONFIG_BYTES = 1 << 20  # a config is a few hundred bytes; a larger file is not one
 
 
+INT32_MAX = 2**31 - 1  # the C++ core's integers; a larger value cannot reach it
+
+
 class _Strict(BaseModel):
     # Unknown keys are typos and inf / nan are never a setting: both are refused.
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _integers_fit_the_core(self) -> _Strict:
+        for key in type(self).model_fields:
+            value = getattr(self, key)
+            if isinstance(value, int) and not isinstance(value, bool) and abs(value) > INT32_MAX:
+                raise ValueError(f"{key}: {value} is out of range (at most {INT32_MAX})")
+        return self
 
 
 class DepthCameraConfig(_Strict):

@@ -379,3 +379,15 @@ def test_killed_run_keeps_the_streamed_trajectory(tmp_path: Path):
     report = out / "report.json"
     if report.exists():
         assert json.loads(report.read_text())["status"] == "running"
+
+
+def test_integers_beyond_the_core_are_refused(sample: Path, tmp_path: Path):
+    # Found by make fuzz: 2**31 passed pydantic and failed converting to the C++ int.
+    camera = sample / "camera.yaml"
+    camera.write_text(camera.read_text().replace("height: 480", "height: 2147483648"))
+    assert_clear_error(cli("run", sample, "--out", tmp_path / "o"), "camera.yaml", "out of range")
+    cfg = write(tmp_path / "c.yaml", "mapping:\n  triangulation_neighbours: 9223372036854775808\n")
+    assert_clear_error(
+        cli("run", sample_copy(tmp_path / "s2"), "--out", tmp_path / "o", "--config", cfg),
+        "triangulation_neighbours",
+    )

@@ -10,7 +10,8 @@ namespace semnav {
 
 void PinholeCamera::validate() const {
     auto fail = [](const std::string& what) { throw InputError("camera: " + what); };
-    if (width <= 0 || height <= 0) fail("width and height must be positive");
+    if (width <= 0 || height <= 0 || width > kMaxImageSide || height > kMaxImageSide)
+        fail("width and height must be in [1, " + std::to_string(kMaxImageSide) + "]");
     if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy))
         fail("fx and fy must be positive and finite");
     if (!std::isfinite(cx) || !std::isfinite(cy)) fail("cx and cy must be finite");
@@ -40,7 +41,7 @@ void PinholeCamera::check_undistortion() const {
     std::vector<Vec2> pixels;
     for (int j = 0; j < kSamples; ++j)
         for (int i = 0; i < kSamples; ++i)
-            pixels.emplace_back((width - 1) * i / double(kSamples - 1), (height - 1) * j / double(kSamples - 1));
+            pixels.emplace_back((width - 1.0) * i / (kSamples - 1), (height - 1.0) * j / (kSamples - 1));
     std::vector<Vec2> ideal = pixels;
     undistort(ideal);
     double worst = 0;

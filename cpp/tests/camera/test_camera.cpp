@@ -85,3 +85,14 @@ TEST(PinholeCamera, DistortNormalizedMatchesOpenCv) {
     EXPECT_NEAR(d.x(), projected[0].x, 1e-12);
     EXPECT_NEAR(d.y(), projected[0].y, 1e-12);
 }
+
+TEST(PinholeCamera, ValidateRefusesAbsurdImageSizesWithoutOverflow) {
+    // Found by make fuzz: a width near INT_MAX overflowed the distortion check's sampling.
+    PinholeCamera cam;
+    cam.distortion = {0.1, 0, 0, 0, 0};
+    cam.width = 2147483646;
+    EXPECT_THROW(cam.validate(), InputError);
+    cam.width = 640;
+    cam.height = 0;
+    EXPECT_THROW(cam.validate(), InputError);
+}

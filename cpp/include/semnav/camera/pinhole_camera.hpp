@@ -17,6 +17,9 @@ struct PinholeCamera {
     /// ORB-SLAM does for RGB-D; ~8 cm for Kinect-like sensors.
     double baseline = 0.08;
 
+    /// No RGB-D sensor comes near this; larger sizes are typos (and overflow pixel counts).
+    static constexpr int kMaxImageSide = 16384;
+
     /// Checks the values are usable; throws InputError naming the bad field.
     void validate() const;
     bool has_distortion() const;
