@@ -41,11 +41,13 @@ WALLS = [
 
 
 def render(textures, rays_c: np.ndarray, R_w_c: np.ndarray, t_w_c: np.ndarray):
-    """Colour and depth (along the optical axis) of the first wall each pixel's ray hits."""
+    """Colour, depth (along the optical axis) and index (into WALLS) of the first wall each
+    pixel's ray hits."""
     d = rays_c @ R_w_c.T
     nearest = np.full(len(d), np.inf)
     colour = np.zeros((len(d), 3), np.float32)
-    for texture, (axis, value, ua, va) in zip(textures, WALLS, strict=True):
+    wall = np.zeros(len(d), np.uint8)
+    for index, (texture, (axis, value, ua, va)) in enumerate(zip(textures, WALLS, strict=True)):
         with np.errstate(divide="ignore", invalid="ignore"):
             t = (value - t_w_c[axis]) / d[:, axis]
         hit = (t > 0) & (t < nearest)
@@ -66,10 +68,12 @@ def render(textures, rays_c: np.ndarray, R_w_c: np.ndarray, t_w_c: np.ndarray):
             + texture[y1, x1] * fx * fy
         )
         nearest[hit] = t[hit]
-    return colour, nearest  # rays have z = 1 in the camera, so t is the depth
+        wall[hit] = index
+    return colour, nearest, wall  # rays have z = 1 in the camera, so t is the depth
 
 
-def write_sequence(out: Path, frames: int, focal: float) -> None:
+def write_sequence(out: Path, frames: int, focal: float) -> list[np.ndarray]:
+    """Writes the rendered TUM folder; returns each frame's wall-index image (480, 640)."""
     photos = sorted((ROOT / "data" / "sample" / "rgb").glob("*.jpg"))
     textures = [
         np.asarray(Image.open(photos[i * (len(photos) // 6)]).convert("RGB")).astype(np.float32)
@@ -79,14 +83,15 @@ def write_sequence(out: Path, frames: int, focal: float) -> None:
     (out / "depth").mkdir()
     u, v = np.meshgrid(np.arange(640.0), np.arange(480.0))
     rays_c = np.stack([(u - 320) / focal, (v - 240) / focal, np.ones_like(u)], -1).reshape(-1, 3)
-    gt, assoc = [], []
+    gt, assoc, walls = [], [], []
     for i in range(frames):
         s = i / 30.0
         R_w_c = Rotation.from_euler(
             "yxz", [0.35 * np.sin(0.5 * s), 0.15 * np.sin(0.8 * s + 1), 0.08 * np.sin(0.6 * s)]
         )
         t_w_c = np.array([0.4 * np.sin(0.3 * s), 0.15 * np.sin(0.7 * s), 0.3 * np.sin(0.4 * s)])
-        colour, depth = render(textures, rays_c, R_w_c.as_matrix(), t_w_c)
+        colour, depth, wall = render(textures, rays_c, R_w_c.as_matrix(), t_w_c)
+        walls.append(wall.reshape(480, 640))
         stamp = f"{1000 + s:.6f}"
         Image.fromarray(np.clip(colour, 0, 255).astype(np.uint8).reshape(480, 640, 3)).save(
             out / "rgb" / f"{stamp}.png"
@@ -100,6 +105,7 @@ def write_sequence(out: Path, frames: int, focal: float) -> None:
     (out / "groundtruth.txt").write_text("\n".join(gt) + "\n")
     (out / "associations.txt").write_text("\n".join(assoc) + "\n")
     (out / "camera.yaml").write_text(pinhole_camera_yaml(focal))
+    return walls
 
 
 def main() -> None:

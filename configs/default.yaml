@@ -32,5 +32,14 @@ mapping:
   min_observations: 3
   redundant_ratio: 0.9
   close_depth: 3.2
+semantics:
+  segment: true
+  scene: indoor
+  min_votes: 3.0
+  min_ratio: 0.5
+  min_confidence: 0.5
+  confidence_weighted: false
+  queue: 4
+  threads: 1
 local_mapping: true
 deterministic: false

@@ -8,6 +8,10 @@
 #include <nanobind/stl/vector.h>
 
 #include <cstring>
+#include <deque>
+#include <mutex>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
 
 #include "semnav/core/error.hpp"
 #include "semnav/core/log.hpp"
@@ -75,7 +79,50 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["points_fused"] = s.mapping.points_fused;
     d["ba_outliers"] = s.mapping.ba_outliers;
     d["max_mapper_queue"] = s.max_queue;
+    d["keyframes_labelled"] = s.keyframes_labelled;
+    d["label_votes"] = s.label_votes;
+    d["labelled_points"] = s.labelled_points;
     d["timings_ms"] = s.timings_ms;
+    return d;
+}
+
+// C++ log lines wait here until Python drains them (after each tracked frame): calling into
+// Python from the mapping thread would need the GIL while that thread may hold map locks.
+struct LogBuffer {
+    std::mutex mutex;
+    std::deque<std::pair<int, std::string>> lines;
+    size_t dropped = 0;
+    static constexpr size_t kMaxLines = 10000;
+};
+LogBuffer& log_buffer() {
+    static LogBuffer buffer;
+    return buffer;
+}
+
+nb::dict points_to_dict(const std::vector<PointSnapshot>& points) {
+    const size_t n = points.size();
+    auto* xyz = new double[n * 3];
+    auto* labels = new uint8_t[n];
+    auto* votes = new float[n];
+    auto* ids = new uint64_t[n];
+    auto* observations = new int32_t[n];
+    for (size_t i = 0; i < n; ++i) {
+        for (int k = 0; k < 3; ++k) xyz[i * 3 + k] = points[i].p_w[k];
+        labels[i] = points[i].label;
+        votes[i] = points[i].votes;
+        ids[i] = points[i].id;
+        observations[i] = points[i].observations;
+    }
+    auto own = [](auto* p) {
+        using T = std::remove_pointer_t<decltype(p)>;
+        return nb::capsule(p, [](void* q) noexcept { delete[] static_cast<T*>(q); });
+    };
+    nb::dict d;
+    d["id"] = nb::ndarray<nb::numpy, uint64_t>(ids, {n}, own(ids));
+    d["xyz"] = nb::ndarray<nb::numpy, double>(xyz, {n, 3}, own(xyz));
+    d["label"] = nb::ndarray<nb::numpy, uint8_t>(labels, {n}, own(labels));
+    d["votes"] = nb::ndarray<nb::numpy, float>(votes, {n}, own(votes));
+    d["observations"] = nb::ndarray<nb::numpy, int32_t>(observations, {n}, own(observations));
     return d;
 }
 
@@ -87,6 +134,24 @@ NB_MODULE(_core, m) {
 
     m.def("set_log_level", [](int level) { set_log_level(static_cast<LogLevel>(level)); }, "level"_a,
           "0 debug, 1 info, 2 warning, 3 error");
+    set_log_sink([](LogLevel level, const std::string& message) {
+        LogBuffer& b = log_buffer();
+        std::lock_guard<std::mutex> lock(b.mutex);
+        if (b.lines.size() >= LogBuffer::kMaxLines) {
+            b.lines.pop_front();
+            ++b.dropped;
+        }
+        b.lines.emplace_back(static_cast<int>(level), message);
+    });
+    m.def("drain_log", []() {
+        LogBuffer& b = log_buffer();
+        std::lock_guard<std::mutex> lock(b.mutex);
+        std::vector<std::pair<int, std::string>> out(b.lines.begin(), b.lines.end());
+        if (b.dropped) out.emplace_back(2, std::to_string(b.dropped) + " earlier log lines were dropped");
+        b.lines.clear();
+        b.dropped = 0;
+        return out;
+    }, "C++ log lines (level, message) since the last call; semnav.System forwards them to logging.");
 
     m.def("read_rgb", [](const std::string& path) {
         cv::Mat rgb;
@@ -163,6 +228,13 @@ NB_MODULE(_core, m) {
         .def_rw("redundant_ratio", &MappingConfig::redundant_ratio)
         .def_rw("close_depth", &MappingConfig::close_depth);
 
+    nb::class_<LabelFusionConfig>(m, "LabelFusionConfig")
+        .def(nb::init<>())
+        .def_rw("min_votes", &LabelFusionConfig::min_votes)
+        .def_rw("min_ratio", &LabelFusionConfig::min_ratio)
+        .def_rw("min_confidence", &LabelFusionConfig::min_confidence)
+        .def_rw("confidence_weighted", &LabelFusionConfig::confidence_weighted);
+
     nb::class_<SystemConfig>(m, "SystemConfig")
         .def(nb::init<>())
         .def_rw("camera", &SystemConfig::camera)
@@ -170,6 +242,7 @@ NB_MODULE(_core, m) {
         .def_rw("depth", &SystemConfig::depth)
         .def_rw("tracking", &SystemConfig::tracking)
         .def_rw("mapping", &SystemConfig::mapping)
+        .def_rw("semantics", &SystemConfig::semantics)
         .def_rw("local_mapping", &SystemConfig::local_mapping)
         .def_rw("deterministic", &SystemConfig::deterministic)
         .def("validate", &SystemConfig::validate);
@@ -179,6 +252,7 @@ NB_MODULE(_core, m) {
         .def_prop_ro("T_w_c", [](const TrackResult& r) { return to_numpy(r.T_w_c); }, nb::rv_policy::move)
         .def_ro("new_keyframe", &TrackResult::new_keyframe)
         .def_ro("inliers", &TrackResult::inliers)
+        .def_ro("keyframe_id", &TrackResult::keyframe_id)
         .def_ro("reason", &TrackResult::reason);
 
     nb::class_<System>(m, "System")
@@ -195,6 +269,29 @@ NB_MODULE(_core, m) {
              },
              "timestamp"_a, "rgb"_a, "depth"_a,
              "Tracks one frame: rgb uint8 (H, W, 3), depth float32 metres (H, W).")
+        .def("add_labels",
+             [](System& s, uint64_t keyframe_id,
+                nb::ndarray<const uint8_t, nb::ndim<2>, nb::c_contig, nb::device::cpu> labels,
+                std::optional<nb::ndarray<const float, nb::ndim<2>, nb::c_contig, nb::device::cpu>> confidence) {
+                 const cv::Mat label_mat(int(labels.shape(0)), int(labels.shape(1)), CV_8UC1, const_cast<uint8_t*>(labels.data()));
+                 cv::Mat confidence_mat;
+                 if (confidence)
+                     confidence_mat = cv::Mat(int(confidence->shape(0)), int(confidence->shape(1)), CV_32FC1,
+                                              const_cast<float*>(confidence->data()));
+                 nb::gil_scoped_release release;
+                 return s.add_labels(keyframe_id, label_mat, confidence_mat);
+             },
+             "keyframe_id"_a, "labels"_a, "confidence"_a = nb::none(),
+             "Label fusion for a keyframe: labels uint8 (H, W) (255 = none), confidence float32 "
+             "(H, W) or None. False if the keyframe is gone.")
+        .def("map_points", [](const System& s) {
+            std::vector<PointSnapshot> points;
+            {
+                nb::gil_scoped_release release;
+                points = s.map_points();
+            }
+            return points_to_dict(points);
+        }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, observations.")
         .def("skip_frame", &System::skip_frame, "timestamp"_a,
              "Counts a frame the source could not deliver.")
         .def("trajectory", [](const System& s) { return poses_to_numpy(s.trajectory()); },

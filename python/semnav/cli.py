@@ -103,16 +103,41 @@ def run(
     overwrite: Annotated[
         bool, typer.Option(help="Replace an earlier run in OUT (its files are removed first).")
     ] = False,
+    segment: Annotated[
+        bool | None,
+        typer.Option(help="Segment each keyframe and label the map (default: config, on)."),
+    ] = None,
+    seg_model: Annotated[
+        Path | None, typer.Option(help="ONNX segmentation model (default: the shipped one).")
+    ] = None,
+    scene: Annotated[
+        str | None,
+        typer.Option(help="indoor or outdoor: which classes are believed (default: indoor)."),
+    ] = None,
+    class_table: Annotated[
+        str | None, typer.Option(help="Class table of the model (default: its metadata).")
+    ] = None,
 ) -> None:
-    """Track a sequence and write trajectory, keyframes, config and report to OUT."""
+    """Track a sequence, label its map, and write trajectory, keyframes, semantic points,
+    config and report to OUT."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from semnav.config import load_system_config
     from semnav.pipeline import run_sequence
+    from semnav.semantic_map import open_segmentation
     from semnav.sources import open_source
 
     cfg = load_system_config(config)
+    if segment is not None:
+        cfg.semantics.segment = segment
+    if scene is not None:
+        if scene not in ("indoor", "outdoor"):
+            raise ConfigError(f"--scene '{scene}': expected indoor or outdoor")
+        cfg.semantics.scene = scene
     src = open_source(source, camera)
+    segmentation, segmentation_off = open_segmentation(
+        cfg.semantics, src.camera, seg_model, class_table
+    )
     with Progress(
         TextColumn("[bold]tracking"),
         BarColumn(),
@@ -141,6 +166,8 @@ def run(
             realtime=realtime,
             overwrite=overwrite,
             evaluate=evaluate,
+            segmentation=segmentation,
+            segmentation_off=segmentation_off,
         )
     s = outputs.summary
     if outputs.interrupted:
@@ -159,6 +186,19 @@ def run(
     if "track_total" in s["timings"]:
         t = s["timings"]["track_total"]
         typer.echo(f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame")
+    sem = s["semantics"]
+    if sem["enabled"]:
+        lag = sem["lag"]
+        by_class = ", ".join(f"{k} {v}" for k, v in sem["points_by_class"].items()) or "none"
+        typer.echo(
+            f"semantics ({sem['scene']}, {sem['class_table']}): {sem['keyframes_labelled']} of "
+            f"{sem['keyframes_queued']} keyframes labelled ({sem['keyframes_dropped']} dropped"
+            + (f", lag {lag['median_ms']:.0f} ms median" if lag else "")
+            + f"); {sem['labelled_points']} of {sem['map_points']} map points labelled "
+            f"({by_class})"
+        )
+    else:
+        typer.echo(f"semantics: {sem['reason']}")
     if "evaluation" in s:
         m = s["evaluation"]
         typer.echo(
@@ -169,7 +209,8 @@ def run(
     elif "evaluation_error" in s and s["tracked"] > 0:
         typer.secho(f"not evaluated: {s['evaluation_error']}", fg=typer.colors.YELLOW, err=True)
     typer.echo(
-        f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json)"
+        f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json"
+        + (", semantic_points.ply)" if sem["enabled"] else ")")
     )
     if outputs.interrupted:
         raise typer.Exit(code=EXIT_INTERRUPTED.get(s["interrupted_by"], 130))

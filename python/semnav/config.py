@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 from pydantic import (
@@ -173,6 +173,19 @@ class MappingSettings(_Strict):
     close_depth: float = Field(default=3.2, gt=0)
 
 
+class SemanticsSettings(_Strict):
+    """Keyframe segmentation and label fusion (Sensors 2021, 21, 1536, Sec. 2.4)."""
+
+    segment: bool = True  # segment the image of each keyframe (the run's --no-segment)
+    scene: Literal["indoor", "outdoor"] = "indoor"  # which classes are believed (class table)
+    min_votes: float = Field(default=3.0, gt=0)
+    min_ratio: float = Field(default=0.5, gt=0, le=1)
+    min_confidence: float = Field(default=0.5, ge=0, lt=1)
+    confidence_weighted: bool = False
+    queue: int = Field(default=4, ge=1, le=100)  # keyframes waiting; the oldest is dropped
+    threads: int = Field(default=1, ge=1, le=64)  # ONNX Runtime intra-op threads
+
+
 class SystemConfig(_Strict):
     """Everything the SLAM core needs except the camera, which comes from the source."""
 
@@ -180,6 +193,7 @@ class SystemConfig(_Strict):
     depth: DepthSettings = Field(default_factory=DepthSettings)
     tracking: TrackingSettings = Field(default_factory=TrackingSettings)
     mapping: MappingSettings = Field(default_factory=MappingSettings)
+    semantics: SemanticsSettings = Field(default_factory=SemanticsSettings)
     local_mapping: bool = True
     deterministic: bool = False
     _source: str = PrivateAttr(default="the default config")
@@ -207,6 +221,10 @@ class SystemConfig(_Strict):
             for key, value in getattr(self, section).model_dump().items():
                 setattr(target, key, value)
             setattr(core, section, target)
+        fusion = core.semantics
+        for key in ("min_votes", "min_ratio", "min_confidence", "confidence_weighted"):
+            setattr(fusion, key, getattr(self.semantics, key))
+        core.semantics = fusion
         core.local_mapping = self.local_mapping
         core.deterministic = self.deterministic
         try:

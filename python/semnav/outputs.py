@@ -21,6 +21,7 @@ RUN_FILES = (
     "report.json",
     "groundtruth.txt",
     "top_view.png",
+    "semantic_points.ply",
 )
 TRAJECTORY_HEADER = "# timestamp tx ty tz qx qy qz qw (camera to world, metres)\n"
 

@@ -20,6 +20,8 @@ from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
 from semnav.errors import Interrupted, SemnavError, describe
 from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
+from semnav.segmentation.keyframes import KeyframeSegmentation
+from semnav.semantic_map import Segmentation, semantic_summary, write_semantic_ply
 from semnav.sources.frame import FrameError, Source
 from semnav.system import System
 
@@ -112,6 +114,8 @@ def run_sequence(
     realtime: bool = False,
     overwrite: bool = False,
     evaluate: bool = True,
+    segmentation: Segmentation | None = None,
+    segmentation_off: str | None = None,
 ) -> RunOutputs:
     """Tracks every frame of `source` and writes to `out`: trajectory.txt (streamed while
     tracking, then the mapped poses), keyframes.txt, config.yaml, report.json, and with
@@ -121,7 +125,12 @@ def run_sequence(
     Before any frame is tracked: `out` is checked (an earlier run is refused unless
     `overwrite`; it must be writable), the config is checked against the camera, and the
     ground truth is read. SIGINT / SIGTERM stop the run, which then writes everything it
-    has with `"interrupted": true`."""
+    has with `"interrupted": true`.
+
+    With `segmentation`, each new keyframe's image is segmented on a worker thread and fused
+    into its map points' labels; semantic_points.ply holds the labelled map. Without it (or
+    when it cannot run: `segmentation_off` says why) the run is geometry only and the
+    report says so."""
     config = config or SystemConfig()
     config.to_core(source.camera)  # validates config x camera, naming both files
     folder = prepare_run_folder(Path(out), overwrite)
@@ -132,10 +141,22 @@ def run_sequence(
     dump_config(config, source.camera, paths["config.yaml"])
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
+    labeller = None
+    if segmentation is not None:
+        labeller = KeyframeSegmentation(
+            segmentation.segmenter,
+            system.add_labels,
+            segmentation.believed(),
+            queue_size=config.semantics.queue,
+        )
+    elif segmentation_off:
+        log.warning("%s", segmentation_off)
     try:
         with stop_on_signals():
             try:
-                _track_all(system, source, max_frames, total, progress, realtime, live, run)
+                _track_all(
+                    system, source, max_frames, total, progress, realtime, live, run, labeller
+                )
             except Interrupted as stop:
                 run.interrupted_by = stop.signal_name
             except KeyboardInterrupt:
@@ -143,11 +164,16 @@ def run_sequence(
             # The rest is written even if a second signal arrives meanwhile.
             with _signals_ignored():
                 live.close()
+                if labeller is not None:
+                    labeller.close(wait=run.interrupted_by is None)
                 system.finish()
                 wall = time.perf_counter() - run.start
                 system.save_trajectory(paths["trajectory.txt"])
                 system.save_keyframe_trajectory(paths["keyframes.txt"])
                 summary = run.summary(system, wall, final=True)
+                summary["semantics"] = _semantics(
+                    system, folder, segmentation, segmentation_off, labeller
+                )
                 report = folder / "report.json"
                 if groundtruth is not None:
                     summary.update(_evaluate(groundtruth, paths["trajectory.txt"], folder, summary))
@@ -260,6 +286,7 @@ def _track_all(
     realtime: bool,
     live: LiveTrajectory,
     run: _RunState,
+    labeller: KeyframeSegmentation | None,
 ) -> None:
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
@@ -293,11 +320,38 @@ def _track_all(
                 run.reasons[result.reason] = run.reasons.get(result.reason, 0) + 1
             if state == "ok":
                 live.append(item.timestamp, result.T_w_c)
+            if labeller is not None and result.keyframe_id >= 0:
+                labeller.submit(result.keyframe_id, item.rgb)
         run.done += 1
         run.checkpoint(system)
         if progress:
             elapsed = time.perf_counter() - run.start
             progress(run.done, total, state, run.done / elapsed if elapsed > 0 else 0.0)
+
+
+def _semantics(
+    system: System,
+    folder: Path,
+    segmentation: Segmentation | None,
+    off: str | None,
+    labeller: KeyframeSegmentation | None,
+) -> dict[str, Any]:
+    """Writes semantic_points.ply and returns the report's semantics section."""
+    if segmentation is None or labeller is None:
+        return {"enabled": False, "reason": off or "no segmenter"}
+    points = system.map_points()
+    write_semantic_ply(folder / "semantic_points.ply", points, segmentation.classes)
+    return {
+        "enabled": True,
+        "model": str(segmentation.model),
+        "class_table": segmentation.classes.name,
+        "scene": segmentation.scene,
+        "believed_classes": [
+            name for name, ok in zip(segmentation.classes.classes, segmentation.believed()) if ok
+        ],
+        **labeller.stats.to_dict(),
+        **semantic_summary(points, segmentation.classes),
+    }
 
 
 def _evaluate(

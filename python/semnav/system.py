@@ -7,6 +7,7 @@ for frame in source.frames(): system.track(frame)
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,17 @@ import numpy as np
 from semnav.config import CameraConfig, SystemConfig, resolve_camera
 from semnav.errors import SourceError
 from semnav.sources.frame import FrameError, RGBDFrame
+
+core_log = logging.getLogger("semnav.core")
+_LEVELS = (logging.DEBUG, logging.INFO, logging.WARNING, logging.ERROR)
+
+
+def forward_core_log() -> None:
+    """Hands the C++ core's buffered log lines to Python's logging ("semnav.core")."""
+    from semnav import _core
+
+    for level, message in _core.drain_log():
+        core_log.log(_LEVELS[min(max(level, 0), 3)], message)
 
 
 class System:
@@ -25,6 +37,8 @@ class System:
 
         self.camera = camera if isinstance(camera, CameraConfig) else resolve_camera(camera)
         self.config = config or SystemConfig()
+        # The core logs what Python's logging would show: -v reaches its info lines.
+        _core.set_log_level(1 if core_log.isEnabledFor(logging.INFO) else 2)
         self._core = _core.System(self.config.to_core(self.camera))
 
     def track(self, frame: RGBDFrame | FrameError) -> Any:
@@ -45,10 +59,42 @@ class System:
             return self._core.track(float(frame.timestamp), rgb, depth)
         except ValueError as error:
             raise SourceError(f"frame {frame.index}: {error}") from None
+        finally:
+            forward_core_log()
+
+    def add_labels(
+        self, keyframe_id: int, labels: np.ndarray, confidence: np.ndarray | None = None
+    ) -> bool:
+        """Label fusion: the segmentation of keyframe `keyframe_id` (labels uint8 (H, W) at the
+        camera's size, 255 = none; confidence float32 (H, W) or None) votes for the classes of
+        the map points it observes. Thread-safe with `track` (runs without the GIL). False if
+        the keyframe was culled meanwhile."""
+        labels = np.ascontiguousarray(labels)
+        if labels.dtype != np.uint8 or labels.shape != (self.camera.height, self.camera.width):
+            raise SourceError(
+                f"labels must be uint8 ({self.camera.height}, {self.camera.width}), "
+                f"got {labels.dtype} {labels.shape}"
+            )
+        if confidence is not None:
+            confidence = np.ascontiguousarray(confidence, dtype=np.float32)
+            if confidence.shape != labels.shape:
+                raise SourceError(
+                    f"confidence {confidence.shape} differs from labels {labels.shape}"
+                )
+        try:
+            return self._core.add_labels(int(keyframe_id), labels, confidence)
+        except ValueError as error:
+            raise SourceError(f"keyframe {keyframe_id}: {error}") from None
+
+    def map_points(self) -> dict[str, np.ndarray]:
+        """Every map point: id (N,), xyz (N, 3) world metres, label (N,) uint8 (255 = none
+        yet), votes (N,) total vote weight, observations (N,)."""
+        return self._core.map_points()
 
     def finish(self) -> None:
         """Waits until local mapping has processed every keyframe (call before saving)."""
         self._core.finish()
+        forward_core_log()
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
         """(timestamps (N,), T_w_c (N, 4, 4)) of every tracked frame."""

@@ -87,6 +87,8 @@ std::shared_ptr<const FrameFeatures> FrameFeatures::build(const cv::Mat& gray, c
         const bool inside = x >= bx && y >= by && x < camera.width - bx && y < camera.height - by;
         f->depth[i] = inside ? sample_depth(depth_m, static_cast<float>(x), static_cast<float>(y), depth_config) : 0.0f;
     }
+    f->raw_pixels.resize(n);
+    for (size_t i = 0; i < n; ++i) f->raw_pixels[i] = f->keypoints[i].pt;
     if (camera.has_distortion()) {
         std::vector<Vec2> pixels(n);
         for (size_t i = 0; i < n; ++i) pixels[i] = Vec2(f->keypoints[i].pt.x, f->keypoints[i].pt.y);

@@ -112,4 +112,10 @@ void Map::clear() {
     points_.clear();
 }
 
+std::shared_ptr<KeyFrame> Map::keyframe(uint64_t id) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto it = keyframes_.find(id);
+    return it == keyframes_.end() ? nullptr : it->second;
+}
+
 }  // namespace semnav

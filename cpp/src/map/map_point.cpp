@@ -25,15 +25,21 @@ void MapPoint::add_observation(KeyFrame* keyframe, size_t index) {
     auto [it, inserted] = observations_.emplace(keyframe, index);
     if (!inserted) {
         observation_weight_ -= weight_of(keyframe, it->second);
+        const LabelVote old = keyframe->label_vote(it->second);
+        labels_.remove(old.label, old.weight);
         it->second = index;
     }
     observation_weight_ += weight_of(keyframe, index);
+    const LabelVote vote = keyframe->label_vote(index);
+    labels_.add(vote.label, vote.weight);
 }
 
 void MapPoint::erase_observation(KeyFrame* keyframe) {
     const auto it = observations_.find(keyframe);
     if (it == observations_.end()) return;
     observation_weight_ -= weight_of(keyframe, it->second);
+    const LabelVote vote = keyframe->label_vote(it->second);
+    labels_.remove(vote.label, vote.weight);
     observations_.erase(it);
     if (reference_ == keyframe && !observations_.empty()) reference_ = observations_.begin()->first;
 }

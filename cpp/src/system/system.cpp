@@ -1,5 +1,6 @@
 #include "semnav/system/system.hpp"
 
+#include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <shared_mutex>
@@ -14,6 +15,7 @@ void SystemConfig::validate() const {
     orb.validate_for_image(camera.width, camera.height);
     tracking.validate();
     mapping.validate();
+    semantics.validate();
     if (tracking.min_init_features > orb.num_features)
         throw InputError("tracking.min_init_features (" + std::to_string(tracking.min_init_features) +
                          ") must not exceed orb.num_features (" + std::to_string(orb.num_features) +
@@ -98,7 +100,10 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
         result = tracker_->track(std::move(frame), timings_, mapper);
     }
-    if (result.initialized) hand_to_mapping(tracker_->reference_keyframe());
+    if (result.initialized) {
+        result.keyframe_id = static_cast<int64_t>(tracker_->reference_keyframe()->id());
+        hand_to_mapping(tracker_->reference_keyframe());
+    }
     if (result.new_keyframe) {
         std::shared_ptr<KeyFrame> keyframe;
         {
@@ -106,6 +111,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
             std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
             keyframe = tracker_->insert_keyframe();
         }
+        result.keyframe_id = static_cast<int64_t>(keyframe->id());
         hand_to_mapping(keyframe);
     }
 
@@ -120,6 +126,42 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
 }
 
 void System::skip_frame(double timestamp) { ++skipped_; }
+
+bool System::add_labels(uint64_t keyframe_id, const cv::Mat& labels, const cv::Mat& confidence) {
+    const std::shared_ptr<KeyFrame> keyframe = map_->keyframe(keyframe_id);
+    if (!keyframe || keyframe->is_bad()) return false;
+    const cv::Size size(config_.camera.width, config_.camera.height);
+    if (labels.type() != CV_8UC1 || labels.size() != size)
+        throw InputError("labels must be uint8 " + std::to_string(size.width) + "x" + std::to_string(size.height) +
+                         " (the camera's size)");
+    if (!confidence.empty() && (confidence.type() != CV_32FC1 || confidence.size() != size))
+        throw InputError("confidence must be float32 with the labels' size");
+    const auto start = std::chrono::steady_clock::now();
+    LabelFusionResult result;
+    {
+        std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+        result = fuse_labels(*keyframe, labels, confidence, config_.semantics);
+    }
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    {
+        std::lock_guard<std::mutex> lock(label_timing_mutex_);
+        label_timings_.add("label_fusion", ms);
+    }
+    ++keyframes_labelled_;
+    label_votes_ += result.votes;
+    return true;
+}
+
+std::vector<PointSnapshot> System::map_points() const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    std::vector<PointSnapshot> out;
+    for (const auto& p : map_->points()) {
+        if (p->is_bad()) continue;
+        out.push_back({p->id(), p->position(), p->labels().label(config_.semantics), p->labels().total(),
+                       static_cast<int>(p->num_observations())});
+    }
+    return out;
+}
 
 void System::finish() { queue_.wait_idle(); }
 
@@ -153,6 +195,14 @@ RunStats System::stats() const {
     s.points_created = map_->points_created();
     s.max_queue = max_queue_;
     s.timings_ms = timings_.samples();
+    {
+        std::lock_guard<std::mutex> lock(label_timing_mutex_);
+        for (const auto& [stage, values] : label_timings_.samples()) s.timings_ms[stage] = values;
+    }
+    s.keyframes_labelled = keyframes_labelled_;
+    s.label_votes = label_votes_;
+    for (const PointSnapshot& p : map_points())
+        if (p.label != kUnclassified) ++s.labelled_points;
     if (mapper_) {
         s.mapping = mapper_->stats();
         for (const auto& [stage, values] : s.mapping.stage_ms) s.timings_ms[stage] = values;

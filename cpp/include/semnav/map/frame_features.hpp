@@ -28,6 +28,9 @@ struct DepthConfig {
 /// undistorted keypoints, descriptors, metric depth, and a grid for radius queries.
 struct FrameFeatures {
     std::vector<cv::KeyPoint> keypoints;  ///< undistorted, level-0 pixel coordinates
+    /// Where each keypoint is in the image as captured (distorted): per-pixel images of the
+    /// frame (segmentation labels) are read here, not at the undistorted coordinates.
+    std::vector<cv::Point2f> raw_pixels;
     cv::Mat descriptors;                  ///< N x 32, CV_8U
     std::vector<float> depth;             ///< metres, 0 where unknown
     std::vector<float> u_right;           ///< virtual right-camera u (ORB-SLAM RGB-D), <0 unknown

@@ -1,4 +1,5 @@
 #pragma once
+#include "semnav/semantics/label_votes.hpp"
 #include <atomic>
 #include <cstdint>
 #include <map>
@@ -34,6 +35,13 @@ public:
     const std::vector<std::shared_ptr<MapPoint>>& points() const { return points_; }
     const std::shared_ptr<MapPoint>& point(size_t index) const { return points_[index]; }
     void set_point(size_t index, std::shared_ptr<MapPoint> point) { points_[index] = std::move(point); }
+
+    /// Each keypoint's class vote from this keyframe's segmentation (empty until labelled).
+    /// Every point observing a keypoint holds its vote, so a point's counts are always the
+    /// sum over the keyframes that observe it now. Set once, under the exclusive map lock.
+    const std::vector<LabelVote>& label_votes() const { return label_votes_; }
+    void set_label_votes(std::vector<LabelVote> votes) { label_votes_ = std::move(votes); }
+    LabelVote label_vote(size_t index) const { return index < label_votes_.size() ? label_votes_[index] : LabelVote{}; }
     /// Number of good points whose observation weight is at least `min_observations`.
     int tracked_points(int min_observations) const;
 
@@ -69,6 +77,7 @@ private:
     SE3 T_c_w_;
     std::shared_ptr<const FrameFeatures> features_;
     std::vector<std::shared_ptr<MapPoint>> points_;
+    std::vector<LabelVote> label_votes_;
     std::map<KeyFrame*, int, KeyFrameIdLess> connections_;
     std::shared_ptr<KeyFrame> parent_;
     std::set<KeyFrame*, KeyFrameIdLess> children_;

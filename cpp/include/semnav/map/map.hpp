@@ -35,6 +35,8 @@ public:
     void erase_keyframe(const std::shared_ptr<KeyFrame>& keyframe);
 
     std::vector<std::shared_ptr<KeyFrame>> keyframes() const;
+    /// The keyframe with this id, or null if there is none (never created, or erased).
+    std::shared_ptr<KeyFrame> keyframe(uint64_t id) const;
     std::vector<std::shared_ptr<MapPoint>> points() const;
     size_t num_keyframes() const;
     size_t num_points() const;

@@ -7,6 +7,7 @@
 
 #include "semnav/core/se3.hpp"
 #include "semnav/features/orb_config.hpp"
+#include "semnav/semantics/label_votes.hpp"
 
 namespace semnav {
 
@@ -58,6 +59,11 @@ public:
     /// Removed from the map (culled or fused into another); holders of a pointer skip it.
     bool is_bad() const { return bad_.load(std::memory_order_acquire); }
     void set_bad() { bad_.store(true, std::memory_order_release); }
+    /// Class votes from the keyframes that observe the point (label fusion). Changed only
+    /// under the map's exclusive update lock, read under the shared one.
+    LabelVotes& labels() { return labels_; }
+    const LabelVotes& labels() const { return labels_; }
+
     /// The point this one was fused into, if any.
     std::shared_ptr<MapPoint> replaced_by() const { return replaced_by_; }
     void set_replaced_by(std::shared_ptr<MapPoint> p) { replaced_by_ = std::move(p); }
@@ -91,6 +97,7 @@ private:
     Observations observations_;
     int observation_weight_ = 0;
     std::atomic<bool> bad_{false};
+    LabelVotes labels_;
     std::shared_ptr<MapPoint> replaced_by_;
     std::atomic<int> visible_{1}, found_{1};
 };

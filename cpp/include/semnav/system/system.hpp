@@ -10,6 +10,7 @@
 #include "semnav/features/orb_extractor.hpp"
 #include "semnav/io/trajectory.hpp"
 #include "semnav/map/map.hpp"
+#include "semnav/mapping/label_fusion.hpp"
 #include "semnav/mapping/local_mapper.hpp"
 #include "semnav/system/keyframe_queue.hpp"
 #include "semnav/tracking/tracker.hpp"
@@ -22,6 +23,7 @@ struct SystemConfig {
     DepthConfig depth;
     TrackingConfig tracking;
     MappingConfig mapping;
+    LabelFusionConfig semantics;
     /// Local mapping on its own thread. Off: tracking only (visual odometry against the map).
     bool local_mapping = true;
     /// Single-threaded with fixed seeds: mapping runs inline after each keyframe, so identical
@@ -41,12 +43,22 @@ struct FrameRecord {
     SE3 T_c_r;
 };
 
+/// A map point as the outside sees it (map snapshot).
+struct PointSnapshot {
+    uint64_t id;
+    Vec3 p_w;
+    uint8_t label;  ///< fused label, kUnclassified until a class has won
+    float votes;    ///< total vote weight
+    int observations;
+};
+
 struct RunStats {
     size_t frames = 0, tracked = 0, lost = 0, not_initialized = 0, skipped = 0;
     size_t keyframes = 0, map_points = 0;
     size_t keyframes_created = 0, points_created = 0;
     MappingStats mapping;
     size_t max_queue = 0;
+    size_t keyframes_labelled = 0, label_votes = 0, labelled_points = 0;
     std::map<std::string, std::vector<double>> timings_ms;
 };
 
@@ -62,6 +74,11 @@ public:
     /// Tracks one RGB-D frame: `rgb` CV_8UC3 (RGB order), `depth_m` CV_32FC1 metres, both the
     /// camera's size. Timestamps must increase strictly. Throws InputError on bad input.
     TrackResult track(double timestamp, const cv::Mat& rgb, const cv::Mat& depth_m);
+    /// Label fusion for keyframe `keyframe_id` (see fuse_labels). Returns false when the
+    /// keyframe no longer exists (culled meanwhile). Thread-safe with `track`.
+    bool add_labels(uint64_t keyframe_id, const cv::Mat& labels, const cv::Mat& confidence);
+    /// Every map point with its fused label.
+    std::vector<PointSnapshot> map_points() const;
     /// Records a frame the source could not deliver (corrupt file) so the report counts it.
     void skip_frame(double timestamp);
     /// Waits until local mapping has processed every queued keyframe.
@@ -91,6 +108,9 @@ private:
     StageTimings timings_;
     uint64_t next_frame_id_ = 0;
     size_t skipped_ = 0, keyframes_created_ = 0, max_queue_ = 0;
+    std::atomic<size_t> keyframes_labelled_{0}, label_votes_{0};
+    mutable std::mutex label_timing_mutex_;
+    StageTimings label_timings_;  // written by the labelling thread, not tracking
     double last_timestamp_ = -1e300;
 };
 

@@ -28,6 +28,8 @@ struct TrackResult {
     bool initialized = false;   ///< this frame started the map (its keyframe exists already)
     int inliers = 0;
     std::string reason;  ///< why the frame is not tracked, empty when Ok
+    /// Id of the keyframe this frame became (it started the map or was inserted), else -1.
+    int64_t keyframe_id = -1;
 };
 
 /// Frame-to-map RGB-D tracking: constant-velocity prediction and projection search, a
