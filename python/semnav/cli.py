@@ -87,7 +87,7 @@ def _channels(text: str) -> tuple[int, int, int]:
 @user_facing
 def run(
     source: Annotated[Path, typer.Argument(help="Sequence folder (TUM RGB-D or 7-Scenes).")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")],
+    out: Annotated[str, typer.Option("--out", "-o", help="Output folder.")],
     config: Annotated[Path | None, typer.Option(help="YAML config overriding defaults.")] = None,
     camera: Annotated[
         str | None, typer.Option(help="Camera preset name or YAML file; overrides camera.yaml.")
@@ -127,6 +127,8 @@ def run(
     from semnav.semantic_map import open_segmentation
     from semnav.sources import open_source
 
+    if not out.strip():
+        raise ConfigError("--out is empty; name an output folder")
     cfg = load_system_config(config)
     if segment is not None:
         cfg.semantics.segment = segment
@@ -138,7 +140,7 @@ def run(
     segmentation, segmentation_off = open_segmentation(
         cfg.semantics, src.camera, seg_model, class_table
     )
-    with Progress(
+    bar = Progress(
         TextColumn("[bold]tracking"),
         BarColumn(),
         TextColumn("{task.completed}/{task.total}"),
@@ -146,17 +148,20 @@ def run(
         TextColumn("{task.fields[state]}"),
         TimeRemainingColumn(),
         transient=True,
-    ) as bar:
-        task = bar.add_task(
-            "run",
-            total=len(src) if max_frames is None else min(max_frames, len(src)),
-            fps=0.0,
-            state="",
-        )
+    )
+    task = bar.add_task(
+        "run",
+        total=len(src) if max_frames is None else min(max_frames, len(src)),
+        fps=0.0,
+        state="",
+    )
 
-        def progress(done: int, total: int, state: str, fps: float) -> None:
-            bar.update(task, completed=done, fps=fps, state=state)
+    def progress(done: int, total: int, state: str, fps: float) -> None:
+        if not bar.live.is_started:  # shown from the first frame: checks fail without it
+            bar.start()
+        bar.update(task, completed=done, fps=fps, state=state)
 
+    try:
         outputs = run_sequence(
             src,
             out,
@@ -169,6 +174,9 @@ def run(
             segmentation=segmentation,
             segmentation_off=segmentation_off,
         )
+    finally:
+        if bar.live.is_started:
+            bar.stop()
     s = outputs.summary
     if outputs.interrupted:
         typer.secho(
@@ -230,7 +238,12 @@ def eval_command(
 ) -> None:
     """ATE (RMSE, mean, median, max) and RPE of ESTIMATE against GROUNDTRUTH."""
     from semnav.eval import evaluate_trajectory, plot_top_view
+    from semnav.eval.trajectory import PLOT_FORMATS
 
+    if plot is not None and plot.suffix.lower() not in PLOT_FORMATS:
+        raise ConfigError(
+            f"--plot {plot}: unsupported image type '{plot.suffix}' (use {', '.join(PLOT_FORMATS)})"
+        )
     metrics = evaluate_trajectory(groundtruth, estimate, sim3=sim3)
     if plot is not None:
         plot_top_view(groundtruth, estimate, plot, sim3=sim3)
@@ -328,8 +341,12 @@ def train_seg(
 def export_seg(
     checkpoint: Annotated[Path, typer.Argument(help="Training checkpoint (.pt).")],
     out: Annotated[Path, typer.Argument(help="ONNX file to write.")],
-    height: int = 472,
-    width: int = 472,
+    height: Annotated[
+        int, typer.Option(min=16, max=4096, help="Input height (multiple of 8).")
+    ] = 472,
+    width: Annotated[
+        int, typer.Option(min=16, max=4096, help="Input width (multiple of 8).")
+    ] = 472,
     check_data: Annotated[
         Path | None, typer.Option(help="Data set folder: compare with PyTorch on val images.")
     ] = None,
@@ -339,6 +356,8 @@ def export_seg(
     """Export a checkpoint to ONNX (static 1x3xHxW; outputs labels and confidence)."""
     from semnav.segmentation.export import agreement, export_onnx
 
+    if out.is_dir():
+        raise ConfigError(f"{out}: is a folder; name the .onnx file to write")
     path = export_onnx(checkpoint, out, height, width)
     typer.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
     if check_data is not None:
@@ -361,16 +380,23 @@ def eval_seg(
     out: Annotated[
         Path | None, typer.Option(help="Folder for metrics.json, table and confusion PNG.")
     ] = None,
-    threads: int = 2,
+    threads: Annotated[int, typer.Option(min=1, max=64, help="ONNX Runtime threads.")] = 2,
 ) -> None:
     """mIoU, pixel accuracy and per-class IoU of an ONNX model on a data set split."""
     from semnav.segmentation.classes import load_class_table
     from semnav.segmentation.datasets import train_and_val
     from semnav.segmentation.metrics import ConfusionMatrix, plot_confusion
+    import numpy as np
+
+    from semnav.errors import SourceError
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     if split not in ("train", "val"):
         raise ConfigError(f"--split '{split}': expected val or train")
+    if not data.exists():
+        raise ConfigError(f"--data {data}: not found")
+    if out is not None and out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a folder")
     classes = load_class_table(class_table)
     samples = train_and_val(dataset, data, classes)[split == "val"]
     segmenter = OnnxSegmenter(model, classes, threads=threads)
@@ -379,6 +405,11 @@ def eval_seg(
         sample = samples[i]
         confusion.update(sample.label, segmenter.segment_resized(sample.image))
     m = confusion.metrics()
+    if not np.isfinite(m.pixel_accuracy):
+        raise SourceError(
+            f"{data}: no labelled pixel in the {split} split (are the label ids those of the "
+            f"class table '{classes.name}' {classes.classes}?)"
+        )
     typer.echo(
         f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(samples)} images)"
     )

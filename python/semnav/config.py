@@ -200,7 +200,7 @@ class SystemConfig(_Strict):
 
     @model_validator(mode="after")
     def _feature_counts_consistent(self) -> SystemConfig:
-        for key in ("min_init_features", "min_inliers"):
+        for key in ("min_init_features", "min_inliers", "min_inliers_after_relocal"):
             value = getattr(self.tracking, key)
             if value > self.orb.num_features:
                 raise ValueError(
@@ -234,6 +234,21 @@ class SystemConfig(_Strict):
         return core
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a key given twice (YAML would keep the last one silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: set = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key '{key}' given twice", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
     if not path.exists():
         raise ConfigError(f"{path}: config file not found")
@@ -248,12 +263,12 @@ def read_yaml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: larger than 1 MiB; not a config file")
     try:
         text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text file (binary data)") from None
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {error.start})") from None
     if "\x00" in text:
         raise ConfigError(f"{path}: not a text file (contains NUL bytes)")
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML ({' '.join(str(error).split())})") from None
     except RecursionError:

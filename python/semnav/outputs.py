@@ -4,6 +4,7 @@ streamed while tracking so an interrupted or killed run keeps what it had tracke
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -13,7 +14,8 @@ import numpy as np
 
 from semnav.errors import OutputError
 
-# Everything a run writes; `--overwrite` removes exactly these (never anything else).
+# Everything a run may write. A run records what it wrote in MANIFEST; `--overwrite` removes
+# exactly the files an earlier run's manifest lists, never a file semnav did not write.
 RUN_FILES = (
     "trajectory.txt",
     "keyframes.txt",
@@ -23,6 +25,9 @@ RUN_FILES = (
     "top_view.png",
     "semantic_points.ply",
 )
+MANIFEST = ".semnav-run"
+# Without a manifest (a run of an older version) these alone mark a run's folder.
+_RUN_MARKERS = ("report.json", "trajectory.txt", "keyframes.txt")
 TRAJECTORY_HEADER = "# timestamp tx ty tz qx qy qz qw (camera to world, metres)\n"
 
 
@@ -41,21 +46,54 @@ def write_text_atomically(path: Path, text: str) -> None:
         raise OutputError(f"{path}: cannot write ({error.strerror or error})") from None
 
 
+def _finite(value: Any) -> Any:
+    """JSON has no NaN or infinity (strict parsers reject them): they become null."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    write_text_atomically(Path(path), json.dumps(data, indent=2) + "\n")
+    text = json.dumps(_finite(data), indent=2, allow_nan=False)
+    write_text_atomically(Path(path), text + "\n")
 
 
-def prepare_run_folder(folder: Path, overwrite: bool) -> Path:
+def _earlier_run(folder: Path) -> list[str]:
+    """Files of an earlier run in `folder` (from its manifest), or [] if there is none."""
+    manifest = folder / MANIFEST
+    if manifest.is_file():
+        listed = manifest.read_text().split()
+        return [name for name in listed if name in RUN_FILES and (folder / name).is_file()]
+    if any((folder / name).is_file() for name in _RUN_MARKERS):
+        return [name for name in _RUN_MARKERS + ("top_view.png",) if (folder / name).is_file()]
+    return []
+
+
+def prepare_run_folder(folder: Path, overwrite: bool, source: Path | None = None) -> Path:
     """Creates `folder`, refuses one that holds an earlier run unless `overwrite` (which
     removes that run's files first), and checks it is writable before any work is done."""
     folder = Path(folder)
+    if str(folder) == "":
+        raise OutputError("--out is empty; name an output folder")
     if folder.exists() and not folder.is_dir():
         raise OutputError(f"{folder}: exists and is not a folder")
+    if source is not None and folder.resolve() == Path(source).resolve():
+        raise OutputError(f"{folder}: is the input sequence's folder; choose another --out")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise OutputError(f"{folder}: cannot create the output folder ({error.strerror})") from None
-    earlier = [name for name in RUN_FILES if (folder / name).exists()]
+    earlier = _earlier_run(folder)
+    foreign = [n for n in RUN_FILES if (folder / n).exists() and n not in earlier]
+    if foreign:
+        raise OutputError(
+            f"{folder}: holds {', '.join(foreign)}, which semnav did not write and a run "
+            "would replace; choose another --out"
+        )
     if earlier and not overwrite:
         raise OutputError(
             f"{folder}: holds an earlier run ({', '.join(earlier)}); "
@@ -66,12 +104,11 @@ def prepare_run_folder(folder: Path, overwrite: bool) -> Path:
             (folder / name).unlink()
         except OSError as error:
             raise OutputError(f"{folder / name}: cannot remove ({error.strerror})") from None
-    probe = folder / ".semnav-write-test"
     try:
-        probe.write_text("")
-        probe.unlink()
-    except OSError as error:
-        raise OutputError(f"{folder}: output folder is not writable ({error.strerror})") from None
+        # Written first: whatever this run leaves behind, the next one knows it as a run.
+        write_text_atomically(folder / MANIFEST, "\n".join(RUN_FILES) + "\n")
+    except OutputError as error:
+        raise OutputError(f"{folder}: output folder is not writable ({error})") from None
     return folder
 
 

@@ -133,7 +133,9 @@ def run_sequence(
     report says so."""
     config = config or SystemConfig()
     config.to_core(source.camera)  # validates config x camera, naming both files
-    folder = prepare_run_folder(Path(out), overwrite)
+    if evaluate:
+        _check_groundtruth(source)  # before an earlier run's files are removed
+    folder = prepare_run_folder(Path(out), overwrite, source.root)
     groundtruth = _groundtruth(source, folder) if evaluate else None
     system = System(source.camera, config)
     total = len(source) if max_frames is None else min(max_frames, len(source))
@@ -369,6 +371,15 @@ def _evaluate(
         log.warning("evaluation failed: %s", describe(error))
         return {"evaluation_error": describe(error)}
     return {"evaluation": metrics.to_dict(), "top_view": plot.name}
+
+
+def _check_groundtruth(source: Source) -> None:
+    from semnav.eval.trajectory import read_trajectory
+
+    if source.groundtruth_path is not None:
+        read_trajectory(source.groundtruth_path)
+    elif hasattr(source, "groundtruth"):
+        source.groundtruth()  # 7-Scenes pose files, each checked
 
 
 def _groundtruth(source: Source, folder: Path) -> Path | None:

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from semnav.config import CameraConfig, SystemConfig, resolve_camera
-from semnav.errors import SourceError
+from semnav.errors import OutputError, SourceError
 from semnav.sources.frame import FrameError, RGBDFrame
 
 core_log = logging.getLogger("semnav.core")
@@ -47,14 +47,26 @@ class System:
         if isinstance(frame, FrameError):
             self._core.skip_frame(frame.timestamp)
             return None
+        if not isinstance(frame, RGBDFrame):
+            raise SourceError(
+                f"track() takes an RGBDFrame or FrameError, got {type(frame).__name__}"
+            )
         rgb = np.ascontiguousarray(frame.rgb)
-        depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
+        depth = np.ascontiguousarray(frame.depth)
         if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
             raise SourceError(
                 f"frame {frame.index}: rgb must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}"
             )
+        if depth.dtype not in (np.float32, np.float64):
+            raise SourceError(
+                f"frame {frame.index}: depth must be float metres, got {depth.dtype} "
+                "(raw sensor units? semnav.sources.frame.depth_to_metres converts them)"
+            )
+        depth = depth.astype(np.float32, copy=False)
         if depth.ndim != 2:
             raise SourceError(f"frame {frame.index}: depth must be (H, W), got {depth.shape}")
+        if rgb.size == 0:
+            raise SourceError(f"frame {frame.index}: empty image")
         try:
             return self._core.track(float(frame.timestamp), rgb, depth)
         except ValueError as error:
@@ -69,6 +81,8 @@ class System:
         camera's size, 255 = none; confidence float32 (H, W) or None) votes for the classes of
         the map points it observes. Thread-safe with `track` (runs without the GIL). False if
         the keyframe was culled meanwhile."""
+        if int(keyframe_id) < 0:
+            raise SourceError(f"keyframe id {keyframe_id}: must be >= 0")
         labels = np.ascontiguousarray(labels)
         if labels.dtype != np.uint8 or labels.shape != (self.camera.height, self.camera.width):
             raise SourceError(
@@ -81,6 +95,8 @@ class System:
                 raise SourceError(
                     f"confidence {confidence.shape} differs from labels {labels.shape}"
                 )
+            if not np.all((confidence >= 0) & (confidence <= 1)):
+                raise SourceError("confidence must lie in [0, 1] (no NaN)")
         try:
             return self._core.add_labels(int(keyframe_id), labels, confidence)
         except ValueError as error:
@@ -107,10 +123,23 @@ class System:
         return self._core.frame_states()
 
     def save_trajectory(self, path: str | Path) -> None:
-        self._core.save_trajectory(str(path))
+        """TUM file of every tracked frame, written atomically."""
+        self._save(self._core.save_trajectory, path)
 
     def save_keyframe_trajectory(self, path: str | Path) -> None:
-        self._core.save_keyframe_trajectory(str(path))
+        self._save(self._core.save_keyframe_trajectory, path)
+
+    @staticmethod
+    def _save(write: Any, path: str | Path) -> None:
+        path = Path(path)
+        if path.is_dir():
+            raise OutputError(f"{path}: is a folder; name the file to write")
+        if not path.parent.is_dir():
+            raise OutputError(f"{path}: folder {path.parent} does not exist")
+        try:
+            write(str(path))
+        except RuntimeError as error:
+            raise OutputError(f"{path}: cannot write ({error})") from None
 
     def stats(self) -> dict[str, Any]:
         return self._core.stats()

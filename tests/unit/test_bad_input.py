@@ -103,7 +103,9 @@ def test_export_seg_given_an_onnx_file(tmp_path: Path):
 def test_export_seg_zero_height(tmp_path: Path):
     ckpt = Path(__file__).resolve().parents[2] / "models/checkpoints/enets_camvid_half_last.pt"
     result = cli("export-seg", ckpt, tmp_path / "m.onnx", "--height", "0")
-    assert_clear_error(result, "multiples of 8")
+    assert result.exit_code == 2 and "--height" in result.output
+    result = cli("export-seg", ckpt, tmp_path / "m.onnx", "--height", "100")
+    assert_clear_error(result, "--height 100", "multiples of 8")
     assert len(result.output.splitlines()) <= 2
 
 
@@ -255,7 +257,7 @@ def test_binary_config_file(sample: Path, tmp_path: Path):
     cfg = tmp_path / "c.yaml"
     cfg.write_bytes(bytes(range(256)) * 4)
     assert_clear_error(
-        cli("run", sample, "--out", tmp_path / "o", "--config", cfg), "c.yaml", "not a text file"
+        cli("run", sample, "--out", tmp_path / "o", "--config", cfg), "c.yaml", "not UTF-8 text"
     )
 
 
@@ -391,3 +393,126 @@ def test_integers_beyond_the_core_are_refused(sample: Path, tmp_path: Path):
         cli("run", sample_copy(tmp_path / "s2"), "--out", tmp_path / "o", "--config", cfg),
         "triangulation_neighbours",
     )
+
+
+# --- found by a cold review ---------------------------------------------------------------
+
+
+def test_overwrite_never_removes_files_semnav_did_not_write(sample: Path, tmp_path: Path):
+    gt = (sample / "groundtruth.txt").read_text()
+    result = cli("run", sample, "--out", sample, "--overwrite")
+    assert_clear_error(result, "input sequence's folder")
+    assert (sample / "groundtruth.txt").read_text() == gt
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "config.yaml").write_text("orb: {num_features: 500}\n")
+    for extra in ([], ["--overwrite"]):
+        assert_clear_error(cli("run", sample, "--out", mine, *extra), "did not write")
+    assert (mine / "config.yaml").read_text() == "orb: {num_features: 500}\n"
+
+
+def test_bad_groundtruth_is_found_before_an_earlier_run_is_removed(sample: Path, tmp_path: Path):
+    out = tmp_path / "o"
+    assert cli("run", sample, "--out", out).exit_code == 0
+    before = (out / "report.json").read_text()
+    gt = sample / "groundtruth.txt"
+    lines = gt.read_text().splitlines()
+    lines[2] = lines[2].rsplit(" ", 1)[0] + " nan"
+    gt.write_text("\n".join(lines) + "\n")
+    assert_clear_error(cli("run", sample, "--out", out, "--overwrite"), "groundtruth.txt:3")
+    assert (out / "report.json").read_text() == before
+
+
+def test_huge_values_plot_type_and_collinear_estimates(tmp_path: Path):
+    gt = write(
+        tmp_path / "gt.txt",
+        "".join(f"{i} {i * 0.1} {i % 2 * 0.1} 0 0 0 0 1\n" for i in range(1, 6)),
+    )
+    huge = write(tmp_path / "h.txt", "".join(f"{i} {i * 1e200} 0 0 0 0 0 1\n" for i in range(1, 6)))
+    assert_clear_error(cli("eval", gt, huge), "h.txt:1", "beyond")
+    assert_clear_error(cli("eval", gt, gt, "--plot", tmp_path / "p.txt"), "--plot", "unsupported")
+    line = write(tmp_path / "l.txt", "".join(f"{i} {i * 0.1} 0 0 0 0 0 1\n" for i in range(1, 6)))
+    assert_clear_error(cli("eval", gt, line), "l.txt", "degenerate")
+
+
+def test_duplicate_yaml_keys_are_refused(sample: Path, tmp_path: Path):
+    camera = sample / "camera.yaml"
+    camera.write_text(camera.read_text() + "fx: 600\n")
+    assert_clear_error(
+        cli("run", sample, "--out", tmp_path / "o"), "camera.yaml", "'fx' given twice"
+    )
+
+
+def test_relocalisation_bar_above_the_feature_count(sample: Path, tmp_path: Path):
+    cfg = write(
+        tmp_path / "c.yaml",
+        "orb: {num_features: 200}\ntracking: {min_init_features: 100, min_inliers_after_relocal: 300}\n",
+    )
+    assert_clear_error(
+        cli("run", sample, "--out", tmp_path / "o", "--config", cfg), "min_inliers_after_relocal"
+    )
+
+
+def test_groundtruth_that_is_a_folder_and_camera_yaml_that_is_not_a_file(sample: Path, tmp_path):
+    (sample / "groundtruth.txt").unlink()
+    (sample / "groundtruth.txt").mkdir()
+    assert_clear_error(cli("run", sample, "--out", tmp_path / "o"), "groundtruth.txt", "regular")
+    (sample / "groundtruth.txt").rmdir()
+    (sample / "camera.yaml").unlink()
+    (sample / "camera.yaml").mkdir()
+    assert_clear_error(cli("run", sample, "--out", tmp_path / "o"), "camera.yaml", "regular")
+
+
+def test_eval_seg_limits_and_empty_labels(tmp_path: Path):
+    from PIL import Image
+
+    model = Path(__file__).resolve().parents[2] / "models" / "enets_camvid.onnx"
+    data = tmp_path / "camvid"
+    for split in ("train", "val"):
+        (data / split / "images").mkdir(parents=True)
+        (data / split / "labels").mkdir()
+        Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(data / split / "images" / "a.png")
+        Image.fromarray(np.full((48, 64), 200, np.uint8)).save(data / split / "labels" / "a.png")
+    assert cli("eval-seg", model, "--data", data, "--threads", "1000").exit_code == 2
+    assert_clear_error(cli("eval-seg", model, "--data", data), "no labelled pixel")
+    assert_clear_error(cli("eval-seg", model, "--data", tmp_path / "none"), "not found")
+
+
+def test_api_refuses_what_it_cannot_track(sample: Path, tmp_path: Path):
+    import semnav
+    from semnav.errors import OutputError, SourceError
+    from semnav.sources import RGBDFrame
+
+    source = semnav.open_source(sample)
+    system = semnav.System(source.camera)
+    frame = next(iter(source.frames()))
+    with pytest.raises(SourceError, match="RGBDFrame"):
+        system.track("frame.png")
+    with pytest.raises(SourceError, match="float metres"):
+        system.track(RGBDFrame(0, 1.0, frame.rgb, (frame.depth * 5000).astype(np.uint16)))
+    with pytest.raises(SourceError, match="empty"):
+        system.track(RGBDFrame(0, 1.0, np.zeros((0, 0, 3), np.uint8), np.zeros((0, 0), np.float32)))
+    system.track(frame)
+    labels = np.zeros((480, 640), np.uint8)
+    with pytest.raises(SourceError, match=">= 0"):
+        system.add_labels(-1, labels)
+    with pytest.raises(SourceError, match="NaN"):
+        system.add_labels(0, labels, np.full((480, 640), np.nan, np.float32))
+    with pytest.raises(OutputError, match="does not exist"):
+        system.save_trajectory(tmp_path / "none" / "t.txt")
+    with pytest.raises(OutputError, match="is a folder"):
+        system.save_trajectory(tmp_path)
+
+
+def test_report_json_is_strict_json(tmp_path: Path):
+    from semnav.outputs import write_json
+
+    write_json(tmp_path / "r.json", {"a": float("inf"), "b": [float("nan"), 1.0]})
+    assert json.loads((tmp_path / "r.json").read_text()) == {"a": None, "b": [None, 1.0]}
+
+
+def test_empty_out_and_underscored_timestamps(sample: Path, tmp_path: Path):
+    assert_clear_error(cli("run", sample, "--out", ""), "--out is empty")
+    assoc = sample / "associations.txt"
+    assoc.write_text(assoc.read_text().replace("1000.000000", "1_000.000000", 1))
+    assert_clear_error(cli("run", sample, "--out", tmp_path / "o"), "not a timestamp")

@@ -87,7 +87,7 @@ def test_empty_sequence(tmp_path: Path):
         ("2.0 rgb/a.png 2.0 depth/a.png\n1.0 rgb/b.png 1.0 depth/b.png\n", "not sorted"),
         ("1.0 rgb/a.png 1.0 depth/a.png\n1.0 rgb/b.png 1.0 depth/b.png\n", "duplicate timestamp"),
         ("abc rgb/a.png 1.0 depth/a.png\n", "not a timestamp"),
-        ("1.0 rgb/a.png\n", "expected 't_rgb"),
+        ("1.0 rgb/a.png\n", "expected 4 fields"),
         ("nan rgb/a.png nan depth/a.png\n", "not finite"),
     ],
 )

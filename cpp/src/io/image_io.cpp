@@ -49,6 +49,13 @@ bool is_png(const std::vector<uint8_t>& b) {
 
 uint32_t be32(const uint8_t* p) { return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | p[3]; }
 
+void check_pixels(const std::string& path, uint64_t width, uint64_t height) {
+    if (width == 0 || height == 0) fail(path, "image has no pixels");
+    if (width * height > kMaxImagePixels)
+        fail(path, "image is " + std::to_string(width) + "x" + std::to_string(height) +
+                       ", more pixels than any camera semnav reads (refused before decoding)");
+}
+
 // Walks the chunk list: every length in bounds, every CRC right, IHDR first and IEND last.
 // libpng would report the same damage on stderr and OpenCV would only say "empty"; checking
 // first names the problem and keeps the decoder quiet.
@@ -64,6 +71,10 @@ void check_png_structure(const std::string& path, const std::vector<uint8_t>& b)
         if (crc != be32(&b[pos + 8 + length]))
             fail(path, "corrupt PNG (CRC mismatch in chunk " + std::string(reinterpret_cast<const char*>(type), 4) + ")");
         if (first && std::memcmp(type, "IHDR", 4) != 0) fail(path, "corrupt PNG (first chunk is not IHDR)");
+        if (first) {
+            if (length < 8) fail(path, "corrupt PNG (short IHDR)");
+            check_pixels(path, be32(&b[pos + 8]), be32(&b[pos + 12]));
+        }
         first = false;
         if (std::memcmp(type, "IEND", 4) == 0) return;
         pos += 12 + length;
@@ -97,6 +108,7 @@ struct JpegDecode {
     JpegErrors errors;
     cv::Mat* rgb = nullptr;
     int components = 0;
+    uint64_t width = 0, height = 0;
 };
 
 // Runs libjpeg between setjmp and longjmp; this frame holds no object with a destructor and
@@ -113,6 +125,11 @@ bool run_libjpeg(JpegDecode* d, const uint8_t* data, size_t size) {
     jpeg_create_decompress(&d->info);
     jpeg_mem_src(&d->info, data, static_cast<unsigned long>(size));
     jpeg_read_header(&d->info, TRUE);
+    d->width = d->info.image_width, d->height = d->info.image_height;
+    if (d->width * d->height > kMaxImagePixels) {  // refused by the caller, not decoded
+        jpeg_destroy_decompress(&d->info);
+        return true;
+    }
     d->info.out_color_space = JCS_RGB;
     jpeg_start_decompress(&d->info);
     d->components = d->info.output_components;
@@ -136,6 +153,7 @@ cv::Mat decode_jpeg_rgb(const std::string& path, const std::vector<uint8_t>& byt
     d->rgb = &rgb;
     if (!run_libjpeg(d.get(), bytes.data(), bytes.size()))
         fail(path, std::string("corrupt JPEG (") + d->errors.message + ")");
+    check_pixels(path, d->width, d->height);
     if (d->components != 3)
         fail(path, "colour image has " + std::to_string(d->components) + " channel(s), expected 3");
     if (d->errors.warnings > 0) fail(path, std::string("corrupt or truncated JPEG (") + d->errors.message + ")");

@@ -90,3 +90,10 @@ TEST(ImageIo, DepthMustBeOneChannelSixteenBitOrFloat) {
     cv::Mat eight(48, 64, CV_8UC1, cv::Scalar(3));
     EXPECT_NE(message_of(write("d8.png", encode(eight, ".png")), true).find("8-bit"), std::string::npos);
 }
+
+TEST(ImageIo, HugeImagesAreRefusedFromTheirHeaderBeforeDecoding) {
+    // 9000x8000 of one colour compresses to a small file but would take 216 MB decoded.
+    const cv::Mat big(8000, 9000, CV_8UC3, cv::Scalar(10, 20, 30));
+    EXPECT_NE(message_of(write("big.png", encode(big, ".png"))).find("refused before decoding"), std::string::npos);
+    EXPECT_NE(message_of(write("big.jpg", encode(big, ".jpg"))).find("refused before decoding"), std::string::npos);
+}

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from semnav.errors import SourceError
+from semnav.errors import ConfigError, SourceError
 
 MAX_TIME_DIFFERENCE = 0.02  # s, for pairing estimate and ground-truth stamps
 
@@ -33,6 +33,8 @@ class TrajectoryMetrics:
         return asdict(self)
 
 
+PLOT_FORMATS = (".png", ".pdf", ".svg", ".jpg")
+MAX_COORDINATE = 1e7  # metres; beyond any place a wearer walks (UTM northings are < 1e7)
 MAX_TRAJECTORY_BYTES = 256 << 20  # a day at 30 Hz is ~200 MB of TUM lines
 
 
@@ -72,6 +74,8 @@ def read_trajectory(path: str | Path):
             raise SourceError(f"{path}:{number}: not a number in '{line[:80]}'") from None
         if not all(np.isfinite(values)):
             raise SourceError(f"{path}:{number}: NaN or infinite value")
+        if max(abs(v) for v in values[1:4]) > MAX_COORDINATE:
+            raise SourceError(f"{path}:{number}: position beyond {MAX_COORDINATE:g} m")
         if np.linalg.norm(values[4:]) < 1e-6:
             raise SourceError(f"{path}:{number}: zero quaternion (not a rotation)")
         if rows and values[0] <= rows[-1][0]:
@@ -99,7 +103,10 @@ def _synced(groundtruth: str | Path, estimate: str | Path):
     except Exception as error:
         raise SourceError(f"{estimate}: no timestamps match {groundtruth} ({error})") from None
     if ref.num_poses < 3:
-        raise SourceError(f"{estimate}: only {ref.num_poses} poses match the ground truth")
+        raise SourceError(
+            f"{estimate}: only {ref.num_poses} pose{'s' if ref.num_poses != 1 else ''} "
+            f"match the ground truth {groundtruth}"
+        )
     for path, trajectory in ((groundtruth, ref), (estimate, est)):
         spread = np.ptp(trajectory.positions_xyz, axis=0).max()
         if spread < 1e-9:
@@ -110,7 +117,7 @@ def _synced(groundtruth: str | Path, estimate: str | Path):
     return ref, est
 
 
-def _aligned(ref, est, sim3: bool):
+def _aligned(ref, est, sim3: bool, where: str = "the trajectories"):
     """A copy of `est` aligned to `ref` (Umeyama); degenerate geometry is a SourceError."""
     from evo.core.geometry import GeometryException
 
@@ -118,7 +125,10 @@ def _aligned(ref, est, sim3: bool):
     try:
         aligned.align(ref, correct_scale=sim3)
     except (GeometryException, np.linalg.LinAlgError) as error:
-        raise SourceError(f"cannot align the trajectories ({error})") from None
+        raise SourceError(
+            f"cannot align {where}: the matched poses are degenerate ({error}); "
+            "alignment needs positions that span more than a line"
+        ) from None
     return aligned
 
 
@@ -129,7 +139,7 @@ def evaluate_trajectory(
     from evo.core import metrics
 
     ref, est = _synced(groundtruth, estimate)
-    est_aligned = _aligned(ref, est, sim3)
+    est_aligned = _aligned(ref, est, sim3, f"{estimate} to {groundtruth}")
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((ref, est_aligned))
     a = ape.get_all_statistics()
@@ -167,7 +177,7 @@ def plot_top_view(
     import matplotlib.pyplot as plt
 
     ref, est = _synced(groundtruth, estimate)
-    est = _aligned(ref, est, sim3)
+    est = _aligned(ref, est, sim3, f"{estimate} to {groundtruth}")
     p_ref, p_est = ref.positions_xyz, est.positions_xyz
     centred = p_ref - p_ref.mean(axis=0)
     _, _, axes = np.linalg.svd(centred, full_matrices=False)
@@ -183,6 +193,11 @@ def plot_top_view(
     ax.legend()
     ax.set_title(f"Top view, {'Sim3' if sim3 else 'SE3'} aligned")
     out = Path(out)
+    if out.suffix.lower() not in PLOT_FORMATS:
+        plt.close(fig)
+        raise ConfigError(
+            f"--plot {out}: unsupported image type '{out.suffix}' (use {', '.join(PLOT_FORMATS)})"
+        )
     fig.savefig(out, bbox_inches="tight")
     plt.close(fig)
     return out

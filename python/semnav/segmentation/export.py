@@ -77,7 +77,7 @@ def export_onnx(
 
     if height < MIN_INPUT or width < MIN_INPUT or height % 8 or width % 8:
         raise ConfigError(
-            f"input {width}x{height}: height and width must be multiples of 8, at least "
+            f"--height {height} --width {width}: both must be multiples of 8, at least "
             f"{MIN_INPUT} (the network downsamples by 8)"
         )
     model, ckpt = load_checkpoint(checkpoint)

@@ -52,7 +52,9 @@ def depth_to_metres(raw: np.ndarray, camera: CameraConfig) -> np.ndarray:
         depth[depth < 0] = 0.0
         return depth
     invalid = np.isin(raw, camera.invalid_depth)
-    depth = raw.astype(np.float32) * np.float32(camera.depth_correction / camera.depth_scale)
+    with np.errstate(over="ignore", invalid="ignore"):  # absurd scales are diagnosed per run
+        depth = raw.astype(np.float32) * np.float32(camera.depth_correction / camera.depth_scale)
+    depth[~np.isfinite(depth)] = 0.0
     depth[invalid] = 0.0
     return depth
 
@@ -85,6 +87,8 @@ class Source:
         own = self.root / "camera.yaml"
         if own.is_file():
             return resolve_camera(own)
+        if own.exists() or own.is_symlink():
+            raise SourceError(f"{own}: not a regular file (or a broken link)")
         raise SourceError(
             f"{self.root}: no camera.yaml in the folder and no --camera given; "
             "name a preset (tum_fr1, tum_fr2, tum_fr3, 7scenes) or a camera YAML file"

@@ -11,6 +11,7 @@ from semnav.config import CameraConfig
 from semnav.errors import SourceError
 from semnav.sources.frame import FrameFiles, Source
 
+MAX_COORDINATE = 1e7  # metres; beyond any place a wearer walks (UTM northings are < 1e7)
 FRAME_RATE = 30.0  # Hz; 7-Scenes has no timestamps, frames are consecutive Kinect frames
 _NAME = re.compile(r"frame-(\d{6})\.color\.png$")
 
@@ -67,6 +68,10 @@ class SevenScenesSource(Source):
                 R @ R.T, np.eye(3), atol=1e-2
             ):
                 raise SourceError(f"{path}: not a rigid transform (rotation part not orthonormal)")
+            if np.linalg.det(R) < 0:
+                raise SourceError(f"{path}: not a rotation (determinant -1: a reflection)")
+            if np.abs(pose[:3, 3]).max() > MAX_COORDINATE:
+                raise SourceError(f"{path}: translation beyond {MAX_COORDINATE:g} m")
             out.append((files.timestamp, pose))
         return out
 

@@ -34,6 +34,8 @@ def _data_lines(path: Path) -> list[tuple[int, list[str]]]:
 
 def _stamp(value: str, path: Path, number: int) -> float:
     try:
+        if "_" in value:
+            raise ValueError(value)  # Python's float() takes 1_000.5; a timestamp does not
         stamp = float(value)
     except ValueError:
         raise SourceError(f"{path}:{number}: '{value}' is not a timestamp") from None
@@ -96,9 +98,10 @@ class TumSource(Source):
             pairs = []
             where = []
             for number, fields in _data_lines(associations):
-                if len(fields) < 4:
+                if len(fields) != 4:
                     raise SourceError(
-                        f"{associations}:{number}: expected 't_rgb rgb_file t_depth depth_file'"
+                        f"{associations}:{number}: expected 4 fields "
+                        f"'t_rgb rgb_file t_depth depth_file', found {len(fields)}"
                     )
                 t_rgb = _stamp(fields[0], associations, number)
                 t_depth = _stamp(fields[2], associations, number)
@@ -113,9 +116,19 @@ class TumSource(Source):
                         f"{self.root}: no associations.txt and no {path.name}; "
                         "not a TUM RGB-D folder"
                     )
-            pairs = associate(read_file_list(rgb_list), read_file_list(depth_list))
+            rgb, depth = read_file_list(rgb_list), read_file_list(depth_list)
+            pairs = associate(rgb, depth)
+            if not pairs:
+                raise SourceError(
+                    f"{self.root}: no frames: none of the {len(rgb)} rgb.txt and {len(depth)} "
+                    f"depth.txt timestamps pair within {MAX_PAIR_DIFFERENCE * 1000:.0f} ms"
+                )
         if not pairs:
             raise SourceError(f"{self.root}: the sequence has no frames")
         self._files = [FrameFiles(t, self.root / r, self.root / d) for t, r, _, d in pairs]
         groundtruth = self.root / "groundtruth.txt"
+        if groundtruth.exists() and not groundtruth.is_file():
+            raise SourceError(
+                f"{groundtruth}: not a regular file (pass --no-evaluate to ignore it)"
+            )
         self.groundtruth_path = groundtruth if groundtruth.is_file() else None

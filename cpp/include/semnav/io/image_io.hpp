@@ -8,6 +8,9 @@ namespace semnav {
 
 /// No image semnav reads is larger; a bigger file is refused before it is read.
 constexpr uint64_t kMaxImageFileBytes = 256ull << 20;
+/// Nor has more pixels: the header is checked before decoding, so a small file that claims
+/// a huge image cannot take gigabytes of memory.
+constexpr uint64_t kMaxImagePixels = 64ull << 20;
 
 /// The bytes of a regular file of at most kMaxImageFileBytes. Throws InputError naming the
 /// file when it is missing, empty, too large or not a regular file (a FIFO would block).
