@@ -37,6 +37,9 @@ class OnnxSegmenter:
         options.inter_op_num_threads = 1
         # Tiny activations decaying towards zero otherwise run through the slow denormal path.
         options.add_session_config_entry("session.set_denormal_as_zero", "1")
+        # Idle worker threads must not spin on the core tracking or mapping needs.
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        options.add_session_config_entry("session.inter_op.allow_spinning", "0")
         if providers is None:  # GPU providers first when this build has them
             preferred = [
                 "TensorrtExecutionProvider",
