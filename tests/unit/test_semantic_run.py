@@ -107,16 +107,15 @@ def test_street_classes_are_not_believed_indoors(tmp_path: Path):
 
 
 def test_a_slow_segmenter_drops_the_oldest_keyframes_and_never_blocks_tracking(tmp_path: Path):
-    slow = CropSegmenter(delay_s=0.6)
-    outputs = _run(tmp_path, slow, frames=60, queue=1)
+    slow = CropSegmenter(delay_s=2.5)  # longer than tracking 100 frames takes
+    outputs = _run(tmp_path, slow, frames=100, queue=1)
     sem = outputs.summary["semantics"]
     assert sem["keyframes_dropped"] > 0
     assert (
         sem["keyframes_labelled"] + sem["keyframes_dropped"] + sem["keyframes_gone"]
         == (sem["keyframes_queued"])
     )
-    # Tracking went on at its own pace: 60 frames took far less than 0.6 s per keyframe.
-    assert outputs.summary["tracked"] == 60
+    assert outputs.summary["tracked"] == 100
 
 
 def test_a_failing_segmenter_is_reported_and_slam_goes_on(tmp_path: Path):
