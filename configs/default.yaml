@@ -34,6 +34,7 @@ mapping:
   close_depth: 3.2
 semantics:
   segment: true
+  navigation: true
   scene: indoor
   min_votes: 3.0
   min_ratio: 0.5

@@ -16,6 +16,8 @@
 #include "semnav/core/error.hpp"
 #include "semnav/core/log.hpp"
 #include "semnav/io/image_io.hpp"
+#include "semnav/semantics/floor_plane.hpp"
+#include "semnav/semantics/navigation_map.hpp"
 #include "semnav/system/system.hpp"
 
 namespace nb = nanobind;
@@ -124,6 +126,14 @@ nb::dict points_to_dict(const std::vector<PointSnapshot>& points) {
     d["votes"] = nb::ndarray<nb::numpy, float>(votes, {n}, own(votes));
     d["observations"] = nb::ndarray<nb::numpy, int32_t>(observations, {n}, own(observations));
     return d;
+}
+
+using Points = nb::ndarray<const double, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+
+std::vector<Vec3> to_points(const Points& a) {
+    std::vector<Vec3> out(a.shape(0));
+    for (size_t i = 0; i < out.size(); ++i) out[i] = Vec3(a(i, 0), a(i, 1), a(i, 2));
+    return out;
 }
 
 }  // namespace
@@ -309,4 +319,102 @@ NB_MODULE(_core, m) {
         .def("finish", &System::finish, nb::call_guard<nb::gil_scoped_release>(),
              "Waits until local mapping has processed every queued keyframe.")
         .def("stats", [](const System& s) { return stats_to_dict(s.stats()); });
+
+    nb::class_<FloorFitConfig>(m, "FloorFitConfig")
+        .def(nb::init<>())
+        .def_rw("max_tilt_deg", &FloorFitConfig::max_tilt_deg)
+        .def_rw("inlier_distance", &FloorFitConfig::inlier_distance)
+        .def_rw("iterations", &FloorFitConfig::iterations)
+        .def_rw("min_inlier_share", &FloorFitConfig::min_inlier_share)
+        .def_rw("min_camera_height", &FloorFitConfig::min_camera_height)
+        .def_rw("max_camera_height", &FloorFitConfig::max_camera_height)
+        .def_rw("seed", &FloorFitConfig::seed);
+    m.def("fit_floor", [](Points points, std::array<double, 3> up, std::array<double, 3> camera, const FloorFitConfig& config)
+              -> std::optional<std::pair<std::array<double, 3>, double>> {
+        const std::vector<Vec3> p = to_points(points);
+        std::optional<Plane> plane;
+        {
+            nb::gil_scoped_release release;
+            plane = fit_floor(p, Vec3(up[0], up[1], up[2]), Vec3(camera[0], camera[1], camera[2]), config);
+        }
+        if (!plane) return std::nullopt;
+        return std::make_pair(std::array<double, 3>{plane->normal.x(), plane->normal.y(), plane->normal.z()}, plane->d);
+    }, "points"_a, "up"_a, "camera"_a, "config"_a = FloorFitConfig(),
+       "Floor plane (unit normal pointing up, d) with n.p + d = 0, or None.");
+
+    nb::class_<NavigationConfig>(m, "NavigationConfig")
+        .def(nb::init<>())
+        .def_rw("voxel", &NavigationConfig::voxel)
+        .def_rw("floor_tolerance", &NavigationConfig::floor_tolerance)
+        .def_rw("drop", &NavigationConfig::drop)
+        .def_rw("step_max", &NavigationConfig::step_max)
+        .def_rw("body_height", &NavigationConfig::body_height)
+        .def_rw("overhang_min", &NavigationConfig::overhang_min)
+        .def_rw("wall_extent", &NavigationConfig::wall_extent)
+        .def_rw("table_min", &NavigationConfig::table_min)
+        .def_rw("table_max", &NavigationConfig::table_max)
+        .def_rw("seat_min", &NavigationConfig::seat_min)
+        .def_rw("seat_max", &NavigationConfig::seat_max)
+        .def_rw("min_surface_area", &NavigationConfig::min_surface_area)
+        .def_rw("min_obstacle_area", &NavigationConfig::min_obstacle_area)
+        .def_rw("min_hits", &NavigationConfig::min_hits)
+        .def("validate", &NavigationConfig::validate);
+    m.attr("NAV_CLASSES") = std::vector<std::string>{"unknown", "floor", "wall", "obstacle", "overhang",
+                                                     "drop-off", "step up", "above"};
+
+    nb::class_<NavigationMap>(m, "NavigationMap")
+        .def("__init__", [](NavigationMap* self, std::array<double, 3> normal, double d, const NavigationConfig& config) {
+            new (self) NavigationMap(Plane{Vec3(normal[0], normal[1], normal[2]), d}, config);
+        }, "normal"_a, "d"_a, "config"_a = NavigationConfig())
+        .def("integrate", [](NavigationMap& map, Points points) {
+            const std::vector<Vec3> p = to_points(points);
+            nb::gil_scoped_release release;
+            map.integrate(p);
+        }, "points"_a, "Adds world points (N, 3) to the voxel grid.")
+        .def("voxels", [](const NavigationMap& map) {
+            std::vector<NavVoxel> voxels;
+            {
+                nb::gil_scoped_release release;
+                voxels = map.voxels();
+            }
+            const size_t n = voxels.size();
+            auto* xyz = new double[n * 3];
+            auto* height = new double[n];
+            auto* cls = new uint8_t[n];
+            for (size_t i = 0; i < n; ++i) {
+                for (int k = 0; k < 3; ++k) xyz[i * 3 + k] = voxels[i].centre_w[k];
+                height[i] = voxels[i].height;
+                cls[i] = static_cast<uint8_t>(voxels[i].cls);
+            }
+            nb::dict d;
+            d["xyz"] = nb::ndarray<nb::numpy, double>(xyz, {n, 3}, nb::capsule(xyz, [](void* p) noexcept { delete[] static_cast<double*>(p); }));
+            d["height"] = nb::ndarray<nb::numpy, double>(height, {n}, nb::capsule(height, [](void* p) noexcept { delete[] static_cast<double*>(p); }));
+            d["cls"] = nb::ndarray<nb::numpy, uint8_t>(cls, {n}, nb::capsule(cls, [](void* p) noexcept { delete[] static_cast<uint8_t*>(p); }));
+            return d;
+        }, "Occupied voxels: xyz centres (N, 3), height above the floor, cls (index into NAV_CLASSES).")
+        .def("objects", [](const NavigationMap& map) {
+            std::vector<NavObject> objects;
+            {
+                nb::gil_scoped_release release;
+                objects = map.objects();
+            }
+            nb::list out;
+            for (const NavObject& o : objects) {
+                nb::dict d;
+                d["id"] = o.id;
+                d["kind"] = o.kind;
+                d["centroid"] = std::array<double, 3>{o.centroid_w.x(), o.centroid_w.y(), o.centroid_w.z()};
+                d["extent"] = std::array<double, 3>{o.extent.x(), o.extent.y(), o.extent.z()};
+                d["axis"] = std::array<double, 3>{o.axis_w.x(), o.axis_w.y(), o.axis_w.z()};
+                d["top"] = o.top;
+                d["bottom"] = o.bottom;
+                d["cells"] = o.cells;
+                out.append(d);
+            }
+            return out;
+        }, "Objects from the geometry: dicts of id, kind, centroid, extent, axis, top, bottom, cells.")
+        .def("to_floor", [](const NavigationMap& map, std::array<double, 3> p) {
+            const Vec3 f = map.to_floor(Vec3(p[0], p[1], p[2]));
+            return std::array<double, 3>{f.x(), f.y(), f.z()};
+        }, "p"_a);
 }

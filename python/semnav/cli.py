@@ -207,6 +207,16 @@ def run(
         )
     else:
         typer.echo(f"semantics: {sem['reason']}")
+    nav = s["navigation"]
+    if nav["enabled"]:
+        found = ", ".join(o["class"] for o in nav["objects"]) or "no objects"
+        typer.echo(
+            f"navigation: floor {nav['floor']['camera_height']:.2f} m below the first keyframe; "
+            f"{len(nav['objects'])} objects from depth ({found}); objects.json, "
+            "semantic_top_view.png"
+        )
+    else:
+        typer.echo(f"navigation: {nav['reason']}")
     if "evaluation" in s:
         m = s["evaluation"]
         typer.echo(

@@ -177,6 +177,7 @@ class SemanticsSettings(_Strict):
     """Keyframe segmentation and label fusion (Sensors 2021, 21, 1536, Sec. 2.4)."""
 
     segment: bool = True  # segment the image of each keyframe (the run's --no-segment)
+    navigation: bool = True  # floor, walls, obstacles, objects from the keyframes' depth
     scene: Literal["indoor", "outdoor"] = "indoor"  # which classes are believed (class table)
     min_votes: float = Field(default=3.0, gt=0)
     min_ratio: float = Field(default=0.5, gt=0, le=1)

@@ -24,6 +24,9 @@ RUN_FILES = (
     "groundtruth.txt",
     "top_view.png",
     "semantic_points.ply",
+    "objects.json",
+    "navigation_voxels.ply",
+    "semantic_top_view.png",
 )
 MANIFEST = ".semnav-run"
 # Without a manifest (a run of an older version) these alone mark a run's folder.

@@ -19,6 +19,8 @@ import numpy as np
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
 from semnav.errors import Interrupted, SemnavError, describe
+from semnav.navigation import KeyframeClouds, build_navigation
+from semnav.navigation import write_outputs as write_navigation
 from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
 from semnav.segmentation.keyframes import KeyframeSegmentation
 from semnav.semantic_map import Segmentation, semantic_summary, write_semantic_ply
@@ -143,6 +145,7 @@ def run_sequence(
     dump_config(config, source.camera, paths["config.yaml"])
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
+    clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
     labeller = None
     if segmentation is not None:
         labeller = KeyframeSegmentation(
@@ -157,7 +160,17 @@ def run_sequence(
         with stop_on_signals():
             try:
                 _track_all(
-                    system, source, max_frames, total, progress, realtime, live, run, labeller
+                    system,
+                    source,
+                    max_frames,
+                    total,
+                    progress,
+                    realtime,
+                    live,
+                    run,
+                    labeller,
+                    clouds,
+                    config.depth.max_depth,
                 )
             except Interrupted as stop:
                 run.interrupted_by = stop.signal_name
@@ -176,6 +189,7 @@ def run_sequence(
                 summary["semantics"] = _semantics(
                     system, folder, segmentation, segmentation_off, labeller
                 )
+                summary["navigation"] = _navigation(system, folder, clouds)
                 report = folder / "report.json"
                 if groundtruth is not None:
                     summary.update(_evaluate(groundtruth, paths["trajectory.txt"], folder, summary))
@@ -289,6 +303,8 @@ def _track_all(
     live: LiveTrajectory,
     run: _RunState,
     labeller: KeyframeSegmentation | None,
+    clouds: KeyframeClouds | None,
+    max_depth: float,
 ) -> None:
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
@@ -324,6 +340,8 @@ def _track_all(
                 live.append(item.timestamp, result.T_w_c)
             if labeller is not None and result.keyframe_id >= 0:
                 labeller.submit(result.keyframe_id, item.rgb)
+            if clouds is not None and result.keyframe_id >= 0:
+                clouds.add(item.timestamp, item.depth, max_depth)
         run.done += 1
         run.checkpoint(system)
         if progress:
@@ -353,6 +371,33 @@ def _semantics(
         ],
         **labeller.stats.to_dict(),
         **semantic_summary(points, segmentation.classes),
+    }
+
+
+def _navigation(system: System, folder: Path, clouds: KeyframeClouds | None) -> dict[str, Any]:
+    """Floor, navigation voxels and objects from the keyframes' depth at their final poses."""
+    if clouds is None:
+        return {"enabled": False, "reason": "semantics.navigation is off"}
+    start = time.perf_counter()
+    stamps, poses = system.keyframe_trajectory()
+    points, first = clouds.world_points(stamps, poses)
+    navigation = build_navigation(points, first)
+    if navigation is None:
+        return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}
+    _, frame_poses = system.trajectory()
+    outputs = write_navigation(folder, navigation, frame_poses[:, :3, 3])
+    return {
+        "enabled": True,
+        "floor": navigation["floor"],
+        "voxels_by_class": navigation["voxels_by_class"],
+        "objects": [
+            {"class": o["kind"], "centroid": o["centroid"], "top_height": o["top"]}
+            for o in navigation["objects"]
+        ],
+        "keyframes": len(clouds.clouds),
+        "points": int(len(points)),
+        "time_s": time.perf_counter() - start,
+        "outputs": outputs,
     }
 
 

@@ -1,0 +1,38 @@
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "semnav/core/se3.hpp"
+
+namespace semnav {
+
+/// A plane n·p + d = 0 with unit normal n pointing up (away from below the floor).
+struct Plane {
+    Vec3 normal = Vec3::UnitZ();
+    double d = 0;
+    double height(const Vec3& p) const { return normal.dot(p) + d; }
+};
+
+struct FloorFitConfig {
+    double max_tilt_deg = 45;   ///< the floor's normal is within this of the up prior (a chest camera looks down)
+    double inlier_distance = 0.03;  ///< metres
+    int iterations = 300;
+    double min_inlier_share = 0.05;  ///< of the points, for a plane to count
+    /// A worn camera is this far above the floor (chest: ~1.2 m, head: ~1.6 m); a table top
+    /// or a seat lies closer below it, a lower floor (stairs down) farther.
+    double min_camera_height = 0.8, max_camera_height = 2.2;
+    uint64_t seed = 1;
+};
+
+/// The floor of a point cloud seen from `camera`: among planes whose normal is within
+/// max_tilt_deg of `up` and that hold min_inlier_share of the points (RANSAC), the best
+/// supported one lying min..max_camera_height below the camera, else the lowest one; then
+/// least squares on its inliers. nullopt when no such plane exists.
+std::optional<Plane> fit_floor(const std::vector<Vec3>& points, const Vec3& up, const Vec3& camera,
+                               const FloorFitConfig& config);
+
+/// Least-squares plane through `points` (normal oriented along `up`).
+Plane fit_plane(const std::vector<Vec3>& points, const Vec3& up);
+
+}  // namespace semnav

@@ -1,0 +1,246 @@
+#include "semnav/semantics/navigation_map.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <map>
+
+#include "semnav/core/error.hpp"
+
+namespace semnav {
+namespace {
+
+constexpr int64_t kBits = 21;
+constexpr int64_t kOffset = int64_t(1) << (kBits - 1);
+constexpr int64_t kMask = (int64_t(1) << kBits) - 1;
+
+int64_t pack(int64_t x, int64_t y, int64_t z) {
+    return ((x + kOffset) & kMask) << (2 * kBits) | ((y + kOffset) & kMask) << kBits | ((z + kOffset) & kMask);
+}
+void unpack(int64_t key, int& x, int& y, int& z) {
+    x = static_cast<int>(((key >> (2 * kBits)) & kMask) - kOffset);
+    y = static_cast<int>(((key >> kBits) & kMask) - kOffset);
+    z = static_cast<int>((key & kMask) - kOffset);
+}
+int64_t pack_column(int x, int y) { return pack(x, y, 0); }
+
+}  // namespace
+
+const char* to_string(NavClass c) {
+    switch (c) {
+        case NavClass::Floor: return "floor";
+        case NavClass::Wall: return "wall";
+        case NavClass::Obstacle: return "obstacle";
+        case NavClass::Overhang: return "overhang";
+        case NavClass::DropOff: return "drop-off";
+        case NavClass::StepUp: return "step up";
+        case NavClass::Above: return "above";
+        default: return "unknown";
+    }
+}
+
+void NavigationConfig::validate() const {
+    if (!(voxel >= 0.005 && voxel <= 1.0)) throw InputError("navigation.voxel must be in [0.005, 1] m");
+    if (!(floor_tolerance > 0 && floor_tolerance < drop + floor_tolerance && step_max > floor_tolerance &&
+          overhang_min > step_max && body_height > overhang_min))
+        throw InputError("navigation heights must satisfy 0 < floor_tolerance < step_max < overhang_min < body_height");
+    if (!(table_min < table_max && seat_min < seat_max)) throw InputError("navigation surface ranges must be ordered");
+    if (min_hits < 1) throw InputError("navigation.min_hits must be >= 1");
+}
+
+NavigationMap::NavigationMap(const Plane& floor, const NavigationConfig& config) : floor_(floor), config_(config) {
+    config_.validate();
+    const Vec3 n = floor_.normal.normalized();
+    floor_.normal = n;
+    // Any in-plane axes: the world x axis projected, or y when x is near the normal.
+    Vec3 seed = std::abs(n.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
+    ex_ = (seed - n * n.dot(seed)).normalized();
+    ey_ = n.cross(ex_);
+}
+
+Vec3 NavigationMap::to_floor(const Vec3& p) const { return {ex_.dot(p), ey_.dot(p), floor_.height(p)}; }
+
+Vec3 NavigationMap::to_world(const Vec3& f) const {
+    const Vec3 origin = -floor_.d * floor_.normal;  // the point of the plane nearest the world origin
+    return origin + f.x() * ex_ + f.y() * ey_ + f.z() * floor_.normal;
+}
+
+void NavigationMap::integrate(const std::vector<Vec3>& points_w) {
+    const double v = config_.voxel;
+    for (const Vec3& p : points_w) {
+        if (!p.allFinite()) continue;
+        const Vec3 f = to_floor(p);
+        const double limit = v * double(kOffset - 1);
+        if (std::abs(f.x()) >= limit || std::abs(f.y()) >= limit || std::abs(f.z()) >= limit) continue;
+        // Heights are binned with the floor in the middle of bin 0, so floor noise stays in it.
+        ++hits_[pack(int64_t(std::floor(f.x() / v)), int64_t(std::floor(f.y() / v)),
+                     int64_t(std::floor(f.z() / v + 0.5)))];
+    }
+}
+
+std::unordered_map<int64_t, NavigationMap::Column> NavigationMap::columns() const {
+    std::unordered_map<int64_t, Column> out;
+    for (const auto& [key, hits] : hits_) {
+        if (hits < config_.min_hits) continue;
+        int x, y, z;
+        unpack(key, x, y, z);
+        out[pack_column(x, y)].cells.emplace_back(z, hits);
+    }
+    for (auto& [key, column] : out) std::sort(column.cells.begin(), column.cells.end());
+    return out;
+}
+
+bool NavigationMap::is_wall(const Column& column) const {
+    // A vertical surface: occupied over a tall span within the body's height (gaps of one
+    // voxel allowed, depth misses some).
+    const double v = config_.voxel;
+    int run_start = 0, previous = 0;
+    bool open = false;
+    for (const auto& [iz, hits] : column.cells) {
+        const double h = iz * v;
+        if (h <= config_.floor_tolerance || h > config_.body_height) continue;
+        if (!open || iz > previous + 2) run_start = iz, open = true;
+        previous = iz;
+        if ((previous - run_start + 1) * v >= config_.wall_extent) return true;
+    }
+    return false;
+}
+
+NavClass NavigationMap::classify(const Column& column, int iz, bool wall) const {
+    const double v = config_.voxel, h = iz * v;
+    if (h < -config_.drop) return NavClass::DropOff;
+    if (std::abs(h) <= config_.floor_tolerance) return wall ? NavClass::Wall : NavClass::Floor;
+    if (h < 0) return NavClass::Floor;  // between the floor and a drop: floor noise
+    if (wall) return NavClass::Wall;  // a wall is a wall above head height too
+    if (h > config_.body_height) return NavClass::Above;
+    double top = 0;
+    bool below_head = false;  // anything between the floor and the head-height band
+    for (const auto& [z, hits] : column.cells) {
+        const double hz = z * v;
+        if (hz > config_.body_height) continue;
+        top = std::max(top, hz);
+        if (hz > config_.floor_tolerance && hz < config_.overhang_min) below_head = true;
+    }
+    if (h >= config_.overhang_min && !below_head) return NavClass::Overhang;
+    if (top <= config_.step_max) return NavClass::StepUp;
+    return NavClass::Obstacle;
+}
+
+std::vector<NavVoxel> NavigationMap::voxels() const {
+    std::vector<NavVoxel> out;
+    const double v = config_.voxel;
+    std::map<int64_t, Column> ordered;  // deterministic order
+    for (auto& [key, column] : columns()) ordered.emplace(key, std::move(column));
+    for (const auto& [key, column] : ordered) {
+        int x, y, z0;
+        unpack(key, x, y, z0);
+        const bool wall = is_wall(column);
+        for (const auto& [iz, hits] : column.cells) {
+            const Vec3 f((x + 0.5) * v, (y + 0.5) * v, iz * v);
+            out.push_back({to_world(f), f.z(), classify(column, iz, wall)});
+        }
+    }
+    return out;
+}
+
+std::vector<NavObject> NavigationMap::objects() const {
+    const double v = config_.voxel;
+    // Each column gets one kind (or none), from its voxels' classes and its top surface.
+    struct ColumnKind {
+        std::string kind;
+        double top = 0, bottom = 0;
+    };
+    std::map<std::pair<int, int>, ColumnKind> kinds;
+    for (const auto& [key, column] : columns()) {
+        int x, y, z0;
+        unpack(key, x, y, z0);
+        const bool wall = is_wall(column);
+        if (wall) continue;
+        bool overhang = false, drop = false, obstacle = false, step = false;
+        double top = -1e9, bottom = 1e9, lowest = 1e9;
+        for (const auto& [iz, hits] : column.cells) {
+            const NavClass c = classify(column, iz, wall);
+            const double h = iz * v;
+            lowest = std::min(lowest, h);
+            if (c == NavClass::Overhang) overhang = true;
+            if (c == NavClass::Obstacle) obstacle = true;
+            if (c == NavClass::StepUp) step = true;
+            if (c == NavClass::DropOff) drop = true;
+            if (c == NavClass::Obstacle || c == NavClass::Overhang || c == NavClass::StepUp) {
+                top = std::max(top, h);
+                bottom = std::min(bottom, h);
+            }
+        }
+        ColumnKind k;
+        if (obstacle && top >= config_.table_min && top <= config_.table_max) k.kind = "table-height surface";
+        else if (obstacle && top >= config_.seat_min && top <= config_.seat_max) k.kind = "seat";
+        else if (obstacle) k.kind = "obstacle";
+        else if (overhang) k.kind = "low ceiling";
+        else if (step) k.kind = "step up";
+        else if (drop && lowest < -config_.drop) k.kind = "steps down", top = bottom = lowest;
+        else continue;
+        k.top = top, k.bottom = bottom;
+        kinds[{x, y}] = k;
+    }
+    // Connected columns of the same kind (8-neighbours) are one object.
+    std::vector<NavObject> out;
+    std::map<std::pair<int, int>, bool> seen;
+    for (const auto& [cell, kind] : kinds) {
+        if (seen[cell]) continue;
+        std::vector<std::pair<int, int>> members, stack{cell};
+        seen[cell] = true;
+        while (!stack.empty()) {
+            const auto c = stack.back();
+            stack.pop_back();
+            members.push_back(c);
+            for (int dx = -1; dx <= 1; ++dx)
+                for (int dy = -1; dy <= 1; ++dy) {
+                    const std::pair<int, int> n{c.first + dx, c.second + dy};
+                    const auto it = kinds.find(n);
+                    if (it == kinds.end() || seen[n] || it->second.kind != kind.kind) continue;
+                    seen[n] = true;
+                    stack.push_back(n);
+                }
+        }
+        const double area = members.size() * v * v;
+        const bool surface = kind.kind == "table-height surface" || kind.kind == "seat";
+        if (area < (surface ? config_.min_surface_area : config_.min_obstacle_area)) continue;
+        Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+        double top = -1e9, bottom = 1e9, top_sum = 0;
+        for (const auto& m : members) {
+            mean += Eigen::Vector2d((m.first + 0.5) * v, (m.second + 0.5) * v);
+            const ColumnKind& k = kinds.at(m);
+            top = std::max(top, k.top), bottom = std::min(bottom, k.bottom), top_sum += k.top;
+        }
+        mean /= double(members.size());
+        Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+        for (const auto& m : members) {
+            const Eigen::Vector2d d = Eigen::Vector2d((m.first + 0.5) * v, (m.second + 0.5) * v) - mean;
+            cov += d * d.transpose();
+        }
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> pca(cov);
+        const Eigen::Vector2d major = pca.eigenvectors().col(1), minor(-major.y(), major.x());
+        double a0 = 1e9, a1 = -1e9, b0 = 1e9, b1 = -1e9;
+        for (const auto& m : members) {
+            const Eigen::Vector2d d = Eigen::Vector2d((m.first + 0.5) * v, (m.second + 0.5) * v) - mean;
+            a0 = std::min(a0, d.dot(major)), a1 = std::max(a1, d.dot(major));
+            b0 = std::min(b0, d.dot(minor)), b1 = std::max(b1, d.dot(minor));
+        }
+        const Eigen::Vector2d centre = mean + major * (a0 + a1) / 2 + minor * (b0 + b1) / 2;
+        const double mean_top = top_sum / double(members.size());
+        const double centre_height = surface ? mean_top : (top + bottom) / 2;
+        NavObject o;
+        o.id = static_cast<int>(out.size());
+        o.kind = kind.kind;
+        o.centroid_w = to_world(Vec3(centre.x(), centre.y(), centre_height));
+        o.extent = Vec3(a1 - a0 + v, b1 - b0 + v, std::max(v, top - bottom + v));
+        o.axis_w = major.x() * ex_ + major.y() * ey_;
+        o.top = top, o.bottom = bottom;
+        o.cells = static_cast<int>(members.size());
+        out.push_back(o);
+    }
+    return out;
+}
+
+}  // namespace semnav

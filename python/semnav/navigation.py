@@ -1,0 +1,194 @@
+"""Navigation classes and objects from the keyframes' depth (no training data): the floor,
+walls, obstacles, head-height overhangs, drop-offs, table- and seat-height surfaces.
+
+The run keeps a sparse depth cloud of each keyframe (every 4th pixel, camera frame); at the
+end they are placed with the final (bundle-adjusted) keyframe poses, the floor is fitted with
+the first keyframe's up axis as the only prior, and the C++ NavigationMap classifies voxels and
+finds objects. Outputs: objects.json, navigation_voxels.ply and semantic_top_view.png.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semnav.config import CameraConfig
+from semnav.outputs import write_json
+
+log = logging.getLogger("semnav")
+
+NAV_COLOURS = {  # RGB per navigation class, for the PLY and the top view
+    "unknown": (90, 90, 90),
+    "floor": (120, 190, 120),
+    "wall": (150, 150, 170),
+    "obstacle": (230, 140, 40),
+    "overhang": (220, 40, 40),
+    "drop-off": (60, 60, 220),
+    "step up": (230, 210, 60),
+    "above": (200, 200, 200),
+}
+CLOUD_STEP = 4  # pixels between depth samples kept per keyframe
+
+
+@dataclass
+class KeyframeClouds:
+    """Sparse depth of each keyframe in its camera frame, placed at the end of the run."""
+
+    camera: CameraConfig
+    step: int = CLOUD_STEP
+    clouds: dict[float, np.ndarray] = field(default_factory=dict)  # keyframe timestamp -> (N, 3)
+
+    def add(self, timestamp: float, depth: np.ndarray, max_depth: float) -> None:
+        c = self.camera
+        d = depth[:: self.step, :: self.step]
+        v, u = np.mgrid[0 : depth.shape[0] : self.step, 0 : depth.shape[1] : self.step]
+        ok = (d > 0) & (d < max_depth) & np.isfinite(d)
+        z = d[ok].astype(np.float64)
+        x = (u[ok] - c.cx) / c.fx * z
+        y = (v[ok] - c.cy) / c.fy * z
+        self.clouds[float(timestamp)] = np.column_stack([x, y, z]).astype(np.float32)
+
+    def world_points(self, stamps: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """All kept clouds in the world with the keyframes' current poses (culled keyframes
+        have no pose and are left out); also the first keyframe's pose."""
+        by_stamp = {round(float(t), 6): T for t, T in zip(stamps, poses)}
+        parts = []
+        for stamp, cloud in self.clouds.items():
+            T = by_stamp.get(round(stamp, 6))
+            if T is not None:
+                parts.append(cloud.astype(np.float64) @ T[:3, :3].T + T[:3, 3])
+        first = poses[0] if len(poses) else np.eye(4)
+        return (np.concatenate(parts) if parts else np.zeros((0, 3))), first
+
+
+def build_navigation(points: np.ndarray, first_pose: np.ndarray) -> dict[str, Any] | None:
+    """Floor, classified voxels and objects; None when no floor is found."""
+    from semnav import _core
+
+    if len(points) < 100:
+        return None
+    up = -first_pose[:3, 1]  # image up of the first keyframe: roughly up for a worn camera
+    floor = _core.fit_floor(np.ascontiguousarray(points), up, first_pose[:3, 3])
+    if floor is None:
+        return None
+    normal, d = floor
+    nav = _core.NavigationMap(normal, d)
+    nav.integrate(np.ascontiguousarray(points))
+    voxels = nav.voxels()
+    names = list(_core.NAV_CLASSES)
+    counts = np.bincount(voxels["cls"], minlength=len(names))
+    return {
+        "floor": {
+            "normal": [float(v) for v in normal],
+            "d": float(d),
+            "camera_height": float(np.dot(normal, first_pose[:3, 3]) + d),
+        },
+        "voxels": voxels,
+        "voxels_by_class": {names[i]: int(c) for i, c in enumerate(counts) if c},
+        "objects": nav.objects(),
+        "class_names": names,
+    }
+
+
+def write_outputs(folder: Path, navigation: dict[str, Any], trajectory: np.ndarray) -> list[str]:
+    """objects.json, navigation_voxels.ply, semantic_top_view.png; returns their names."""
+    objects = [
+        {
+            "id": o["id"],
+            "class": o["kind"],
+            "source": "geometry",
+            "centroid": [round(v, 4) for v in o["centroid"]],
+            "extent": [round(v, 4) for v in o["extent"]],
+            "axis": [round(v, 4) for v in o["axis"]],
+            "top_height": round(o["top"], 3),
+            "bottom_height": round(o["bottom"], 3),
+            "footprint_m2": round(o["cells"] * 0.05 * 0.05, 3),
+        }
+        for o in navigation["objects"]
+    ]
+    write_json(
+        folder / "objects.json",
+        {
+            "frame": "world (the run's map frame, metres); heights above the floor",
+            "floor": navigation["floor"],
+            "objects": objects,
+        },
+    )
+    _write_voxel_ply(folder / "navigation_voxels.ply", navigation)
+    _top_view(folder / "semantic_top_view.png", navigation, trajectory)
+    return ["objects.json", "navigation_voxels.ply", "semantic_top_view.png"]
+
+
+def _write_voxel_ply(path: Path, navigation: dict[str, Any]) -> None:
+    voxels, names = navigation["voxels"], navigation["class_names"]
+    palette = np.array([NAV_COLOURS.get(n, (90, 90, 90)) for n in names], np.uint8)
+    record = np.dtype(
+        [
+            ("x", "<f4"),
+            ("y", "<f4"),
+            ("z", "<f4"),
+            ("red", "u1"),
+            ("green", "u1"),
+            ("blue", "u1"),
+            ("nav_class", "u1"),
+        ]  # fmt: skip
+    )
+    data = np.empty(len(voxels["cls"]), record)
+    data["x"], data["y"], data["z"] = voxels["xyz"].T.astype(np.float32)
+    rgb = palette[voxels["cls"]]
+    data["red"], data["green"], data["blue"] = rgb.T
+    data["nav_class"] = voxels["cls"]
+    header = (
+        "ply\nformat binary_little_endian 1.0\n"
+        f"comment semnav navigation voxels (5 cm); nav_class: index into {json.dumps(names)}\n"
+        f"element vertex {len(data)}\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        "property uchar nav_class\nend_header\n"
+    )
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("wb") as file:
+        file.write(header.encode())
+        file.write(data.tobytes())
+    tmp.replace(path)
+
+
+def _top_view(path: Path, navigation: dict[str, Any], trajectory: np.ndarray) -> None:
+    """The map seen from above the floor: voxels by class, objects named, the trajectory."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = np.array(navigation["floor"]["normal"])
+    seed = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
+    ex = seed - n * n.dot(seed)
+    ex /= np.linalg.norm(ex)
+    ey = np.cross(n, ex)
+    voxels, names = navigation["voxels"], navigation["class_names"]
+    xyz = voxels["xyz"]
+    fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
+    order = ["floor", "drop-off", "step up", "wall", "obstacle", "overhang"]
+    for name in order:
+        mask = voxels["cls"] == names.index(name)
+        if mask.any():
+            colour = np.array(NAV_COLOURS[name]) / 255
+            ax.scatter(xyz[mask] @ ex, xyz[mask] @ ey, s=2, color=colour, label=name, marker="s")
+    if len(trajectory):
+        ax.plot(trajectory @ ex, trajectory @ ey, "-", color="black", lw=1, label="camera")
+    for o in navigation["objects"]:
+        c = np.array(o["centroid"])
+        ax.annotate(o["kind"], (c @ ex, c @ ey), fontsize=7, ha="center")
+    ax.set_aspect("equal")
+    ax.set_xlabel("m")
+    ax.set_ylabel("m")
+    ax.legend(loc="upper right", fontsize=7, markerscale=4)
+    ax.set_title("Navigation map, seen from above the floor")
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, bbox_inches="tight")
+    plt.close(fig)
+    tmp.replace(path)

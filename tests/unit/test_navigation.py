@@ -1,0 +1,71 @@
+"""Navigation classes and objects from depth, on the rendered room with known geometry
+(benchmarks/navigation_room.py) and on the shipped sample."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+from navigation_room import OBJECTS, evaluate  # noqa: E402
+
+from tests.unit.test_bad_input import cli, sample_copy  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def room() -> dict:
+    return evaluate(frames=40, step=4)
+
+
+def test_floor_is_found_from_a_tilted_prior(room):
+    assert room["floor_tilt_deg"] < 2.0
+    assert room["floor_height_error"] < 0.02
+
+
+@pytest.mark.parametrize("name", ["floor", "wall", "obstacle", "overhang", "drop-off"])
+def test_each_navigation_class_is_mostly_right(room, name):
+    accuracy, voxels = room["per_class"][name]
+    assert voxels > 50 and accuracy >= 0.9, (name, accuracy)
+
+
+@pytest.mark.parametrize("kind", sorted(OBJECTS))
+def test_every_object_is_found_near_its_true_centre(room, kind):
+    assert room["objects"][kind] is not None and room["objects"][kind] < 0.10, kind
+
+
+def test_the_step_down_is_found_beyond_its_edge(room):
+    # The lower floor right behind the edge is hidden from a camera above it.
+    assert room["drop_edge_x"] is not None and 3.95 < room["drop_edge_x"] < 4.5
+
+
+def test_no_floor_no_navigation_map():
+    from semnav import _core
+
+    wall = np.column_stack([np.zeros(500), np.random.default_rng(0).random((500, 2))])
+    assert _core.fit_floor(wall, [0, 0, 1.0], [1.0, 0.5, 0.5]) is None
+
+
+def test_bad_navigation_config_is_refused():
+    from semnav import _core
+
+    config = _core.NavigationConfig()
+    config.overhang_min = 3.0  # above the body height
+    with pytest.raises(ValueError, match="navigation heights"):
+        _core.NavigationMap([0, 0, 1.0], 0.0, config)
+
+
+def test_run_writes_objects_and_the_top_view(tmp_path: Path):
+    seq = sample_copy(tmp_path / "seq", 60)
+    result = cli("run", seq, "--out", tmp_path / "o", "--no-segment")
+    assert result.exit_code == 0, result.output
+    assert "navigation: floor" in result.output
+    objects = json.loads((tmp_path / "o" / "objects.json").read_text())
+    assert 1.0 < objects["floor"]["camera_height"] < 1.8  # a hand-held camera over the kitchen
+    assert objects["objects"] and all(o["source"] == "geometry" for o in objects["objects"])
+    assert any(o["class"] == "table-height surface" for o in objects["objects"])  # the counter
+    assert (tmp_path / "o" / "semantic_top_view.png").stat().st_size > 10_000
+    assert (tmp_path / "o" / "navigation_voxels.ply").is_file()
