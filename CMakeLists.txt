@@ -34,6 +34,7 @@ find_package(Threads REQUIRED)
 find_package(Ceres 2 REQUIRED)
 find_package(JPEG REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(octomap REQUIRED)
 
 if(SEMNAV_BUILD_TESTS)
   enable_testing()

@@ -16,6 +16,7 @@
 #include "semnav/core/error.hpp"
 #include "semnav/core/log.hpp"
 #include "semnav/io/image_io.hpp"
+#include "semnav/dense/semantic_octree.hpp"
 #include "semnav/semantics/floor_plane.hpp"
 #include "semnav/semantics/navigation_map.hpp"
 #include "semnav/system/system.hpp"
@@ -413,8 +414,47 @@ NB_MODULE(_core, m) {
             }
             return out;
         }, "Objects from the geometry: dicts of id, kind, centroid, extent, axis, top, bottom, cells.")
+        .def("classify_points", [](const NavigationMap& map, Points points) {
+            const std::vector<Vec3> p = to_points(points);
+            std::vector<NavClass> classes;
+            {
+                nb::gil_scoped_release release;
+                classes = map.classify_points(p);
+            }
+            auto* out = new uint8_t[classes.size()];
+            for (size_t i = 0; i < classes.size(); ++i) out[i] = static_cast<uint8_t>(classes[i]);
+            return nb::ndarray<nb::numpy, uint8_t>(out, {classes.size()}, nb::capsule(out, [](void* q) noexcept { delete[] static_cast<uint8_t*>(q); }));
+        }, "points"_a, "Class (index into NAV_CLASSES) of the voxel of each world point (N, 3).")
         .def("to_floor", [](const NavigationMap& map, std::array<double, 3> p) {
             const Vec3 f = map.to_floor(Vec3(p[0], p[1], p[2]));
             return std::array<double, 3>{f.x(), f.y(), f.z()};
         }, "p"_a);
+
+    nb::class_<SemanticOctree>(m, "SemanticOctree")
+        .def(nb::init<double, double>(), "resolution"_a = 0.05, "max_range"_a = 6.0)
+        .def("insert", [](SemanticOctree& tree, std::array<double, 3> origin, Points points,
+                          nb::ndarray<const uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> classes) {
+            const std::vector<Vec3> p = to_points(points);
+            const std::vector<uint8_t> c(classes.data(), classes.data() + classes.shape(0));
+            nb::gil_scoped_release release;
+            tree.insert(Vec3(origin[0], origin[1], origin[2]), p, c);
+        }, "origin"_a, "points"_a, "classes"_a,
+           "One keyframe: camera position, world points (N, 3), a class per point (255: none).")
+        .def("label_at", [](const SemanticOctree& t, std::array<double, 3> p) { return t.label_at(Vec3(p[0], p[1], p[2])); })
+        .def("occupied_at", [](const SemanticOctree& t, std::array<double, 3> p) { return t.occupied_at(Vec3(p[0], p[1], p[2])); })
+        .def("write", [](const SemanticOctree& t, const std::string& path, const std::vector<std::array<uint8_t, 3>>& palette) {
+            nb::gil_scoped_release release;
+            t.write(path, palette);
+        }, "path"_a, "palette"_a, "Writes a ColorOcTree (.ot) coloured by class, atomically.")
+        .def("stats", [](const SemanticOctree& t) {
+            const OctreeStats s = t.stats();
+            nb::dict d;
+            d["scans"] = s.scans;
+            d["points"] = s.points;
+            d["occupied_leaves"] = s.occupied_leaves;
+            d["labelled_voxels"] = s.labelled_voxels;
+            d["memory_bytes"] = s.memory_bytes;
+            d["insert_ms"] = s.insert_ms;
+            return d;
+        });
 }

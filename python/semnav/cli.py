@@ -212,8 +212,9 @@ def run(
         found = ", ".join(o["class"] for o in nav["objects"]) or "no objects"
         typer.echo(
             f"navigation: floor {nav['floor']['camera_height']:.2f} m below the first keyframe; "
-            f"{len(nav['objects'])} objects from depth ({found}); objects.json, "
-            "semantic_top_view.png"
+            f"{len(nav['objects'])} objects from depth ({found}); octree "
+            f"{nav['octree']['occupied_voxels']} voxels, {nav['octree']['memory_mb']:.1f} MB; "
+            "objects.json, octomap.ot, semantic_top_view.png"
         )
     else:
         typer.echo(f"navigation: {nav['reason']}")

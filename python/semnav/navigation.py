@@ -53,23 +53,23 @@ class KeyframeClouds:
         y = (v[ok] - c.cy) / c.fy * z
         self.clouds[float(timestamp)] = np.column_stack([x, y, z]).astype(np.float32)
 
-    def world_points(self, stamps: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """All kept clouds in the world with the keyframes' current poses (culled keyframes
-        have no pose and are left out); also the first keyframe's pose."""
+    def place(self, stamps: np.ndarray, poses: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(camera position, world points) of each kept cloud at its keyframe's current pose;
+        culled keyframes have no pose and are left out."""
         by_stamp = {round(float(t), 6): T for t, T in zip(stamps, poses)}
-        parts = []
+        scans = []
         for stamp, cloud in self.clouds.items():
             T = by_stamp.get(round(stamp, 6))
             if T is not None:
-                parts.append(cloud.astype(np.float64) @ T[:3, :3].T + T[:3, 3])
-        first = poses[0] if len(poses) else np.eye(4)
-        return (np.concatenate(parts) if parts else np.zeros((0, 3))), first
+                scans.append((T[:3, 3].copy(), cloud.astype(np.float64) @ T[:3, :3].T + T[:3, 3]))
+        return scans
 
 
 def build_navigation(points: np.ndarray, first_pose: np.ndarray) -> dict[str, Any] | None:
     """Floor, classified voxels and objects; None when no floor is found."""
     from semnav import _core
 
+    points = np.ascontiguousarray(points, dtype=np.float64)
     if len(points) < 100:
         return None
     up = -first_pose[:3, 1]  # image up of the first keyframe: roughly up for a worn camera
@@ -92,11 +92,32 @@ def build_navigation(points: np.ndarray, first_pose: np.ndarray) -> dict[str, An
         "voxels_by_class": {names[i]: int(c) for i, c in enumerate(counts) if c},
         "objects": nav.objects(),
         "class_names": names,
+        "map": nav,
     }
 
 
-def write_outputs(folder: Path, navigation: dict[str, Any], trajectory: np.ndarray) -> list[str]:
-    """objects.json, navigation_voxels.ply, semantic_top_view.png; returns their names."""
+def build_octree(
+    scans: list[tuple[np.ndarray, np.ndarray]],
+    nav: Any,
+    voxel: float = 0.05,
+    max_range: float = 6.0,
+) -> Any:
+    """The OctoMap occupancy octree of the scans (free space by ray casting from each camera),
+    each occupied voxel voting for its navigation class."""
+    from semnav import _core
+
+    tree = _core.SemanticOctree(voxel, max_range)
+    for origin, points in scans:
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        tree.insert(list(origin), points, nav.classify_points(points))
+    return tree
+
+
+def write_outputs(
+    folder: Path, navigation: dict[str, Any], trajectory: np.ndarray, octree: Any = None
+) -> list[str]:
+    """objects.json, navigation_voxels.ply, semantic_top_view.png and, with an octree,
+    octomap.ot; returns their names."""
     objects = [
         {
             "id": o["id"],
@@ -121,7 +142,12 @@ def write_outputs(folder: Path, navigation: dict[str, Any], trajectory: np.ndarr
     )
     _write_voxel_ply(folder / "navigation_voxels.ply", navigation)
     _top_view(folder / "semantic_top_view.png", navigation, trajectory)
-    return ["objects.json", "navigation_voxels.ply", "semantic_top_view.png"]
+    written = ["objects.json", "navigation_voxels.ply", "semantic_top_view.png"]
+    if octree is not None:
+        names = navigation["class_names"]
+        octree.write(str(folder / "octomap.ot"), [NAV_COLOURS.get(n, (90, 90, 90)) for n in names])
+        written.append("octomap.ot")
+    return written
 
 
 def _write_voxel_ply(path: Path, navigation: dict[str, Any]) -> None:

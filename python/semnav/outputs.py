@@ -27,6 +27,7 @@ RUN_FILES = (
     "objects.json",
     "navigation_voxels.ply",
     "semantic_top_view.png",
+    "octomap.ot",
 )
 MANIFEST = ".semnav-run"
 # Without a manifest (a run of an older version) these alone mark a run's folder.

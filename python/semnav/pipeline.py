@@ -19,7 +19,7 @@ import numpy as np
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
 from semnav.errors import Interrupted, SemnavError, describe
-from semnav.navigation import KeyframeClouds, build_navigation
+from semnav.navigation import KeyframeClouds, build_navigation, build_octree
 from semnav.navigation import write_outputs as write_navigation
 from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
 from semnav.segmentation.keyframes import KeyframeSegmentation
@@ -380,12 +380,16 @@ def _navigation(system: System, folder: Path, clouds: KeyframeClouds | None) -> 
         return {"enabled": False, "reason": "semantics.navigation is off"}
     start = time.perf_counter()
     stamps, poses = system.keyframe_trajectory()
-    points, first = clouds.world_points(stamps, poses)
-    navigation = build_navigation(points, first)
+    scans = clouds.place(stamps, poses)
+    points = np.concatenate([p for _, p in scans]) if scans else np.zeros((0, 3))
+    navigation = build_navigation(points, poses[0] if len(poses) else np.eye(4))
     if navigation is None:
         return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}
+    classified = time.perf_counter()
+    octree = build_octree(scans, navigation["map"])
+    tree = octree.stats()
     _, frame_poses = system.trajectory()
-    outputs = write_navigation(folder, navigation, frame_poses[:, :3, 3])
+    outputs = write_navigation(folder, navigation, frame_poses[:, :3, 3], octree)
     return {
         "enabled": True,
         "floor": navigation["floor"],
@@ -396,6 +400,16 @@ def _navigation(system: System, folder: Path, clouds: KeyframeClouds | None) -> 
         ],
         "keyframes": len(clouds.clouds),
         "points": int(len(points)),
+        "classify_s": classified - start,
+        "octree": {
+            "voxel_m": 0.05,
+            "occupied_voxels": tree["occupied_leaves"],
+            "labelled_voxels": tree["labelled_voxels"],
+            "memory_mb": tree["memory_bytes"] / 1e6,
+            "insert_ms_per_keyframe": summarize_timings({"insert": tree["insert_ms"]})["insert"]
+            if tree["insert_ms"]
+            else None,
+        },
         "time_s": time.perf_counter() - start,
         "outputs": outputs,
     }

@@ -69,3 +69,8 @@ def test_run_writes_objects_and_the_top_view(tmp_path: Path):
     assert any(o["class"] == "table-height surface" for o in objects["objects"])  # the counter
     assert (tmp_path / "o" / "semantic_top_view.png").stat().st_size > 10_000
     assert (tmp_path / "o" / "navigation_voxels.ply").is_file()
+    octree = (tmp_path / "o" / "octomap.ot").read_bytes()
+    assert octree.startswith(b"# Octomap OcTree file") and b"id ColorOcTree" in octree[:400]
+    report = json.loads((tmp_path / "o" / "report.json").read_text())["navigation"]
+    assert report["octree"]["occupied_voxels"] > 1000
+    assert report["octree"]["insert_ms_per_keyframe"]["count"] == report["keyframes"]

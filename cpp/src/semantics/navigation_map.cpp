@@ -66,17 +66,42 @@ Vec3 NavigationMap::to_world(const Vec3& f) const {
     return origin + f.x() * ex_ + f.y() * ey_ + f.z() * floor_.normal;
 }
 
-void NavigationMap::integrate(const std::vector<Vec3>& points_w) {
+int64_t NavigationMap::voxel_key(const Vec3& p) const {
     const double v = config_.voxel;
+    if (!p.allFinite()) return -1;
+    const Vec3 f = to_floor(p);
+    const double limit = v * double(kOffset - 1);
+    if (std::abs(f.x()) >= limit || std::abs(f.y()) >= limit || std::abs(f.z()) >= limit) return -1;
+    // Heights are binned with the floor in the middle of bin 0, so floor noise stays in it.
+    return pack(int64_t(std::floor(f.x() / v)), int64_t(std::floor(f.y() / v)), int64_t(std::floor(f.z() / v + 0.5)));
+}
+
+void NavigationMap::integrate(const std::vector<Vec3>& points_w) {
     for (const Vec3& p : points_w) {
-        if (!p.allFinite()) continue;
-        const Vec3 f = to_floor(p);
-        const double limit = v * double(kOffset - 1);
-        if (std::abs(f.x()) >= limit || std::abs(f.y()) >= limit || std::abs(f.z()) >= limit) continue;
-        // Heights are binned with the floor in the middle of bin 0, so floor noise stays in it.
-        ++hits_[pack(int64_t(std::floor(f.x() / v)), int64_t(std::floor(f.y() / v)),
-                     int64_t(std::floor(f.z() / v + 0.5)))];
+        const int64_t key = voxel_key(p);
+        if (key >= 0) ++hits_[key];
     }
+}
+
+std::vector<NavClass> NavigationMap::classify_points(const std::vector<Vec3>& points_w) const {
+    const auto cols = columns();
+    std::unordered_map<int64_t, bool> wall_of;
+    std::vector<NavClass> out(points_w.size(), NavClass::Unknown);
+    for (size_t i = 0; i < points_w.size(); ++i) {
+        const int64_t key = voxel_key(points_w[i]);
+        if (key < 0) continue;
+        int x, y, z;
+        unpack(key, x, y, z);
+        const auto col = cols.find(pack_column(x, y));
+        if (col == cols.end()) continue;
+        bool present = false;
+        for (const auto& [iz, hits] : col->second.cells) present |= iz == z;
+        if (!present) continue;
+        auto wall = wall_of.find(col->first);
+        if (wall == wall_of.end()) wall = wall_of.emplace(col->first, is_wall(col->second)).first;
+        out[i] = classify(col->second, z, wall->second);
+    }
+    return out;
 }
 
 std::unordered_map<int64_t, NavigationMap::Column> NavigationMap::columns() const {

@@ -66,6 +66,8 @@ public:
     void integrate(const std::vector<Vec3>& points_w);
     std::vector<NavVoxel> voxels() const;
     std::vector<NavObject> objects() const;
+    /// The class of the voxel each point falls in (Unknown where nothing was integrated).
+    std::vector<NavClass> classify_points(const std::vector<Vec3>& points_w) const;
     const Plane& floor() const { return floor_; }
     /// Floor-frame coordinates (x, y along the floor, height above it) of a world point.
     Vec3 to_floor(const Vec3& p_w) const;
@@ -76,6 +78,7 @@ private:
         std::vector<std::pair<int, int>> cells;  ///< (height index, hits), sorted by height
     };
     std::unordered_map<int64_t, Column> columns() const;
+    int64_t voxel_key(const Vec3& p_w) const;
     NavClass classify(const Column& column, int iz, bool wall) const;
     bool is_wall(const Column& column) const;
 
