@@ -117,6 +117,10 @@ def run(
     class_table: Annotated[
         str | None, typer.Option(help="Class table of the model (default: its metadata).")
     ] = None,
+    rerun: Annotated[bool, typer.Option(help="Show the run live in a Rerun viewer.")] = False,
+    rerun_save: Annotated[
+        Path | None, typer.Option(help="Record the run for the Rerun viewer (.rrd file).")
+    ] = None,
 ) -> None:
     """Track a sequence, label its map, and write trajectory, keyframes, semantic points,
     config and report to OUT."""
@@ -140,6 +144,16 @@ def run(
     segmentation, segmentation_off = open_segmentation(
         cfg.semantics, src.camera, seg_model, class_table
     )
+    viewer = None
+    if rerun or rerun_save is not None:
+        from semnav.viz import RerunViewer
+
+        if rerun_save is not None and rerun_save.suffix != ".rrd":
+            raise ConfigError(f"--rerun-save {rerun_save}: expected a .rrd file")
+        colours = None
+        if segmentation is not None:
+            colours = [segmentation.classes.colour(i) for i in range(256)]
+        viewer = RerunViewer(src.camera, spawn=rerun, save=rerun_save, class_colours=colours)
     bar = Progress(
         TextColumn("[bold]tracking"),
         BarColumn(),
@@ -173,10 +187,13 @@ def run(
             evaluate=evaluate,
             segmentation=segmentation,
             segmentation_off=segmentation_off,
+            viewer=viewer,
         )
     finally:
         if bar.live.is_started:
             bar.stop()
+        if viewer is not None:
+            viewer.close()
     s = outputs.summary
     if outputs.interrupted:
         typer.secho(
@@ -394,12 +411,12 @@ def eval_seg(
     threads: Annotated[int, typer.Option(min=1, max=64, help="ONNX Runtime threads.")] = 2,
 ) -> None:
     """mIoU, pixel accuracy and per-class IoU of an ONNX model on a data set split."""
-    from semnav.segmentation.classes import load_class_table
-    from semnav.segmentation.datasets import train_and_val
-    from semnav.segmentation.metrics import ConfusionMatrix, plot_confusion
     import numpy as np
 
     from semnav.errors import SourceError
+    from semnav.segmentation.classes import load_class_table
+    from semnav.segmentation.datasets import train_and_val
+    from semnav.segmentation.metrics import ConfusionMatrix, plot_confusion
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     if split not in ("train", "val"):

@@ -19,13 +19,14 @@ import numpy as np
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
 from semnav.errors import Interrupted, SemnavError, describe
-from semnav.navigation import KeyframeClouds, build_navigation, build_octree
+from semnav.navigation import NAV_COLOURS, KeyframeClouds, build_navigation, build_octree
 from semnav.navigation import write_outputs as write_navigation
 from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
 from semnav.segmentation.keyframes import KeyframeSegmentation
 from semnav.semantic_map import Segmentation, semantic_summary, write_semantic_ply
 from semnav.sources.frame import FrameError, Source
 from semnav.system import System
+from semnav.viz import NullViewer, object_boxes
 
 log = logging.getLogger("semnav")
 
@@ -118,6 +119,7 @@ def run_sequence(
     evaluate: bool = True,
     segmentation: Segmentation | None = None,
     segmentation_off: str | None = None,
+    viewer: NullViewer | None = None,
 ) -> RunOutputs:
     """Tracks every frame of `source` and writes to `out`: trajectory.txt (streamed while
     tracking, then the mapped poses), keyframes.txt, config.yaml, report.json, and with
@@ -146,11 +148,17 @@ def run_sequence(
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
     clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
+    viewer = viewer or NullViewer()
     labeller = None
     if segmentation is not None:
+
+        def deliver(keyframe_id: int, labels: np.ndarray, confidence: np.ndarray) -> bool:
+            viewer.keyframe_labels(run.keyframe_stamps.get(keyframe_id, 0.0), labels)
+            return system.add_labels(keyframe_id, labels, confidence)
+
         labeller = KeyframeSegmentation(
             segmentation.segmenter,
-            system.add_labels,
+            deliver,
             segmentation.believed(),
             queue_size=config.semantics.queue,
         )
@@ -171,6 +179,7 @@ def run_sequence(
                     labeller,
                     clouds,
                     config.depth.max_depth,
+                    viewer,
                 )
             except Interrupted as stop:
                 run.interrupted_by = stop.signal_name
@@ -189,7 +198,8 @@ def run_sequence(
                 summary["semantics"] = _semantics(
                     system, folder, segmentation, segmentation_off, labeller
                 )
-                summary["navigation"] = _navigation(system, folder, clouds)
+                summary["navigation"], navigation = _navigation(system, folder, clouds)
+                _final_view(viewer, system, segmentation, navigation)
                 report = folder / "report.json"
                 if groundtruth is not None:
                     summary.update(_evaluate(groundtruth, paths["trajectory.txt"], folder, summary))
@@ -232,6 +242,7 @@ class _RunState:
         self.done = 0
         self.gaps: list[dict[str, float]] = []
         self.interrupted_by: str | None = None
+        self.keyframe_stamps: dict[int, float] = {}
         self.start = time.perf_counter()
         self.last_checkpoint = self.start
 
@@ -305,6 +316,7 @@ def _track_all(
     labeller: KeyframeSegmentation | None,
     clouds: KeyframeClouds | None,
     max_depth: float,
+    viewer: NullViewer,
 ) -> None:
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
@@ -338,6 +350,11 @@ def _track_all(
                 run.reasons[result.reason] = run.reasons.get(result.reason, 0) + 1
             if state == "ok":
                 live.append(item.timestamp, result.T_w_c)
+            viewer.frame(
+                item.index, item.timestamp, item.rgb, result.T_w_c if state == "ok" else None
+            )
+            if result.keyframe_id >= 0:
+                run.keyframe_stamps[result.keyframe_id] = item.timestamp
             if labeller is not None and result.keyframe_id >= 0:
                 labeller.submit(result.keyframe_id, item.rgb)
             if clouds is not None and result.keyframe_id >= 0:
@@ -374,17 +391,20 @@ def _semantics(
     }
 
 
-def _navigation(system: System, folder: Path, clouds: KeyframeClouds | None) -> dict[str, Any]:
-    """Floor, navigation voxels and objects from the keyframes' depth at their final poses."""
+def _navigation(
+    system: System, folder: Path, clouds: KeyframeClouds | None
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Floor, navigation voxels and objects from the keyframes' depth at their final poses:
+    (the report's section, the navigation map or None)."""
     if clouds is None:
-        return {"enabled": False, "reason": "semantics.navigation is off"}
+        return {"enabled": False, "reason": "semantics.navigation is off"}, None
     start = time.perf_counter()
     stamps, poses = system.keyframe_trajectory()
     scans = clouds.place(stamps, poses)
     points = np.concatenate([p for _, p in scans]) if scans else np.zeros((0, 3))
     navigation = build_navigation(points, poses[0] if len(poses) else np.eye(4))
     if navigation is None:
-        return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}
+        return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}, None
     classified = time.perf_counter()
     octree = build_octree(scans, navigation["map"])
     tree = octree.stats()
@@ -412,7 +432,35 @@ def _navigation(system: System, folder: Path, clouds: KeyframeClouds | None) -> 
         },
         "time_s": time.perf_counter() - start,
         "outputs": outputs,
+    }, navigation
+
+
+def _final_view(
+    viewer: NullViewer,
+    system: System,
+    segmentation: Segmentation | None,
+    navigation: dict[str, Any] | None,
+) -> None:
+    """The whole map for the viewer: trajectory, labelled points, voxels, object boxes."""
+    if type(viewer) is NullViewer:
+        return
+    _, poses = system.trajectory()
+    points = system.map_points()
+    table = segmentation.classes if segmentation is not None else None
+    colours = np.array(
+        [table.colour(int(c)) if table else (160, 160, 160) for c in points["label"]], np.uint8
+    ).reshape(-1, 3)
+    outputs: dict[str, Any] = {
+        "trajectory": poses[:, :3, 3],
+        "points": {"xyz": points["xyz"], "colours": colours},
     }
+    if navigation is not None:
+        names = navigation["class_names"]
+        palette = np.array([NAV_COLOURS.get(n, (90, 90, 90)) for n in names], np.uint8)
+        voxels = navigation["voxels"]
+        outputs["voxels"] = {"xyz": voxels["xyz"], "colours": palette[voxels["cls"]]}
+        outputs["objects"] = object_boxes(navigation["objects"], navigation["floor"]["normal"])
+    viewer.final(**outputs)
 
 
 def _evaluate(

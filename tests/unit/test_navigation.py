@@ -74,3 +74,22 @@ def test_run_writes_objects_and_the_top_view(tmp_path: Path):
     report = json.loads((tmp_path / "o" / "report.json").read_text())["navigation"]
     assert report["octree"]["occupied_voxels"] > 1000
     assert report["octree"]["insert_ms_per_keyframe"]["count"] == report["keyframes"]
+
+
+def test_rerun_recording_holds_the_run(tmp_path: Path):
+    import subprocess
+
+    pytest.importorskip("rerun")
+    seq = sample_copy(tmp_path / "seq", 40)
+    rrd = tmp_path / "run.rrd"
+    result = cli("run", seq, "--out", tmp_path / "o", "--rerun-save", rrd, "--scene", "outdoor")
+    assert result.exit_code == 0, result.output
+    tool = Path(sys.executable).parent / "rerun"
+    verify = subprocess.run([tool, "rrd", "verify", rrd], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stderr
+    printed = subprocess.run([tool, "rrd", "print", rrd], capture_output=True, text=True).stdout
+    for entity in ("world/camera/image/rgb", "world/camera/image/labels", "world/map_points",
+                   "world/voxels", "world/objects", "world/trajectory"):  # fmt: skip
+        assert entity in printed, entity
+    assert_bad = cli("run", seq, "--out", tmp_path / "o2", "--rerun-save", tmp_path / "x.txt")
+    assert assert_bad.exit_code == 2 and ".rrd" in assert_bad.output
