@@ -40,6 +40,7 @@ semantics:
   min_ratio: 0.5
   min_confidence: 0.5
   confidence_weighted: false
+  exclude_dynamic: true
   queue: 4
   threads: 1
 local_mapping: true

@@ -295,6 +295,8 @@ NB_MODULE(_core, m) {
              "keyframe_id"_a, "labels"_a, "confidence"_a = nb::none(),
              "Label fusion for a keyframe: labels uint8 (H, W) (255 = none), confidence float32 "
              "(H, W) or None. False if the keyframe is gone.")
+        .def("set_dynamic_classes", &System::set_dynamic_classes, "classes"_a,
+             "Class ids that move; their labelled points are kept out of tracking and BA.")
         .def("map_points", [](const System& s) {
             std::vector<PointSnapshot> points;
             {

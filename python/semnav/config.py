@@ -183,6 +183,7 @@ class SemanticsSettings(_Strict):
     min_ratio: float = Field(default=0.5, gt=0, le=1)
     min_confidence: float = Field(default=0.5, ge=0, lt=1)
     confidence_weighted: bool = False
+    exclude_dynamic: bool = True  # points of moving classes kept out of tracking and BA
     queue: int = Field(default=4, ge=1, le=100)  # keyframes waiting; the oldest is dropped
     threads: int = Field(default=1, ge=1, le=64)  # ONNX Runtime intra-op threads
 

@@ -156,6 +156,15 @@ def run_sequence(
             viewer.keyframe_labels(run.keyframe_stamps.get(keyframe_id, 0.0), labels)
             return system.add_labels(keyframe_id, labels, confidence)
 
+        if config.semantics.exclude_dynamic:
+            believed = segmentation.believed()
+            system.set_dynamic_classes(
+                [
+                    i
+                    for i, name in enumerate(segmentation.classes.classes)
+                    if name in segmentation.classes.dynamic and believed[i]
+                ]
+            )
         labeller = KeyframeSegmentation(
             segmentation.segmenter,
             deliver,

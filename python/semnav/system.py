@@ -102,6 +102,11 @@ class System:
         except ValueError as error:
             raise SourceError(f"keyframe {keyframe_id}: {error}") from None
 
+    def set_dynamic_classes(self, classes: list[int]) -> None:
+        """Class ids that move (the class table's `dynamic`): map points labelled with one are
+        kept out of tracking and bundle adjustment."""
+        self._core.set_dynamic_classes([int(c) for c in classes if 0 <= int(c) < 255])
+
     def map_points(self) -> dict[str, np.ndarray]:
         """Every map point: id (N,), xyz (N, 3) world metres, label (N,) uint8 (255 = none
         yet), votes (N,) total vote weight, observations (N,)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import threading
 import time
 from pathlib import Path
@@ -178,3 +179,14 @@ def test_open_segmentation_refuses_a_model_larger_than_the_camera():
     small = CameraConfig(width=320, height=240, fx=260, fy=260, cx=160, cy=120)
     segmentation, why = open_segmentation(SemanticsSettings(), small)
     assert segmentation is None and "larger than the 320x240 camera" in why
+
+
+def test_moving_object_excluded_from_tracking_lowers_the_error(tmp_path: Path):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from dynamic_objects import run, write_sequence
+
+    keys = write_sequence(tmp_path / "seq", 80)
+    off = run(tmp_path / "seq", keys, False, tmp_path / "off")
+    on = run(tmp_path / "seq", keys, True, tmp_path / "on")
+    assert on["semantics"]["points_by_class"].get("pedestrian", 0) > 0
+    assert on["evaluation"]["ate_rmse"] < off["evaluation"]["ate_rmse"]

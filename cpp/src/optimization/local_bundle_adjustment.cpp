@@ -115,7 +115,7 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
         }
         for (KeyFrame* kf : window) {
             for (const auto& p : kf->points()) {
-                if (!p || p->is_bad() || p->ba_window == token) continue;
+                if (!p || p->is_bad() || p->is_dynamic() || p->ba_window == token) continue;
                 p->ba_window = token;
                 points.push_back(p);
             }

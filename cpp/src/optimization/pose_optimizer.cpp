@@ -63,7 +63,8 @@ int optimize_pose(Frame& frame, const PinholeCamera& camera, const ScalePyramid&
     const FrameFeatures& f = *frame.features;
     for (size_t i = 0; i < frame.points.size(); ++i) {
         if (!frame.points[i]) continue;
-        frame.outlier[i] = false;
+        frame.outlier[i] = frame.points[i]->is_dynamic();  // a moving thing is no landmark
+        if (frame.outlier[i]) continue;
         const cv::KeyPoint& kp = f.keypoints[i];
         obs.push_back({i, frame.points[i]->position(), kp.pt.x, kp.pt.y, f.u_right[i],
                        pyramid.inv_sigma2[kp.octave]});

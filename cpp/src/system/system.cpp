@@ -141,6 +141,11 @@ bool System::add_labels(uint64_t keyframe_id, const cv::Mat& labels, const cv::M
     {
         std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
         result = fuse_labels(*keyframe, labels, confidence, config_.semantics);
+        for (const auto& point : keyframe->points())
+            if (point && !point->is_bad()) {
+                const uint8_t label = point->labels().label(config_.semantics);
+                point->set_dynamic(label != kUnclassified && dynamic_classes_[label]);
+            }
     }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     {
@@ -150,6 +155,13 @@ bool System::add_labels(uint64_t keyframe_id, const cv::Mat& labels, const cv::M
     ++keyframes_labelled_;
     label_votes_ += result.votes;
     return true;
+}
+
+void System::set_dynamic_classes(const std::vector<uint8_t>& classes) {
+    std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+    dynamic_classes_.fill(false);
+    for (uint8_t c : classes)
+        if (c != kUnclassified) dynamic_classes_[c] = true;
 }
 
 std::vector<PointSnapshot> System::map_points() const {

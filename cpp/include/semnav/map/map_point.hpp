@@ -64,6 +64,11 @@ public:
     LabelVotes& labels() { return labels_; }
     const LabelVotes& labels() const { return labels_; }
 
+    /// Labelled with a class that moves (person, car): kept out of tracking and bundle
+    /// adjustment (DS-SLAM's idea), so a walking pedestrian does not drag the pose.
+    bool is_dynamic() const { return dynamic_.load(std::memory_order_relaxed); }
+    void set_dynamic(bool dynamic) { dynamic_.store(dynamic, std::memory_order_relaxed); }
+
     /// The point this one was fused into, if any.
     std::shared_ptr<MapPoint> replaced_by() const { return replaced_by_; }
     void set_replaced_by(std::shared_ptr<MapPoint> p) { replaced_by_ = std::move(p); }
@@ -98,6 +103,7 @@ private:
     int observation_weight_ = 0;
     std::atomic<bool> bad_{false};
     LabelVotes labels_;
+    std::atomic<bool> dynamic_{false};
     std::shared_ptr<MapPoint> replaced_by_;
     std::atomic<int> visible_{1}, found_{1};
 };

@@ -1,4 +1,5 @@
 #pragma once
+#include <array>
 #include <atomic>
 #include <memory>
 #include <mutex>
@@ -77,6 +78,8 @@ public:
     /// Label fusion for keyframe `keyframe_id` (see fuse_labels). Returns false when the
     /// keyframe no longer exists (culled meanwhile). Thread-safe with `track`.
     bool add_labels(uint64_t keyframe_id, const cv::Mat& labels, const cv::Mat& confidence);
+    /// Classes that move: map points labelled with one are kept out of tracking and BA.
+    void set_dynamic_classes(const std::vector<uint8_t>& classes);
     /// Every map point with its fused label.
     std::vector<PointSnapshot> map_points() const;
     /// Records a frame the source could not deliver (corrupt file) so the report counts it.
@@ -111,6 +114,7 @@ private:
     std::atomic<size_t> keyframes_labelled_{0}, label_votes_{0};
     mutable std::mutex label_timing_mutex_;
     StageTimings label_timings_;  // written by the labelling thread, not tracking
+    std::array<bool, 256> dynamic_classes_{};
     double last_timestamp_ = -1e300;
 };
 
