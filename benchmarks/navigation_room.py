@@ -61,6 +61,7 @@ OBJECTS = {  # kind: expected centroid (surfaces: top middle; others: box middle
     "table-height surface": (2.9, 1.1, 0.76),
     "seat": (1.4, -1.3, 0.46),
     "low ceiling": (3.2, -0.2, 1.5),
+    "doorway": (2.45, -2.05, 1.0),  # the gap's middle at 1 m
 }
 NAV_GT = ("floor", "wall", "obstacle", "overhang", "drop-off")
 

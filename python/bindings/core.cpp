@@ -360,6 +360,8 @@ NB_MODULE(_core, m) {
         .def_rw("seat_max", &NavigationConfig::seat_max)
         .def_rw("min_surface_area", &NavigationConfig::min_surface_area)
         .def_rw("min_obstacle_area", &NavigationConfig::min_obstacle_area)
+        .def_rw("door_min", &NavigationConfig::door_min)
+        .def_rw("door_max", &NavigationConfig::door_max)
         .def_rw("min_hits", &NavigationConfig::min_hits)
         .def("validate", &NavigationConfig::validate);
     m.attr("NAV_CLASSES") = std::vector<std::string>{"unknown", "floor", "wall", "obstacle", "overhang",

@@ -226,10 +226,13 @@ def run(
         typer.echo(f"semantics: {sem['reason']}")
     nav = s["navigation"]
     if nav["enabled"]:
-        found = ", ".join(o["class"] for o in nav["objects"]) or "no objects"
+        from collections import Counter
+
+        kinds = Counter(o["class"] for o in nav["objects"])
+        found = ", ".join(f"{n} {k}" for k, n in kinds.most_common()) or "none"
         typer.echo(
             f"navigation: floor {nav['floor']['camera_height']:.2f} m below the first keyframe; "
-            f"{len(nav['objects'])} objects from depth ({found}); octree "
+            f"objects from depth: {found}; octree "
             f"{nav['octree']['occupied_voxels']} voxels, {nav['octree']['memory_mb']:.1f} MB; "
             "objects.json, octomap.ot, semantic_top_view.png"
         )

@@ -177,11 +177,15 @@ std::vector<NavObject> NavigationMap::objects() const {
         double top = 0, bottom = 0;
     };
     std::map<std::pair<int, int>, ColumnKind> kinds;
+    std::vector<std::pair<int, int>> wall_cells;
     for (const auto& [key, column] : columns()) {
         int x, y, z0;
         unpack(key, x, y, z0);
         const bool wall = is_wall(column);
-        if (wall) continue;
+        if (wall) {
+            wall_cells.emplace_back(x, y);
+            continue;
+        }
         bool overhang = false, drop = false, obstacle = false, step = false;
         double top = -1e9, bottom = 1e9, lowest = 1e9;
         for (const auto& [iz, hits] : column.cells) {
@@ -265,7 +269,91 @@ std::vector<NavObject> NavigationMap::objects() const {
         o.cells = static_cast<int>(members.size());
         out.push_back(o);
     }
+    add_doorways(wall_cells, out);
     return out;
+}
+
+// A doorway is a door-wide gap between two straight wall pieces on one line: connected wall
+// columns are pieces, each with its direction (PCA) and extent along it; two pieces that are
+// parallel, on the same line, and leave a gap of door_min..door_max with no wall in it make
+// a doorway in the middle of the gap.
+void NavigationMap::add_doorways(const std::vector<std::pair<int, int>>& wall_cells,
+                                 std::vector<NavObject>& out) const {
+    const double v = config_.voxel;
+    std::map<std::pair<int, int>, int> piece_of;
+    for (const auto& c : wall_cells) piece_of[c] = -1;
+    struct Piece {
+        Eigen::Vector2d mean, dir;
+        bool straight = false;  ///< long and thin enough to give the wall's direction
+        std::vector<Eigen::Vector2d> cells;
+    };
+    std::vector<Piece> pieces;
+    for (auto& [cell, id] : piece_of) {
+        if (id >= 0) continue;
+        Piece piece;
+        std::vector<std::pair<int, int>> stack{cell};
+        id = static_cast<int>(pieces.size());
+        while (!stack.empty()) {
+            const auto c = stack.back();
+            stack.pop_back();
+            piece.cells.emplace_back((c.first + 0.5) * v, (c.second + 0.5) * v);
+            for (int dx = -1; dx <= 1; ++dx)
+                for (int dy = -1; dy <= 1; ++dy) {
+                    const auto it = piece_of.find({c.first + dx, c.second + dy});
+                    if (it == piece_of.end() || it->second >= 0) continue;
+                    it->second = id;
+                    stack.push_back(it->first);
+                }
+        }
+        if (piece.cells.size() < 2) continue;  // a door jamb seen from inside is a column or two
+        piece.mean = Eigen::Vector2d::Zero();
+        for (const auto& p : piece.cells) piece.mean += p;
+        piece.mean /= double(piece.cells.size());
+        Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+        for (const auto& p : piece.cells) cov += (p - piece.mean) * (p - piece.mean).transpose();
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> pca(cov);
+        piece.straight = piece.cells.size() >= 6 && pca.eigenvalues()(1) > 4 * pca.eigenvalues()(0);
+        piece.dir = pca.eigenvectors().col(1);
+        pieces.push_back(std::move(piece));
+    }
+    const double max_offset = 0.2, cos_parallel = std::cos(15.0 * M_PI / 180);
+    for (size_t i = 0; i < pieces.size(); ++i)
+        for (size_t j = i + 1; j < pieces.size(); ++j) {
+            const Piece &a = pieces[i], &b = pieces[j];
+            if (!a.straight && !b.straight) continue;
+            if (a.straight && b.straight && std::abs(a.dir.dot(b.dir)) < cos_parallel) continue;
+            const Eigen::Vector2d dir = a.straight ? a.dir : b.dir, normal(-dir.y(), dir.x());
+            if (std::abs(normal.dot(b.mean - a.mean)) > max_offset) continue;
+            auto range = [&](const Piece& p) {
+                double lo = 1e9, hi = -1e9;
+                for (const auto& c : p.cells) lo = std::min(lo, dir.dot(c - a.mean)), hi = std::max(hi, dir.dot(c - a.mean));
+                return std::make_pair(lo, hi);
+            };
+            auto [a0, a1] = range(a);
+            auto [b0, b1] = range(b);
+            if (b0 < a0) std::swap(a0, b0), std::swap(a1, b1);
+            const double gap = b0 - a1 - v;  // free width between the pieces' faces
+            if (gap < config_.door_min || gap > config_.door_max) continue;
+            bool blocked = false;  // any other wall in the gap on this line
+            for (const auto& p : pieces)
+                for (const auto& c : p.cells) {
+                    const double t = dir.dot(c - a.mean);
+                    if (t > a1 + v && t < b0 - v && std::abs(normal.dot(c - a.mean)) < max_offset) blocked = true;
+                }
+            if (blocked) continue;
+            const double t = (a1 + b0) / 2;
+            const double offset = (normal.dot(a.mean - a.mean) + normal.dot(b.mean - a.mean)) / 2;
+            const Eigen::Vector2d centre = a.mean + dir * t + normal * offset;
+            NavObject o;
+            o.id = static_cast<int>(out.size());
+            o.kind = "doorway";
+            o.centroid_w = to_world(Vec3(centre.x(), centre.y(), 1.0));
+            o.extent = Vec3(gap, v, 2.0);
+            o.axis_w = dir.x() * ex_ + dir.y() * ey_;
+            o.top = 2.0, o.bottom = 0.0;
+            o.cells = static_cast<int>(std::round(gap / v));
+            out.push_back(o);
+        }
 }
 
 }  // namespace semnav

@@ -21,14 +21,20 @@ struct FloorFitConfig {
     double min_inlier_share = 0.05;  ///< of the points, for a plane to count
     /// A worn camera is this far above the floor (chest: ~1.2 m, head: ~1.6 m); a table top
     /// or a seat lies closer below it, a lower floor (stairs down) farther.
-    double min_camera_height = 0.8, max_camera_height = 2.2;
+    double min_camera_height = 0.9, max_camera_height = 2.2;
+    /// A floor candidate needs this share of the best-supported candidate's inliers ...
+    double min_relative_support = 0.05;
+    /// ... and floor points within this horizontal distance of the camera's foot point.
+    double max_foot_distance = 2.5;
     uint64_t seed = 1;
 };
 
 /// The floor of a point cloud seen from `camera`: among planes whose normal is within
-/// max_tilt_deg of `up` and that hold min_inlier_share of the points (RANSAC), the best
-/// supported one lying min..max_camera_height below the camera, else the lowest one; then
-/// least squares on its inliers. nullopt when no such plane exists.
+/// max_tilt_deg of `up` and that hold min_inlier_share of the points (RANSAC), the lowest
+/// one lying min..max_camera_height below the camera that reaches near the camera's foot
+/// point and holds min_relative_support of the best candidate's inliers (a counter is higher,
+/// a lower floor far ahead is a drop-off); then least squares on its inliers. nullopt when
+/// no such plane exists: no floor is better than a counter top taken for one.
 std::optional<Plane> fit_floor(const std::vector<Vec3>& points, const Vec3& up, const Vec3& camera,
                                const FloorFitConfig& config);
 

@@ -32,6 +32,7 @@ struct NavigationConfig {
     double table_min = 0.6, table_max = 1.1;  ///< table, counter, desk
     double seat_min = 0.35, seat_max = 0.55;  ///< chair, bench, sofa
     double min_surface_area = 0.06;   ///< m^2 for a table or seat surface
+    double door_min = 0.65, door_max = 1.3;  ///< width of an opening in a wall that is a doorway
     double min_obstacle_area = 0.02;  ///< m^2 footprint of any other object (8 columns): smaller is depth noise
     int min_hits = 2;                 ///< depth points in a voxel for it to count
 
@@ -47,7 +48,7 @@ struct NavVoxel {
 /// A thing a blind person asks for or must avoid, from the geometry.
 struct NavObject {
     int id;
-    std::string kind;   ///< "table-height surface", "seat", "obstacle", "low ceiling", "steps down", "step up"
+    std::string kind;   ///< "table-height surface", "seat", "obstacle", "low ceiling", "steps down", "step up", "doorway"
     Vec3 centroid_w;    ///< for surfaces: the middle of the top surface
     Vec3 extent;        ///< length, width (along axis_w and up x axis_w), height range
     Vec3 axis_w;        ///< the footprint's long axis, in the floor plane
@@ -78,6 +79,7 @@ private:
         std::vector<std::pair<int, int>> cells;  ///< (height index, hits), sorted by height
     };
     std::unordered_map<int64_t, Column> columns() const;
+    void add_doorways(const std::vector<std::pair<int, int>>& wall_cells, std::vector<NavObject>& out) const;
     int64_t voxel_key(const Vec3& p_w) const;
     NavClass classify(const Column& column, int iz, bool wall) const;
     bool is_wall(const Column& column) const;
