@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from semnav.config import CameraConfig
-from semnav.outputs import write_json
+from semnav.outputs import write_json, write_ply
 
 log = logging.getLogger("semnav")
 
@@ -153,34 +153,9 @@ def write_outputs(
 def _write_voxel_ply(path: Path, navigation: dict[str, Any]) -> None:
     voxels, names = navigation["voxels"], navigation["class_names"]
     palette = np.array([NAV_COLOURS.get(n, (90, 90, 90)) for n in names], np.uint8)
-    record = np.dtype(
-        [
-            ("x", "<f4"),
-            ("y", "<f4"),
-            ("z", "<f4"),
-            ("red", "u1"),
-            ("green", "u1"),
-            ("blue", "u1"),
-            ("nav_class", "u1"),
-        ]  # fmt: skip
-    )
-    data = np.empty(len(voxels["cls"]), record)
-    data["x"], data["y"], data["z"] = voxels["xyz"].T.astype(np.float32)
-    rgb = palette[voxels["cls"]]
-    data["red"], data["green"], data["blue"] = rgb.T
-    data["nav_class"] = voxels["cls"]
-    header = (
-        "ply\nformat binary_little_endian 1.0\n"
-        f"comment semnav navigation voxels (5 cm); nav_class: index into {json.dumps(names)}\n"
-        f"element vertex {len(data)}\nproperty float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-        "property uchar nav_class\nend_header\n"
-    )
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("wb") as file:
-        file.write(header.encode())
-        file.write(data.tobytes())
-    tmp.replace(path)
+    comment = f"semnav navigation voxels (5 cm); nav_class: index into {json.dumps(names)}"
+    cls = voxels["cls"]
+    write_ply(path, voxels["xyz"], palette[cls], "nav_class", cls, comment)
 
 
 def _top_view(path: Path, navigation: dict[str, Any], trajectory: np.ndarray) -> None:

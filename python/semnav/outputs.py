@@ -161,3 +161,57 @@ class LiveTrajectory:
             os.fsync(self._file.fileno())
             self._file.close()
             self._file = None
+
+
+def ply_record(extra: str) -> np.dtype:
+    """Vertex record of semnav's binary PLY files: x y z float32, red green blue and `extra`
+    uchar."""
+    return np.dtype(
+        [
+            ("x", "<f4"),
+            ("y", "<f4"),
+            ("z", "<f4"),
+            ("red", "u1"),
+            ("green", "u1"),
+            ("blue", "u1"),
+            (extra, "u1"),
+        ]  # fmt: skip
+    )
+
+
+def write_ply(
+    path: Path, xyz: np.ndarray, rgb: np.ndarray, extra: str, values: np.ndarray, comment: str
+) -> Path:
+    """Binary little-endian PLY of points with colours and one uchar property, atomically."""
+    data = np.empty(len(xyz), ply_record(extra))
+    data["x"], data["y"], data["z"] = np.asarray(xyz, np.float32).reshape(-1, 3).T
+    data["red"], data["green"], data["blue"] = np.asarray(rgb, np.uint8).reshape(-1, 3).T
+    data[extra] = values
+    header = (
+        f"ply\nformat binary_little_endian 1.0\ncomment {comment}\n"
+        f"element vertex {len(data)}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        f"property uchar {extra}\nend_header\n"
+    )
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        with tmp.open("wb") as file:
+            file.write(header.encode())
+            file.write(data.tobytes())
+        tmp.replace(path)
+    except OSError as error:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write ({error.strerror})") from None
+    return path
+
+
+def read_ply(path: Path, extra: str) -> dict[str, np.ndarray]:
+    """Reads back what write_ply wrote: xyz (N, 3), rgb (N, 3) and `extra` (N,)."""
+    raw = Path(path).read_bytes()
+    end = raw.index(b"end_header\n") + len(b"end_header\n")
+    data = np.frombuffer(raw[end:], ply_record(extra))
+    return {
+        "xyz": np.stack([data["x"], data["y"], data["z"]], axis=1),
+        "rgb": np.stack([data["red"], data["green"], data["blue"]], axis=1),
+        extra: data[extra].copy(),
+    }

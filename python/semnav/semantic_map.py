@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 
 from semnav.config import CameraConfig, SemanticsSettings, config_dir
-from semnav.errors import ConfigError, OutputError, SemnavError, describe
+from semnav.errors import ConfigError, SemnavError, describe
+from semnav.outputs import read_ply, write_ply
 from semnav.segmentation.classes import ClassTable, load_class_table
 
 log = logging.getLogger("semnav")
@@ -87,64 +88,14 @@ def semantic_summary(points: dict[str, np.ndarray], classes: ClassTable) -> dict
 
 
 def write_semantic_ply(path: Path, points: dict[str, np.ndarray], classes: ClassTable) -> Path:
-    """Binary PLY of the map points: x y z (float32, world metres), red green blue (the
-    class's colour, dark grey when unlabelled) and label (uchar, 255 = none). Atomic."""
-    n = points["label"].size
+    """Binary PLY of the map points: x y z (world metres), red green blue (the class's colour,
+    dark grey when unlabelled) and label (255 = none). Atomic."""
     palette = np.array([classes.colour(i) for i in range(256)], np.uint8)
-    record = np.dtype(
-        [
-            ("x", "<f4"),
-            ("y", "<f4"),
-            ("z", "<f4"),
-            ("red", "u1"),
-            ("green", "u1"),
-            ("blue", "u1"),
-            ("label", "u1"),
-        ]  # fmt: skip
-    )
-    data = np.empty(n, record)
-    xyz = points["xyz"].astype(np.float32)
-    data["x"], data["y"], data["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    rgb = palette[points["label"]]
-    data["red"], data["green"], data["blue"] = rgb[:, 0], rgb[:, 1], rgb[:, 2]
-    data["label"] = points["label"]
-    header = (
-        "ply\nformat binary_little_endian 1.0\n"
-        f"comment semnav map points; label: index into {classes.classes} (255 = none)\n"
-        f"element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
-        "property uchar label\nend_header\n"
-    )
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with tmp.open("wb") as file:
-            file.write(header.encode())
-            file.write(data.tobytes())
-        tmp.replace(path)
-    except OSError as error:
-        tmp.unlink(missing_ok=True)
-        raise OutputError(f"{path}: cannot write ({error.strerror})") from None
-    return path
+    comment = f"semnav map points; label: index into {classes.classes} (255 = none)"
+    labels = points["label"]
+    return write_ply(path, points["xyz"], palette[labels], "label", labels, comment)
 
 
 def read_semantic_ply(path: Path) -> dict[str, np.ndarray]:
     """Reads back what write_semantic_ply wrote (for tests and tools)."""
-    raw = Path(path).read_bytes()
-    end = raw.index(b"end_header\n") + len(b"end_header\n")
-    record = np.dtype(
-        [
-            ("x", "<f4"),
-            ("y", "<f4"),
-            ("z", "<f4"),
-            ("red", "u1"),
-            ("green", "u1"),
-            ("blue", "u1"),
-            ("label", "u1"),
-        ]  # fmt: skip
-    )
-    data = np.frombuffer(raw[end:], record)
-    return {
-        "xyz": np.stack([data["x"], data["y"], data["z"]], axis=1),
-        "rgb": np.stack([data["red"], data["green"], data["blue"]], axis=1),
-        "label": data["label"].copy(),
-    }
+    return read_ply(path, "label")
