@@ -113,6 +113,43 @@ def build_octree(
     return tree
 
 
+def visible_objects(
+    objects: list[dict[str, Any]],
+    T_w_c: np.ndarray,
+    camera: CameraConfig,
+    floor_normal: np.ndarray,
+    max_distance: float = 6.0,
+) -> list[dict[str, Any]]:
+    """Objects whose centroid the camera at T_w_c sees (in front, inside the image, within
+    max_distance), nearest first, each with its position in the camera frame and, on the floor
+    plane, its distance and bearing from the camera's heading (degrees, negative = left)."""
+    n = np.asarray(floor_normal, dtype=float)
+    R, t = T_w_c[:3, :3], T_w_c[:3, 3]
+    forward = R[:, 2] - n * n.dot(R[:, 2])  # the heading, flattened onto the floor
+    if np.linalg.norm(forward) < 1e-6:  # looking straight down: use image up as heading
+        forward = -R[:, 1] - n * n.dot(-R[:, 1])
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, n)
+    out = []
+    for o in objects:
+        c = np.asarray(o["centroid"], dtype=float)
+        p_c = R.T @ (c - t)
+        if p_c[2] <= 0.1:
+            continue
+        u = camera.fx * p_c[0] / p_c[2] + camera.cx
+        v = camera.fy * p_c[1] / p_c[2] + camera.cy
+        if not (0 <= u < camera.width and 0 <= v < camera.height):
+            continue
+        d = c - t
+        flat = d - n * n.dot(d)
+        distance = float(np.linalg.norm(flat))
+        if distance > max_distance:
+            continue
+        bearing = float(np.degrees(np.arctan2(flat.dot(right), flat.dot(forward))))
+        out.append({**o, "p_c": p_c.tolist(), "distance": distance, "bearing_deg": bearing})
+    return sorted(out, key=lambda o: o["distance"])
+
+
 def write_outputs(
     folder: Path, navigation: dict[str, Any], trajectory: np.ndarray, octree: Any = None
 ) -> list[str]:

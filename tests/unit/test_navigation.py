@@ -93,3 +93,24 @@ def test_rerun_recording_holds_the_run(tmp_path: Path):
         assert entity in printed, entity
     assert_bad = cli("run", seq, "--out", tmp_path / "o2", "--rerun-save", tmp_path / "x.txt")
     assert assert_bad.exit_code == 2 and ".rrd" in assert_bad.output
+
+
+def test_visible_objects_have_bearing_and_distance_nearest_first():
+    from semnav.config import CameraConfig
+    from semnav.navigation import visible_objects
+
+    camera = CameraConfig(width=640, height=480, fx=500, fy=500, cx=320, cy=240)
+    # World z up; the camera 1.3 m high looks along +x (camera z), image right is -y.
+    R = np.array([[0, 0, 1.0], [-1.0, 0, 0], [0, -1.0, 0]])
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, [0, 0, 1.3]
+    objects = [
+        {"kind": "chair", "centroid": [2.0, 1.0, 0.45]},  # ahead, to the left
+        {"kind": "table", "centroid": [1.5, -0.3, 0.75]},  # nearer, slightly right
+        {"kind": "behind", "centroid": [-2.0, 0.0, 0.5]},
+    ]
+    seen = visible_objects(objects, T, camera, np.array([0, 0, 1.0]))
+    assert [o["kind"] for o in seen] == ["table", "chair"]
+    assert seen[0]["distance"] == pytest.approx(np.hypot(1.5, 0.3))
+    assert seen[0]["bearing_deg"] == pytest.approx(np.degrees(np.arctan2(0.3, 1.5)))  # right
+    assert seen[1]["bearing_deg"] == pytest.approx(-np.degrees(np.arctan2(1.0, 2.0)))  # left
