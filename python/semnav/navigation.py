@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,12 @@ class KeyframeClouds:
     camera: CameraConfig
     step: int = CLOUD_STEP
     clouds: dict[float, np.ndarray] = field(default_factory=dict)  # keyframe timestamp -> (N, 3)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def snapshot(self) -> KeyframeClouds:
+        """A copy that another thread may place while this one goes on adding."""
+        with self._lock:
+            return KeyframeClouds(self.camera, self.step, dict(self.clouds))
 
     def add(self, timestamp: float, depth: np.ndarray, max_depth: float) -> None:
         c = self.camera
@@ -51,7 +58,9 @@ class KeyframeClouds:
         z = d[ok].astype(np.float64)
         x = (u[ok] - c.cx) / c.fx * z
         y = (v[ok] - c.cy) / c.fy * z
-        self.clouds[float(timestamp)] = np.column_stack([x, y, z]).astype(np.float32)
+        cloud = np.column_stack([x, y, z]).astype(np.float32)
+        with self._lock:
+            self.clouds[float(timestamp)] = cloud
 
     def place(self, stamps: np.ndarray, poses: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """(camera position, world points) of each kept cloud at its keyframe's current pose;
@@ -157,9 +166,12 @@ def write_outputs(
     octomap.ot; returns their names."""
     objects = [
         {
-            "id": o["id"],
+            "id": o.get("track_id", o["id"]),
             "class": o["kind"],
             "source": "geometry",
+            "observations": o.get("observations", 1),
+            "first_seen": o.get("first_seen"),
+            "last_seen": o.get("last_seen"),
             "centroid": [round(v, 4) for v in o["centroid"]],
             "extent": [round(v, 4) for v in o["extent"]],
             "axis": [round(v, 4) for v in o["axis"]],
@@ -230,3 +242,117 @@ def _top_view(path: Path, navigation: dict[str, Any], trajectory: np.ndarray) ->
     fig.savefig(tmp, bbox_inches="tight")
     plt.close(fig)
     tmp.replace(path)
+
+
+class ObjectTracks:
+    """Stable ids for objects across rebuilds of the navigation map: an object is the same as
+    one seen before when it has the same kind and its centroid is within `match_m`; it keeps
+    its id, first-seen time and a count of the rebuilds that found it (its confidence grows
+    with that count)."""
+
+    def __init__(self, match_m: float = 0.4) -> None:
+        self.match_m = match_m
+        self.next_id = 0
+        self.known: list[dict[str, Any]] = []
+
+    def update(self, objects: list[dict[str, Any]], stamp: float) -> list[dict[str, Any]]:
+        out, used = [], set()
+        for o in objects:
+            c = np.asarray(o["centroid"])
+            best, best_d = None, self.match_m
+            for k, old in enumerate(self.known):
+                d = float(np.linalg.norm(np.asarray(old["centroid"]) - c))
+                if k not in used and old["kind"] == o["kind"] and d < best_d:
+                    best, best_d = k, d
+            if best is None:
+                track = {"track_id": self.next_id, "first_seen": stamp, "observations": 0}
+                self.next_id += 1
+            else:
+                used.add(best)
+                old = self.known[best]
+                track = {k: old[k] for k in ("track_id", "first_seen", "observations")}
+            track["observations"] += 1
+            out.append({**o, **track, "last_seen": stamp})
+        # Objects not found this time stay known (they may be out of view, not gone).
+        kept = [old for k, old in enumerate(self.known) if k not in used]
+        self.known = out + kept
+        return out
+
+
+class SceneWorker:
+    """Rebuilds the navigation map on a thread as keyframes arrive (at most every
+    `min_interval_s`), so the current objects are there during the run, not only at its end.
+    `latest()` is the newest scene: floor, objects with stable ids, the keyframe count."""
+
+    def __init__(self, clouds: KeyframeClouds, poses: Any, min_interval_s: float = 2.0) -> None:
+        import threading
+
+        self._clouds = clouds
+        self._poses = poses  # () -> (stamps, T_w_c) of the current keyframes
+        self._min_interval_s = min_interval_s
+        self._tracks = ObjectTracks()
+        self._lock = threading.Condition()
+        self._pending = False
+        self._closed = False
+        self._latest: dict[str, Any] | None = None
+        self.rebuilds: list[float] = []  # seconds each
+        self._thread = threading.Thread(target=self._loop, name="semnav-scene", daemon=True)
+        self._thread.start()
+
+    def keyframe_added(self) -> None:
+        with self._lock:
+            self._pending = True
+            self._lock.notify()
+
+    def track(self, objects: list[dict[str, Any]], stamp: float) -> list[dict[str, Any]]:
+        """Gives `objects` (a final rebuild) the ids of the objects seen during the run."""
+        with self._lock:
+            return self._tracks.update(objects, stamp)
+
+    def latest(self) -> dict[str, Any] | None:
+        with self._lock:
+            return self._latest
+
+    def close(self) -> None:
+        with self._lock:
+            self._closed = True
+            self._lock.notify()
+        self._thread.join()
+
+    def _loop(self) -> None:
+        import time
+
+        last = 0.0
+        while True:
+            with self._lock:
+                while not self._pending and not self._closed:
+                    self._lock.wait()
+                if self._closed:
+                    return
+                self._pending = False
+            wait = self._min_interval_s - (time.monotonic() - last)
+            if wait > 0:
+                time.sleep(wait)
+            last = time.monotonic()
+            try:
+                self._rebuild()
+            except Exception as error:  # noqa: BLE001 - the run goes on without a live scene
+                log.warning("navigation rebuild failed: %s", error)
+            self.rebuilds.append(time.monotonic() - last)
+
+    def _rebuild(self) -> None:
+        stamps, poses = self._poses()
+        scans = self._clouds.snapshot().place(stamps, poses)
+        if not scans or not len(poses):
+            return
+        navigation = build_navigation(np.concatenate([p for _, p in scans]), poses[0])
+        if navigation is None:
+            return
+        stamp = float(max(stamps)) if len(stamps) else 0.0
+        with self._lock:
+            objects = self._tracks.update(navigation["objects"], stamp)
+            self._latest = {
+                "floor": navigation["floor"],
+                "objects": objects,
+                "keyframes": len(scans),
+            }

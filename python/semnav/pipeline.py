@@ -19,7 +19,13 @@ import numpy as np
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
 from semnav.errors import Interrupted, SemnavError, describe
-from semnav.navigation import NAV_COLOURS, KeyframeClouds, build_navigation, build_octree
+from semnav.navigation import (
+    NAV_COLOURS,
+    KeyframeClouds,
+    SceneWorker,
+    build_navigation,
+    build_octree,
+)
 from semnav.navigation import write_outputs as write_navigation
 from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
 from semnav.segmentation.keyframes import KeyframeSegmentation
@@ -148,6 +154,7 @@ def run_sequence(
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
     clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
+    scene = SceneWorker(clouds, system.keyframe_trajectory) if clouds is not None else None
     viewer = viewer or NullViewer()
     labeller = None
     if segmentation is not None:
@@ -189,6 +196,7 @@ def run_sequence(
                     clouds,
                     config.depth.max_depth,
                     viewer,
+                    scene,
                 )
             except Interrupted as stop:
                 run.interrupted_by = stop.signal_name
@@ -197,6 +205,8 @@ def run_sequence(
             # The rest is written even if a second signal arrives meanwhile.
             with _signals_ignored():
                 live.close()
+                if scene is not None:
+                    scene.close()
                 if labeller is not None:
                     labeller.close(wait=run.interrupted_by is None)
                 system.finish()
@@ -207,7 +217,7 @@ def run_sequence(
                 summary["semantics"] = _semantics(
                     system, folder, segmentation, segmentation_off, labeller
                 )
-                summary["navigation"], navigation = _navigation(system, folder, clouds)
+                summary["navigation"], navigation = _navigation(system, folder, clouds, scene)
                 _final_view(viewer, system, segmentation, navigation)
                 report = folder / "report.json"
                 if groundtruth is not None:
@@ -326,6 +336,7 @@ def _track_all(
     clouds: KeyframeClouds | None,
     max_depth: float,
     viewer: NullViewer,
+    scene: SceneWorker | None = None,
 ) -> None:
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
@@ -368,6 +379,8 @@ def _track_all(
                 labeller.submit(result.keyframe_id, item.rgb)
             if clouds is not None and result.keyframe_id >= 0:
                 clouds.add(item.timestamp, item.depth, max_depth)
+                if scene is not None:
+                    scene.keyframe_added()
         run.done += 1
         run.checkpoint(system)
         if progress:
@@ -401,7 +414,7 @@ def _semantics(
 
 
 def _navigation(
-    system: System, folder: Path, clouds: KeyframeClouds | None
+    system: System, folder: Path, clouds: KeyframeClouds | None, scene: SceneWorker | None = None
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Floor, navigation voxels and objects from the keyframes' depth at their final poses:
     (the report's section, the navigation map or None)."""
@@ -414,6 +427,9 @@ def _navigation(
     navigation = build_navigation(points, poses[0] if len(poses) else np.eye(4))
     if navigation is None:
         return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}, None
+    if scene is not None:  # the same objects keep the ids they had during the run
+        stamp = float(max(stamps)) if len(stamps) else 0.0
+        navigation["objects"] = scene.track(navigation["objects"], stamp)
     classified = time.perf_counter()
     octree = build_octree(scans, navigation["map"])
     tree = octree.stats()
@@ -428,6 +444,10 @@ def _navigation(
             for o in navigation["objects"]
         ],
         "keyframes": len(clouds.clouds),
+        "online_rebuilds": len(scene.rebuilds) if scene is not None else 0,
+        "online_rebuild_s": summarize_timings({"r": [t * 1e3 for t in scene.rebuilds]})["r"]
+        if scene is not None and scene.rebuilds
+        else None,
         "points": int(len(points)),
         "classify_s": classified - start,
         "octree": {

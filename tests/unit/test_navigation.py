@@ -114,3 +114,32 @@ def test_visible_objects_have_bearing_and_distance_nearest_first():
     assert seen[0]["distance"] == pytest.approx(np.hypot(1.5, 0.3))
     assert seen[0]["bearing_deg"] == pytest.approx(np.degrees(np.arctan2(0.3, 1.5)))  # right
     assert seen[1]["bearing_deg"] == pytest.approx(-np.degrees(np.arctan2(1.0, 2.0)))  # left
+
+
+def test_objects_keep_their_ids_across_rebuilds():
+    from semnav.navigation import ObjectTracks
+
+    tracks = ObjectTracks()
+    first = tracks.update(
+        [{"kind": "seat", "centroid": [1, 0, 0.45]}, {"kind": "obstacle", "centroid": [0, 2, 0.2]}],
+        1.0,
+    )
+    second = tracks.update(
+        [{"kind": "seat", "centroid": [1.1, 0, 0.45]}, {"kind": "doorway", "centroid": [3, 0, 1]}],
+        2.0,
+    )
+    assert second[0]["track_id"] == first[0]["track_id"]
+    assert second[0]["observations"] == 2 and second[0]["first_seen"] == 1.0
+    assert second[1]["track_id"] not in {o["track_id"] for o in first}
+    third = tracks.update([{"kind": "obstacle", "centroid": [0.05, 2, 0.2]}], 3.0)
+    assert third[0]["track_id"] == first[1]["track_id"]  # out of view for a while, not gone
+
+
+def test_the_scene_is_rebuilt_during_the_run(tmp_path: Path):
+    seq = sample_copy(tmp_path / "seq", 100)
+    result = cli("run", seq, "--out", tmp_path / "o", "--no-segment", "--realtime")
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "o" / "report.json").read_text())["navigation"]
+    assert report["online_rebuilds"] >= 1
+    objects = json.loads((tmp_path / "o" / "objects.json").read_text())["objects"]
+    assert max(o["observations"] for o in objects) >= 2  # seen before the end of the run
