@@ -35,6 +35,7 @@ mapping:
 semantics:
   segment: true
   navigation: true
+  navigation_rebuild_s: 0.0
   scene: indoor
   min_votes: 3.0
   min_ratio: 0.5

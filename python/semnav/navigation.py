@@ -244,6 +244,17 @@ def _top_view(path: Path, navigation: dict[str, Any], trajectory: np.ndarray) ->
     tmp.replace(path)
 
 
+def background_priority(niceness: int = 10) -> None:
+    """Lowers the calling thread's CPU priority (Linux threads are tasks with their own nice
+    value), so tracking wins the core when a worker and tracking both want it."""
+    import os
+
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), niceness)
+    except (AttributeError, OSError):  # not Linux, or not allowed: run at normal priority
+        pass
+
+
 class ObjectTracks:
     """Stable ids for objects across rebuilds of the navigation map: an object is the same as
     one seen before when it has the same kind and its centroid is within `match_m`; it keeps
@@ -284,7 +295,7 @@ class SceneWorker:
     `min_interval_s`), so the current objects are there during the run, not only at its end.
     `latest()` is the newest scene: floor, objects with stable ids, the keyframe count."""
 
-    def __init__(self, clouds: KeyframeClouds, poses: Any, min_interval_s: float = 2.0) -> None:
+    def __init__(self, clouds: KeyframeClouds, poses: Any, min_interval_s: float = 5.0) -> None:
         import threading
 
         self._clouds = clouds
@@ -322,6 +333,7 @@ class SceneWorker:
     def _loop(self) -> None:
         import time
 
+        background_priority()
         last = 0.0
         while True:
             with self._lock:

@@ -154,7 +154,11 @@ def run_sequence(
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
     clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
-    scene = SceneWorker(clouds, system.keyframe_trajectory) if clouds is not None else None
+    scene = None
+    if clouds is not None and config.semantics.navigation_rebuild_s > 0:
+        scene = SceneWorker(
+            clouds, system.keyframe_trajectory, config.semantics.navigation_rebuild_s
+        )
     viewer = viewer or NullViewer()
     labeller = None
     if segmentation is not None:

@@ -137,7 +137,9 @@ def test_objects_keep_their_ids_across_rebuilds():
 
 def test_the_scene_is_rebuilt_during_the_run(tmp_path: Path):
     seq = sample_copy(tmp_path / "seq", 100)
-    result = cli("run", seq, "--out", tmp_path / "o", "--no-segment", "--realtime")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("semantics:\n  navigation_rebuild_s: 1.0\n")
+    result = cli("run", seq, "--out", tmp_path / "o", "--no-segment", "--realtime", "--config", cfg)
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "o" / "report.json").read_text())["navigation"]
     assert report["online_rebuilds"] >= 1

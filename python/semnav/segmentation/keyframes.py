@@ -120,6 +120,9 @@ class KeyframeSegmentation:
         self._thread.join()
 
     def _loop(self) -> None:
+        from semnav.navigation import background_priority
+
+        background_priority()
         while True:
             with self._lock:
                 while not self._queue and not self._closed:
