@@ -131,12 +131,9 @@ def evaluate(frames: int = 80, step: int = 4) -> dict:
     names = np.array(_core.NAV_CLASSES)[voxels["cls"]]
     # Ground truth per voxel: the class most of its points have.
     size = 0.05
-    # to_floor is affine: its matrix and offset from four probes, then vectorised.
-    origin = np.array(nav.to_floor([0.0, 0.0, 0.0]))
-    A = np.stack([np.array(nav.to_floor(list(e))) - origin for e in np.eye(3)], axis=1)
 
     def keys(p: np.ndarray) -> np.ndarray:
-        f = p @ A.T + origin
+        f = nav.to_floor(np.ascontiguousarray(p))
         return np.column_stack(
             [np.floor(f[:, :2] / size).astype(int), np.floor(f[:, 2] / size + 0.5).astype(int)]
         )
@@ -219,7 +216,7 @@ def main() -> None:
             f"| {k} | {'not found' if e is None else f'{100 * e:.1f}'} |"
             for k, e in r["objects"].items()
         ],
-        f"| steps down (near edge, true x = 4.00 m) | "
+        "| steps down (near edge, true x = 4.00 m) | "
         + ("not found" if r["drop_edge_x"] is None else f"edge at x = {r['drop_edge_x']:.2f} m")
         + " |",
         "",

@@ -429,10 +429,15 @@ NB_MODULE(_core, m) {
             for (size_t i = 0; i < classes.size(); ++i) out[i] = static_cast<uint8_t>(classes[i]);
             return nb::ndarray<nb::numpy, uint8_t>(out, {classes.size()}, nb::capsule(out, [](void* q) noexcept { delete[] static_cast<uint8_t*>(q); }));
         }, "points"_a, "Class (index into NAV_CLASSES) of the voxel of each world point (N, 3).")
-        .def("to_floor", [](const NavigationMap& map, std::array<double, 3> p) {
-            const Vec3 f = map.to_floor(Vec3(p[0], p[1], p[2]));
-            return std::array<double, 3>{f.x(), f.y(), f.z()};
-        }, "p"_a);
+        .def("to_floor", [](const NavigationMap& map, Points points) {
+            const size_t n = points.shape(0);
+            auto* out = new double[n * 3];
+            for (size_t i = 0; i < n; ++i) {
+                const Vec3 f = map.to_floor(Vec3(points(i, 0), points(i, 1), points(i, 2)));
+                for (int k = 0; k < 3; ++k) out[i * 3 + k] = f[k];
+            }
+            return nb::ndarray<nb::numpy, double>(out, {n, 3}, nb::capsule(out, [](void* q) noexcept { delete[] static_cast<double*>(q); }));
+        }, "points"_a, "Floor-frame coordinates (x, y along the floor, height above it) of world points (N, 3).");
 
     nb::class_<SemanticOctree>(m, "SemanticOctree")
         .def(nb::init<double, double>(), "resolution"_a = 0.05, "max_range"_a = 6.0)

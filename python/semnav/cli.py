@@ -152,7 +152,7 @@ def run(
             raise ConfigError(f"--rerun-save {rerun_save}: expected a .rrd file")
         colours = None
         if segmentation is not None:
-            colours = [segmentation.classes.colour(i) for i in range(256)]
+            colours = [tuple(c) for c in segmentation.classes.palette().tolist()]
         viewer = RerunViewer(src.camera, spawn=rerun, save=rerun_save, class_colours=colours)
     bar = Progress(
         TextColumn("[bold]tracking"),

@@ -9,6 +9,7 @@ finds objects. Outputs: objects.json, navigation_voxels.ply and semantic_top_vie
 
 from __future__ import annotations
 
+import io
 import json
 import logging
 import threading
@@ -19,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from semnav.config import CameraConfig
-from semnav.outputs import write_json, write_ply
+from semnav.outputs import write_bytes_atomically, write_json, write_ply
 
 log = logging.getLogger("semnav")
 
@@ -34,6 +35,11 @@ NAV_COLOURS = {  # RGB per navigation class, for the PLY and the top view
     "above": (200, 200, 200),
 }
 CLOUD_STEP = 4  # pixels between depth samples kept per keyframe
+
+
+def nav_palette(names: list[str]) -> np.ndarray:
+    """(len(names), 3) uint8 RGB: row i is navigation class i's colour."""
+    return np.array([NAV_COLOURS.get(n, NAV_COLOURS["unknown"]) for n in names], np.uint8)
 
 
 @dataclass
@@ -82,12 +88,12 @@ def build_navigation(points: np.ndarray, first_pose: np.ndarray) -> dict[str, An
     if len(points) < 100:
         return None
     up = -first_pose[:3, 1]  # image up of the first keyframe: roughly up for a worn camera
-    floor = _core.fit_floor(np.ascontiguousarray(points), up, first_pose[:3, 3])
+    floor = _core.fit_floor(points, up, first_pose[:3, 3])
     if floor is None:
         return None
     normal, d = floor
     nav = _core.NavigationMap(normal, d)
-    nav.integrate(np.ascontiguousarray(points))
+    nav.integrate(points)
     voxels = nav.voxels()
     names = list(_core.NAV_CLASSES)
     counts = np.bincount(voxels["cls"], minlength=len(names))
@@ -194,14 +200,14 @@ def write_outputs(
     written = ["objects.json", "navigation_voxels.ply", "semantic_top_view.png"]
     if octree is not None:
         names = navigation["class_names"]
-        octree.write(str(folder / "octomap.ot"), [NAV_COLOURS.get(n, (90, 90, 90)) for n in names])
+        octree.write(str(folder / "octomap.ot"), nav_palette(names).tolist())
         written.append("octomap.ot")
     return written
 
 
 def _write_voxel_ply(path: Path, navigation: dict[str, Any]) -> None:
     voxels, names = navigation["voxels"], navigation["class_names"]
-    palette = np.array([NAV_COLOURS.get(n, (90, 90, 90)) for n in names], np.uint8)
+    palette = nav_palette(names)
     comment = f"semnav navigation voxels (5 cm); nav_class: index into {json.dumps(names)}"
     cls = voxels["cls"]
     write_ply(path, voxels["xyz"], palette[cls], "nav_class", cls, comment)
@@ -214,34 +220,32 @@ def _top_view(path: Path, navigation: dict[str, Any], trajectory: np.ndarray) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    n = np.array(navigation["floor"]["normal"])
-    seed = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
-    ex = seed - n * n.dot(seed)
-    ex /= np.linalg.norm(ex)
-    ey = np.cross(n, ex)
+    def along_floor(points: Any) -> np.ndarray:  # the map's own floor axes
+        p = np.ascontiguousarray(np.reshape(points, (-1, 3)), dtype=np.float64)
+        return navigation["map"].to_floor(p)[:, :2]
+
     voxels, names = navigation["voxels"], navigation["class_names"]
-    xyz = voxels["xyz"]
+    xy = along_floor(voxels["xyz"])
     fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
     order = ["floor", "drop-off", "step up", "wall", "obstacle", "overhang"]
     for name in order:
         mask = voxels["cls"] == names.index(name)
         if mask.any():
             colour = np.array(NAV_COLOURS[name]) / 255
-            ax.scatter(xyz[mask] @ ex, xyz[mask] @ ey, s=2, color=colour, label=name, marker="s")
+            ax.scatter(*xy[mask].T, s=2, color=colour, label=name, marker="s")
     if len(trajectory):
-        ax.plot(trajectory @ ex, trajectory @ ey, "-", color="black", lw=1, label="camera")
+        ax.plot(*along_floor(trajectory).T, "-", color="black", lw=1, label="camera")
     for o in navigation["objects"]:
-        c = np.array(o["centroid"])
-        ax.annotate(o["kind"], (c @ ex, c @ ey), fontsize=7, ha="center")
+        ax.annotate(o["kind"], tuple(along_floor(o["centroid"])[0]), fontsize=7, ha="center")
     ax.set_aspect("equal")
     ax.set_xlabel("m")
     ax.set_ylabel("m")
     ax.legend(loc="upper right", fontsize=7, markerscale=4)
     ax.set_title("Navigation map, seen from above the floor")
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, bbox_inches="tight")
+    image = io.BytesIO()
+    fig.savefig(image, format="png", bbox_inches="tight")
     plt.close(fig)
-    tmp.replace(path)
+    write_bytes_atomically(path, image.getvalue())
 
 
 def background_priority(niceness: int = 10) -> None:

@@ -35,19 +35,24 @@ _RUN_MARKERS = ("report.json", "trajectory.txt", "keyframes.txt")
 TRAJECTORY_HEADER = "# timestamp tx ty tz qx qy qz qw (camera to world, metres)\n"
 
 
-def write_text_atomically(path: Path, text: str) -> None:
+def write_bytes_atomically(path: Path, *parts: bytes) -> None:
     """Writes through a temporary file, fsync and a rename: a crash or a full disk never
     leaves half a file, and the previous file stays until the new one is complete."""
     tmp = path.with_name(f".{path.name}.tmp")
     try:
-        with tmp.open("w") as file:
-            file.write(text)
+        with tmp.open("wb") as file:
+            for part in parts:
+                file.write(part)
             file.flush()
             os.fsync(file.fileno())
         tmp.replace(path)
     except OSError as error:
         tmp.unlink(missing_ok=True)
         raise OutputError(f"{path}: cannot write ({error.strerror or error})") from None
+
+
+def write_text_atomically(path: Path, text: str) -> None:
+    write_bytes_atomically(path, text.encode())
 
 
 def _finite(value: Any) -> Any:
@@ -193,15 +198,7 @@ def write_ply(
         f"property uchar red\nproperty uchar green\nproperty uchar blue\n"
         f"property uchar {extra}\nend_header\n"
     )
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with tmp.open("wb") as file:
-            file.write(header.encode())
-            file.write(data.tobytes())
-        tmp.replace(path)
-    except OSError as error:
-        tmp.unlink(missing_ok=True)
-        raise OutputError(f"{path}: cannot write ({error.strerror})") from None
+    write_bytes_atomically(path, header.encode(), data.tobytes())
     return path
 
 

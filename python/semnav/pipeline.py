@@ -20,11 +20,11 @@ from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
 from semnav.errors import Interrupted, SemnavError, describe
 from semnav.navigation import (
-    NAV_COLOURS,
     KeyframeClouds,
     SceneWorker,
     build_navigation,
     build_octree,
+    nav_palette,
 )
 from semnav.navigation import write_outputs as write_navigation
 from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
@@ -73,22 +73,27 @@ def summarize_timings(samples: dict[str, list[float]]) -> dict[str, dict[str, fl
 
 
 @contextmanager
-def stop_on_signals() -> Iterator[None]:
-    """SIGINT and SIGTERM raise `Interrupted` in the main thread, so the run can write what
-    it has; outside the main thread (no signal handlers there) this does nothing."""
+def _on_stop_signals(handler: Any) -> Iterator[None]:
+    """`handler` for SIGINT and SIGTERM while inside, the previous ones restored after;
+    outside the main thread (which alone may set handlers) nothing changes."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-
-    def handler(number: int, _frame: object) -> None:
-        raise Interrupted(signal.Signals(number).name)
-
     previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
+
+
+def _raise_interrupted(number: int, _frame: object) -> None:
+    raise Interrupted(signal.Signals(number).name)
+
+
+def stop_on_signals() -> Any:
+    """SIGINT and SIGTERM raise `Interrupted`, so the run can write what it has."""
+    return _on_stop_signals(_raise_interrupted)
 
 
 def diagnose(stats: dict[str, Any], reasons: dict[str, int], skipped: int) -> str | None:
@@ -143,10 +148,10 @@ def run_sequence(
     report says so."""
     config = config or SystemConfig()
     config.to_core(source.camera)  # validates config x camera, naming both files
-    if evaluate:
-        _check_groundtruth(source)  # before an earlier run's files are removed
+    # Ground truth read and checked before an earlier run's files are removed.
+    poses = _read_groundtruth(source) if evaluate else None
     folder = prepare_run_folder(Path(out), overwrite, source.root)
-    groundtruth = _groundtruth(source, folder) if evaluate else None
+    groundtruth = _groundtruth_file(source, folder, poses) if evaluate else None
     system = System(source.camera, config)
     total = len(source) if max_frames is None else min(max_frames, len(source))
     paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
@@ -167,8 +172,8 @@ def run_sequence(
             viewer.keyframe_labels(run.keyframe_stamps.get(keyframe_id, 0.0), labels)
             return system.add_labels(keyframe_id, labels, confidence)
 
+        believed = segmentation.believed()
         if config.semantics.exclude_dynamic:
-            believed = segmentation.believed()
             system.set_dynamic_classes(
                 [
                     i
@@ -179,7 +184,7 @@ def run_sequence(
         labeller = KeyframeSegmentation(
             segmentation.segmenter,
             deliver,
-            segmentation.believed(),
+            believed,
             queue_size=config.semantics.queue,
         )
     elif segmentation_off:
@@ -207,7 +212,7 @@ def run_sequence(
             except KeyboardInterrupt:
                 run.interrupted_by = "SIGINT"
             # The rest is written even if a second signal arrives meanwhile.
-            with _signals_ignored():
+            with _on_stop_signals(signal.SIG_IGN):
                 live.close()
                 if scene is not None:
                     scene.close()
@@ -240,19 +245,6 @@ def run_sequence(
     )
 
 
-@contextmanager
-def _signals_ignored() -> Iterator[None]:
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
-
-
 class _RunState:
     """Counts and reasons gathered while tracking, and the report built from them."""
 
@@ -271,7 +263,6 @@ class _RunState:
 
     def summary(self, system: System, wall: float, final: bool) -> dict[str, Any]:
         stats = system.stats()
-        not_tracked = dict(self.reasons)
         summary = {
             "semnav_version": __version__,
             "status": (
@@ -287,8 +278,8 @@ class _RunState:
             "not_initialized": stats["not_initialized"],
             "skipped": stats["skipped"],
             "skipped_frames": self.skipped,
-            "lost_reasons": not_tracked,
-            "diagnosis": diagnose(stats, not_tracked, len(self.skipped)),
+            "lost_reasons": self.reasons,
+            "diagnosis": diagnose(stats, self.reasons, len(self.skipped)),
             "keyframes": stats["keyframes"],
             "map_points": stats["map_points"],
             "keyframes_created": stats["keyframes_created"],
@@ -379,10 +370,10 @@ def _track_all(
             )
             if result.keyframe_id >= 0:
                 run.keyframe_stamps[result.keyframe_id] = item.timestamp
-            if labeller is not None and result.keyframe_id >= 0:
-                labeller.submit(result.keyframe_id, item.rgb)
-            if clouds is not None and result.keyframe_id >= 0:
-                clouds.add(item.timestamp, item.depth, max_depth)
+                if labeller is not None:
+                    labeller.submit(result.keyframe_id, item.rgb)
+                if clouds is not None:
+                    clouds.add(item.timestamp, item.depth, max_depth)
                 if scene is not None:
                     scene.keyframe_added()
         run.done += 1
@@ -480,16 +471,16 @@ def _final_view(
     _, poses = system.trajectory()
     points = system.map_points()
     table = segmentation.classes if segmentation is not None else None
-    colours = np.array(
-        [table.colour(int(c)) if table else (160, 160, 160) for c in points["label"]], np.uint8
-    ).reshape(-1, 3)
+    if table is not None:
+        colours = table.palette()[points["label"]]
+    else:
+        colours = np.full((len(points["label"]), 3), 160, np.uint8)
     outputs: dict[str, Any] = {
         "trajectory": poses[:, :3, 3],
         "points": {"xyz": points["xyz"], "colours": colours},
     }
     if navigation is not None:
-        names = navigation["class_names"]
-        palette = np.array([NAV_COLOURS.get(n, (90, 90, 90)) for n in names], np.uint8)
+        palette = nav_palette(navigation["class_names"])
         voxels = navigation["voxels"]
         outputs["voxels"] = {"xyz": voxels["xyz"], "colours": palette[voxels["cls"]]}
         outputs["objects"] = object_boxes(navigation["objects"], navigation["floor"]["normal"])
@@ -513,24 +504,24 @@ def _evaluate(
     return {"evaluation": metrics.to_dict(), "top_view": plot.name}
 
 
-def _check_groundtruth(source: Source) -> None:
+def _read_groundtruth(source: Source) -> list[tuple[float, np.ndarray]] | None:
+    """Reads and checks the ground truth (a bad one stops the run before it starts); returns
+    a 7-Scenes folder's poses, which have no TUM file yet."""
     from semnav.eval.trajectory import read_trajectory
 
     if source.groundtruth_path is not None:
         read_trajectory(source.groundtruth_path)
-    elif hasattr(source, "groundtruth"):
-        source.groundtruth()  # 7-Scenes pose files, each checked
+        return None
+    return source.groundtruth() if hasattr(source, "groundtruth") else None
 
 
-def _groundtruth(source: Source, folder: Path) -> Path | None:
-    """The ground-truth file, read and checked now so a bad one stops the run before it
-    starts (a 7-Scenes folder's pose files become OUT/groundtruth.txt)."""
-    from semnav.eval.trajectory import read_trajectory
-
-    path = source.groundtruth_path
-    if path is None:
-        writer = getattr(source, "write_groundtruth", None)
-        path = writer(folder / "groundtruth.txt") if writer else None
-    if path is not None:
-        read_trajectory(path)
-    return path
+def _groundtruth_file(
+    source: Source, folder: Path, poses: list[tuple[float, np.ndarray]] | None
+) -> Path | None:
+    """The ground truth as a TUM file: the folder's own, or the 7-Scenes poses written to
+    OUT/groundtruth.txt."""
+    if source.groundtruth_path is not None:
+        return source.groundtruth_path
+    if poses and hasattr(source, "write_groundtruth"):
+        return source.write_groundtruth(folder / "groundtruth.txt", poses)
+    return None

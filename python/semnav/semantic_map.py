@@ -90,7 +90,7 @@ def semantic_summary(points: dict[str, np.ndarray], classes: ClassTable) -> dict
 def write_semantic_ply(path: Path, points: dict[str, np.ndarray], classes: ClassTable) -> Path:
     """Binary PLY of the map points: x y z (world metres), red green blue (the class's colour,
     dark grey when unlabelled) and label (255 = none). Atomic."""
-    palette = np.array([classes.colour(i) for i in range(256)], np.uint8)
+    palette = classes.palette()
     comment = f"semnav map points; label: index into {classes.classes} (255 = none)"
     labels = points["label"]
     return write_ply(path, points["xyz"], palette[labels], "label", labels, comment)

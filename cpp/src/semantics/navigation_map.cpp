@@ -81,11 +81,11 @@ void NavigationMap::integrate(const std::vector<Vec3>& points_w) {
         const int64_t key = voxel_key(p);
         if (key >= 0) ++hits_[key];
     }
+    columns_.reset();
 }
 
 std::vector<NavClass> NavigationMap::classify_points(const std::vector<Vec3>& points_w) const {
-    const auto cols = columns();
-    std::unordered_map<int64_t, bool> wall_of;
+    const auto& cols = columns();
     std::vector<NavClass> out(points_w.size(), NavClass::Unknown);
     for (size_t i = 0; i < points_w.size(); ++i) {
         const int64_t key = voxel_key(points_w[i]);
@@ -97,23 +97,26 @@ std::vector<NavClass> NavigationMap::classify_points(const std::vector<Vec3>& po
         bool present = false;
         for (const auto& [iz, hits] : col->second.cells) present |= iz == z;
         if (!present) continue;
-        auto wall = wall_of.find(col->first);
-        if (wall == wall_of.end()) wall = wall_of.emplace(col->first, is_wall(col->second)).first;
-        out[i] = classify(col->second, z, wall->second);
+        out[i] = classify(col->second, z, col->second.wall);
     }
     return out;
 }
 
-std::unordered_map<int64_t, NavigationMap::Column> NavigationMap::columns() const {
-    std::unordered_map<int64_t, Column> out;
+const std::map<int64_t, NavigationMap::Column>& NavigationMap::columns() const {
+    if (columns_) return *columns_;
+    std::map<int64_t, Column> out;
     for (const auto& [key, hits] : hits_) {
         if (hits < config_.min_hits) continue;
         int x, y, z;
         unpack(key, x, y, z);
         out[pack_column(x, y)].cells.emplace_back(z, hits);
     }
-    for (auto& [key, column] : out) std::sort(column.cells.begin(), column.cells.end());
-    return out;
+    for (auto& [key, column] : out) {
+        std::sort(column.cells.begin(), column.cells.end());
+        column.wall = is_wall(column);
+    }
+    columns_ = std::move(out);
+    return *columns_;
 }
 
 bool NavigationMap::is_wall(const Column& column) const {
@@ -155,15 +158,12 @@ NavClass NavigationMap::classify(const Column& column, int iz, bool wall) const 
 std::vector<NavVoxel> NavigationMap::voxels() const {
     std::vector<NavVoxel> out;
     const double v = config_.voxel;
-    std::map<int64_t, Column> ordered;  // deterministic order
-    for (auto& [key, column] : columns()) ordered.emplace(key, std::move(column));
-    for (const auto& [key, column] : ordered) {
+    for (const auto& [key, column] : columns()) {
         int x, y, z0;
         unpack(key, x, y, z0);
-        const bool wall = is_wall(column);
         for (const auto& [iz, hits] : column.cells) {
             const Vec3 f((x + 0.5) * v, (y + 0.5) * v, iz * v);
-            out.push_back({to_world(f), f.z(), classify(column, iz, wall)});
+            out.push_back({to_world(f), f.z(), classify(column, iz, column.wall)});
         }
     }
     return out;
@@ -181,7 +181,7 @@ std::vector<NavObject> NavigationMap::objects() const {
     for (const auto& [key, column] : columns()) {
         int x, y, z0;
         unpack(key, x, y, z0);
-        const bool wall = is_wall(column);
+        const bool wall = column.wall;
         if (wall) {
             wall_cells.emplace_back(x, y);
             continue;

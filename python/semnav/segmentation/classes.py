@@ -52,6 +52,12 @@ class ClassTable(BaseModel):
             raise ValueError(f"scene '{scene}': expected one of {', '.join(SCENES)}")
         return [scene in self.scenes.get(name, SCENES) for name in self.classes]
 
+    def palette(self):
+        """(256, 3) uint8 RGB: row i is class i's colour (255 and unused ids dark grey)."""
+        import numpy as np
+
+        return np.array([self.colour(i) for i in range(256)], np.uint8)
+
     def colour(self, class_id: int) -> tuple[int, int, int]:
         """The class's RGB colour; dark grey for none (255)."""
         if class_id >= self.num_classes:

@@ -75,19 +75,16 @@ class SevenScenesSource(Source):
             out.append((files.timestamp, pose))
         return out
 
-    def write_groundtruth(self, path: Path) -> Path | None:
-        """Writes the poses as a TUM trajectory (for evaluation); None if there are none."""
-        from scipy.spatial.transform import Rotation
+    def write_groundtruth(
+        self, path: Path, poses: list[tuple[float, np.ndarray]] | None = None
+    ) -> Path | None:
+        """Writes the poses (read from the pose files unless given) as a TUM trajectory, for
+        evaluation, atomically; None if there are none."""
+        from semnav.outputs import tum_line, write_text_atomically
 
-        poses = self.groundtruth()
+        poses = self.groundtruth() if poses is None else poses
         if not poses:
             return None
-        lines = ["# timestamp tx ty tz qx qy qz qw (7-Scenes poses, camera to world)"]
-        for stamp, T in poses:
-            q = Rotation.from_matrix(T[:3, :3]).as_quat()
-            t = T[:3, 3]
-            lines.append(
-                f"{stamp:.6f} {t[0]:.7f} {t[1]:.7f} {t[2]:.7f} " + " ".join(f"{v:.7f}" for v in q)
-            )
-        path.write_text("\n".join(lines) + "\n")
+        header = "# timestamp tx ty tz qx qy qz qw (7-Scenes poses, camera to world)\n"
+        write_text_atomically(path, header + "".join(tum_line(t, T) for t, T in poses))
         return path

@@ -1,5 +1,7 @@
 #pragma once
 #include <cstdint>
+#include <map>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -60,6 +62,7 @@ struct NavObject {
 /// Depth points in a voxel grid aligned with the floor: each column's occupied heights say
 /// floor, wall, obstacle, overhang, drop-off or step; connected columns of one kind make
 /// objects (table-height and seat-height surfaces, obstacles, low ceilings, drop-offs).
+/// One thread at a time: queries share a cache of the columns.
 class NavigationMap {
 public:
     NavigationMap(const Plane& floor, const NavigationConfig& config);
@@ -77,8 +80,10 @@ public:
 private:
     struct Column {
         std::vector<std::pair<int, int>> cells;  ///< (height index, hits), sorted by height
+        bool wall = false;
     };
-    std::unordered_map<int64_t, Column> columns() const;
+    /// Occupied columns by key (ordered: deterministic), built once after each integrate().
+    const std::map<int64_t, Column>& columns() const;
     void add_doorways(const std::vector<std::pair<int, int>>& wall_cells, std::vector<NavObject>& out) const;
     int64_t voxel_key(const Vec3& p_w) const;
     NavClass classify(const Column& column, int iz, bool wall) const;
@@ -88,6 +93,7 @@ private:
     NavigationConfig config_;
     Vec3 ex_, ey_;
     std::unordered_map<int64_t, int> hits_;
+    mutable std::optional<std::map<int64_t, Column>> columns_;  // cache; not thread-safe
 };
 
 }  // namespace semnav
