@@ -66,9 +66,11 @@ OBJECTS = {  # kind: expected centroid (surfaces: top middle; others: box middle
 NAV_GT = ("floor", "wall", "obstacle", "overhang", "drop-off")
 
 
-def render(R_w_c: np.ndarray, t_w_c: np.ndarray, step: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def render(
+    R_w_c: np.ndarray, t_w_c: np.ndarray, step: int = 1, boxes: list[Box] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Depth (along the optical axis) and index of the box each ray hits first, for every
-    `step`th pixel of the 640x480 image."""
+    `step`th pixel of the 640x480 image; `boxes` default to this room."""
     u, v = np.meshgrid(np.arange(0, WIDTH, step) + 0.5, np.arange(0, HEIGHT, step) + 0.5)
     rays_c = np.stack([(u - WIDTH / 2) / FOCAL, (v - HEIGHT / 2) / FOCAL, np.ones_like(u)], -1)
     d = rays_c.reshape(-1, 3) @ R_w_c.T
@@ -76,7 +78,7 @@ def render(R_w_c: np.ndarray, t_w_c: np.ndarray, step: int = 1) -> tuple[np.ndar
     which = np.full(len(d), -1)
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = 1.0 / d
-        for index, box in enumerate(SCENE):
+        for index, box in enumerate(SCENE if boxes is None else boxes):
             t0 = (np.array(box.lo) - t_w_c) * inv
             t1 = (np.array(box.hi) - t_w_c) * inv
             near = np.nanmax(np.minimum(t0, t1), axis=1)

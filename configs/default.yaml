@@ -44,5 +44,18 @@ semantics:
   exclude_dynamic: true
   queue: 4
   threads: 1
+guidance:
+  enabled: true
+  speak: espeak
+  language: en
+  verbosity: normal
+  units: metres
+  clock: false
+  earcon: true
+  corridor_width: 0.6
+  corridor_ahead: 2.5
+  still_hold_s: 1.0
+  walking_gap_s: 3.0
+  object_repeat_s: 30.0
 local_mapping: true
 deterministic: false

@@ -121,9 +121,26 @@ def run(
     rerun_save: Annotated[
         Path | None, typer.Option(help="Record the run for the Rerun viewer (.rrd file).")
     ] = None,
+    speak: Annotated[
+        str | None,
+        typer.Option(
+            help="Guidance speech: espeak, piper, wav (guidance.wav only) or none "
+            "(guidance.jsonl only); default: config, espeak."
+        ),
+    ] = None,
+    verbosity: Annotated[
+        str | None, typer.Option(help="Guidance: quiet (safety only), normal or chatty.")
+    ] = None,
+    units: Annotated[str | None, typer.Option(help="Distances in metres, feet or steps.")] = None,
+    language: Annotated[
+        str | None, typer.Option(help="Guidance language (configs/guidance/LANG.yaml): en, de.")
+    ] = None,
+    guidance: Annotated[
+        bool | None, typer.Option(help="Spoken guidance (default: config, on).")
+    ] = None,
 ) -> None:
-    """Track a sequence, label its map, and write trajectory, keyframes, semantic points,
-    config and report to OUT."""
+    """Track a sequence, label its map, guide the wearer, and write trajectory, keyframes,
+    semantic points, objects, guidance, config and report to OUT."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from semnav.config import load_system_config
@@ -140,6 +157,7 @@ def run(
         if scene not in ("indoor", "outdoor"):
             raise ConfigError(f"--scene '{scene}': expected indoor or outdoor")
         cfg.semantics.scene = scene
+    _guidance_options(cfg, guidance, speak, verbosity, units, language)
     src = open_source(source, camera)
     segmentation, segmentation_off = open_segmentation(
         cfg.semantics, src.camera, seg_model, class_table
@@ -247,15 +265,113 @@ def run(
         )
     elif "evaluation_error" in s and s["tracked"] > 0:
         typer.secho(f"not evaluated: {s['evaluation_error']}", fg=typer.colors.YELLOW, err=True)
+    _print_guidance(s["guidance"], outputs.folder)
     typer.echo(
         f"outputs in {outputs.folder}/ (trajectory.txt, keyframes.txt, config.yaml, report.json"
-        + (", semantic_points.ply)" if sem["enabled"] else ")")
+        + (", semantic_points.ply" if sem["enabled"] else "")
+        + "".join(f", {name}" for name in s["guidance"].get("outputs", []))
+        + ")"
     )
     if outputs.interrupted:
         raise typer.Exit(code=EXIT_INTERRUPTED.get(s["interrupted_by"], 130))
     if s["diagnosis"]:
         typer.secho(f"error: {s['diagnosis']}", fg=typer.colors.RED, err=True)
         raise typer.Exit(code=EXIT_NOTHING_TRACKED)
+
+
+def _guidance_options(cfg: Any, on: bool | None, *values: str | None) -> None:
+    """--guidance, --speak, --verbosity, --units, --language over the config, each checked
+    by the config's own rules (so the message lists what is allowed)."""
+    from pydantic import ValidationError
+
+    from semnav.config import format_validation_error
+
+    if on is not None:
+        cfg.guidance.enabled = on
+    for key, value in zip(("speak", "verbosity", "units", "language"), values):
+        if value is None:
+            continue
+        try:
+            setattr(cfg.guidance, key, value)
+        except ValidationError as error:
+            raise ConfigError(f"--{key} {value}: {format_validation_error(error)}") from None
+
+
+TRANSCRIPT_LINES = 12
+
+
+def _print_guidance(g: dict[str, Any], folder: Path) -> None:
+    if not g["enabled"]:
+        typer.echo(f"guidance: {g['reason']}")
+        return
+    latency = g["safety_latency_ms"]
+    typer.echo(
+        f"guidance ({g['speech'] or 'text only'}, {g['verbosity']}): {g['sentences']} sentences"
+        + (
+            f"; safety latency {latency['median']:.0f} ms median, {latency['p95']:.0f} ms p95"
+            if latency
+            else ""
+        )
+        + ("" if g["floor_found"] else "; no floor found, so no warnings")
+        + (f"; {g['failed']}" if g["failed"] else "")
+    )
+    path = folder / "guidance.jsonl"
+    if not path.is_file():
+        return
+    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    said = [r for r in lines if not r["dropped"]]
+    for r in said[:TRANSCRIPT_LINES]:
+        typer.echo(f"  {r['timeline_s']:6.1f} s  [{r['priority']}] {r['text']}")
+    if len(said) > TRANSCRIPT_LINES:
+        typer.echo(f"  ... {len(said) - TRANSCRIPT_LINES} more in guidance.jsonl")
+
+
+@app.command()
+@user_facing
+def ask(
+    run: Annotated[Path, typer.Argument(help="A run folder of `semnav run` (or objects.json).")],
+    question: Annotated[str, typer.Argument(help='What to find, e.g. "where is the door?"')],
+    language: Annotated[str, typer.Option(help="Phrase table: en, de or a YAML file.")] = "en",
+    units: Annotated[str, typer.Option(help="metres, feet or steps.")] = "metres",
+    speak: Annotated[
+        bool, typer.Option(help="Also say the answer on the sound card (espeak-ng).")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the answer as JSON.")] = False,
+) -> None:
+    """Answer "where is ...?" from a run's objects and its last pose."""
+    from semnav.guidance import ask as ask_map
+    from semnav.guidance import load_phrases
+
+    if units not in ("metres", "feet", "steps"):
+        raise ConfigError(f"--units {units}: expected metres, feet or steps")
+    phrases = load_phrases(language)
+    answer = ask_map(run, question, phrases, units)  # type: ignore[arg-type]
+    if as_json:
+        typer.echo(
+            json.dumps(
+                {
+                    "answer": answer.text,
+                    "kind": answer.kind,
+                    "objects": [
+                        {k: o[k] for k in ("id", "class", "distance", "bearing_deg") if k in o}
+                        for o in answer.objects
+                    ],
+                },
+                indent=2,
+            )
+        )
+    else:
+        typer.echo(answer.text)
+    if speak:
+        from semnav.guidance.speech import EspeakSpeech, LivePlayer, pan, sound_card
+
+        no_card = sound_card()
+        if no_card:
+            typer.secho(f"not spoken: {no_card}", fg=typer.colors.YELLOW, err=True)
+            return
+        player = LivePlayer()
+        player.play(pan(EspeakSpeech(phrases.espeak_voice).synthesize(answer.text), None), 1)
+        player.close()
 
 
 @app.command("eval")

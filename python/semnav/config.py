@@ -192,6 +192,25 @@ class SemanticsSettings(_Strict):
     threads: int = Field(default=1, ge=1, le=64)  # ONNX Runtime intra-op threads
 
 
+class GuidanceSettings(_Strict):
+    """What is said to the wearer and how (semnav.guidance)."""
+
+    enabled: bool = True
+    # espeak (espeak-ng; played on the sound card in --realtime runs), piper (neural voice),
+    # wav (synthesized into guidance.wav only) or none (guidance.jsonl only).
+    speak: Literal["espeak", "piper", "wav", "none"] = "espeak"
+    language: str = Field(default="en", min_length=1)  # configs/guidance/LANG.yaml
+    verbosity: Literal["quiet", "normal", "chatty"] = "normal"
+    units: Literal["metres", "feet", "steps"] = "metres"
+    clock: bool = False  # "at 10 o'clock" instead of "front-left"
+    earcon: bool = True  # two short tones before a safety warning
+    corridor_width: float = Field(default=0.6, gt=0.2, le=3.0)  # metres, the body's width
+    corridor_ahead: float = Field(default=2.5, gt=0.5, le=3.5)  # warnings this close, metres
+    still_hold_s: float = Field(default=1.0, gt=0, le=30)  # calm this long is standing still
+    walking_gap_s: float = Field(default=3.0, ge=0, le=60)  # between non-safety sentences
+    object_repeat_s: float = Field(default=30.0, ge=0)  # an object is not said again within
+
+
 class SystemConfig(_Strict):
     """Everything the SLAM core needs except the camera, which comes from the source."""
 
@@ -200,6 +219,7 @@ class SystemConfig(_Strict):
     tracking: TrackingSettings = Field(default_factory=TrackingSettings)
     mapping: MappingSettings = Field(default_factory=MappingSettings)
     semantics: SemanticsSettings = Field(default_factory=SemanticsSettings)
+    guidance: GuidanceSettings = Field(default_factory=GuidanceSettings)
     local_mapping: bool = True
     deterministic: bool = False
     _source: str = PrivateAttr(default="the default config")

@@ -21,6 +21,7 @@ import numpy as np
 
 from semnav.config import CameraConfig
 from semnav.outputs import write_bytes_atomically, write_json, write_ply
+from semnav.wearer import WearerFrame
 
 log = logging.getLogger("semnav")
 
@@ -138,13 +139,8 @@ def visible_objects(
     """Objects whose centroid the camera at T_w_c sees (in front, inside the image, within
     max_distance), nearest first, each with its position in the camera frame and, on the floor
     plane, its distance and bearing from the camera's heading (degrees, negative = left)."""
-    n = np.asarray(floor_normal, dtype=float)
+    wearer = WearerFrame.from_pose(T_w_c, floor_normal)
     R, t = T_w_c[:3, :3], T_w_c[:3, 3]
-    forward = R[:, 2] - n * n.dot(R[:, 2])  # the heading, flattened onto the floor
-    if np.linalg.norm(forward) < 1e-6:  # looking straight down: use image up as heading
-        forward = -R[:, 1] - n * n.dot(-R[:, 1])
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, n)
     out = []
     for o in objects:
         c = np.asarray(o["centroid"], dtype=float)
@@ -155,12 +151,9 @@ def visible_objects(
         v = camera.fy * p_c[1] / p_c[2] + camera.cy
         if not (0 <= u < camera.width and 0 <= v < camera.height):
             continue
-        d = c - t
-        flat = d - n * n.dot(d)
-        distance = float(np.linalg.norm(flat))
+        bearing, distance = wearer.bearing_distance(c)
         if distance > max_distance:
             continue
-        bearing = float(np.degrees(np.arctan2(flat.dot(right), flat.dot(forward))))
         out.append({**o, "p_c": p_c.tolist(), "distance": distance, "bearing_deg": bearing})
     return sorted(out, key=lambda o: o["distance"])
 

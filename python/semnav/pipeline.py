@@ -19,6 +19,7 @@ import numpy as np
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
 from semnav.errors import Interrupted, SemnavError, describe
+from semnav.guidance.session import GuidanceFrame, GuidanceSession, open_guidance
 from semnav.navigation import (
     KeyframeClouds,
     SceneWorker,
@@ -189,6 +190,11 @@ def run_sequence(
         )
     elif segmentation_off:
         log.warning("%s", segmentation_off)
+    guidance = None
+    if config.guidance.enabled:
+        guidance = open_guidance(
+            config.guidance, source.camera, folder, live=realtime, threaded=not config.deterministic
+        )
     try:
         with stop_on_signals():
             try:
@@ -206,6 +212,7 @@ def run_sequence(
                     config.depth.max_depth,
                     viewer,
                     scene,
+                    guidance,
                 )
             except Interrupted as stop:
                 run.interrupted_by = stop.signal_name
@@ -214,6 +221,11 @@ def run_sequence(
             # The rest is written even if a second signal arrives meanwhile.
             with _on_stop_signals(signal.SIG_IGN):
                 live.close()
+                guided = (
+                    guidance.close()
+                    if guidance is not None
+                    else {"enabled": False, "reason": "guidance.enabled is off"}
+                )
                 if scene is not None:
                     scene.close()
                 if labeller is not None:
@@ -227,6 +239,7 @@ def run_sequence(
                     system, folder, segmentation, segmentation_off, labeller
                 )
                 summary["navigation"], navigation = _navigation(system, folder, clouds, scene)
+                summary["guidance"] = guided
                 _final_view(viewer, system, segmentation, navigation)
                 report = folder / "report.json"
                 if groundtruth is not None:
@@ -332,6 +345,7 @@ def _track_all(
     max_depth: float,
     viewer: NullViewer,
     scene: SceneWorker | None = None,
+    guidance: GuidanceSession | None = None,
 ) -> None:
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
@@ -352,12 +366,15 @@ def _track_all(
                 wait = MAX_REALTIME_WAIT_S
             if wait > 0:
                 time.sleep(wait)
+        arrival = time.perf_counter()  # the frame is semnav's from here (guidance latency)
         if isinstance(item, FrameError):
             log.warning("skipping frame %d: %s", item.index, item.message)
             run.skipped.append(
                 {"index": item.index, "timestamp": item.timestamp, "error": item.message}
             )
             system.track(item)
+            if guidance is not None:
+                guidance.submit(GuidanceFrame(item.index, item.timestamp, arrival, None, None))
         else:
             result = system.track(item)
             state = result.state
@@ -365,6 +382,11 @@ def _track_all(
                 run.reasons[result.reason] = run.reasons.get(result.reason, 0) + 1
             if state == "ok":
                 live.append(item.timestamp, result.T_w_c)
+            if guidance is not None:
+                pose = result.T_w_c if state == "ok" else None
+                guidance.submit(
+                    GuidanceFrame(item.index, item.timestamp, arrival, pose, item.depth)
+                )
             viewer.frame(
                 item.index, item.timestamp, item.rgb, result.T_w_c if state == "ok" else None
             )

@@ -1,0 +1,45 @@
+# Was semnav sagt, auf Deutsch (a translation of en.yaml).
+language: de
+espeak_voice: de
+decimal: ","
+sectors: {ahead: 20, front: 60, side: 120, back: 160}
+directions:
+  ahead: geradeaus
+  front-left: vorne links
+  front-right: vorne rechts
+  left: links
+  right: rechts
+  behind-left: hinten links
+  behind-right: hinten rechts
+  behind: hinten
+units:
+  metres: {one: "{n} Meter", many: "{n} Meter"}
+  feet: {one: "{n} Fuß", many: "{n} Fuß"}
+  steps: {one: "{n} Schritt", many: "{n} Schritte"}
+templates:
+  object: "{name}, {direction}, {distance}"
+  object_clock: "{name} auf {hour} Uhr, {distance}"
+  warning: "{name}, {direction}, {distance}"
+  path_clear: "Weg frei"
+  tracking_lost: "Position verloren, Führung angehalten"
+  tracking_back: "Position gefunden, Führung an"
+  answer: "{name}, {distance}, auf {hour} Uhr"
+  answer_more: "{count} {plural}; die nächste {distance}, auf {hour} Uhr"
+  not_in_map: "kein {query} in der Karte"
+  no_pose: "{name} in der Karte, aber die letzte Position ist unbekannt"
+  unknown_question: "Ich kann suchen: {known}"
+names:
+  obstacle: {say: Hindernis, plural: Hindernisse, asks: [hindernis, kiste]}
+  overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [überhang]}
+  drop-off: {say: Absturzkante, plural: Absturzkanten, asks: [kante, absturz]}
+  low ceiling: {say: niedrige Decke, plural: niedrige Decken, asks: [decke, balken, regal]}
+  table-height surface:
+    say: Fläche in Tischhöhe
+    plural: Flächen in Tischhöhe
+    asks: [tisch, theke, schreibtisch, arbeitsplatte]
+  seat: {say: Sitz, plural: Sitze, asks: [sitz, stuhl, bank, sofa, hocker]}
+  doorway: {say: Durchgang, plural: Durchgänge, asks: [tür, durchgang, eingang, ausgang]}
+  steps down: {say: Stufen abwärts, plural: Stufen abwärts, asks: [treppe, stufen]}
+  step up: {say: Stufe aufwärts, plural: Stufen aufwärts, asks: [stufe, bordstein]}
+  car: {say: Auto, plural: Autos, asks: [auto, wagen]}
+  pedestrian: {say: Person, plural: Personen, asks: [person, fußgänger]}

@@ -1,0 +1,186 @@
+"""Phrase tables: every sentence semnav speaks comes from configs/guidance/LANG.yaml."""
+
+from __future__ import annotations
+
+import logging
+import re
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from semnav.config import config_dir, format_validation_error, read_yaml
+from semnav.errors import ConfigError
+
+log = logging.getLogger("semnav")
+
+Units = Literal["metres", "feet", "steps"]
+UNITS = ("metres", "feet", "steps")
+TEMPLATES = (
+    "object",
+    "object_clock",
+    "warning",
+    "path_clear",
+    "tracking_lost",
+    "tracking_back",
+    "answer",
+    "answer_more",
+    "not_in_map",
+    "no_pose",
+    "unknown_question",
+)
+DIRECTIONS = (
+    "ahead",
+    "front-left",
+    "front-right",
+    "left",
+    "right",
+    "behind-left",
+    "behind-right",
+    "behind",
+)
+STEP_LENGTH_M = 0.7  # a walking step, for distances in steps
+FOOT_M = 0.3048
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Sectors(_Strict):
+    ahead: float = Field(gt=0, lt=90)
+    front: float = Field(gt=0, lt=180)
+    side: float = Field(gt=0, lt=180)
+    back: float = Field(gt=0, le=180)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Sectors:
+        if not self.ahead < self.front < self.side < self.back:
+            raise ValueError("sectors must grow: ahead < front < side < back")
+        return self
+
+
+class Unit(_Strict):
+    one: str
+    many: str
+
+
+class Name(_Strict):
+    say: str = Field(min_length=1)
+    plural: str = Field(min_length=1)
+    asks: list[str] = Field(default_factory=list)
+
+
+class PhraseTable(_Strict):
+    """The words of one language: directions, units, sentence templates with {fields}, and
+    the spoken name (and the question words) of everything the map can hold."""
+
+    language: str
+    espeak_voice: str
+    decimal: str = "."
+    sectors: Sectors
+    directions: dict[str, str]
+    units: dict[str, Unit]
+    templates: dict[str, str]
+    names: dict[str, Name]
+
+    @model_validator(mode="after")
+    def _complete(self) -> PhraseTable:
+        for field, needed in (
+            ("directions", DIRECTIONS),
+            ("units", UNITS),
+            ("templates", TEMPLATES),
+        ):
+            missing = [k for k in needed if k not in getattr(self, field)]
+            if missing:
+                raise ValueError(f"{field}: missing {', '.join(missing)}")
+        return self
+
+    def direction(self, bearing_deg: float) -> str:
+        """The direction word of a bearing (degrees from ahead, negative = left)."""
+        b, s = abs(bearing_deg), self.sectors
+        side = "left" if bearing_deg < 0 else "right"
+        if b <= s.ahead:
+            key = "ahead"
+        elif b <= s.front:
+            key = f"front-{side}"
+        elif b <= s.side:
+            key = side
+        elif b <= s.back:
+            key = f"behind-{side}"
+        else:
+            key = "behind"
+        return self.directions[key]
+
+    def distance(self, metres: float, units: Units = "metres") -> str:
+        """'0.5 metres', '2 metres', '7 feet', '3 steps': a tenth of a metre up to 3 m, half
+        metres beyond (what a listener can use); whole feet and steps, at least 1."""
+        if units == "metres":
+            n = round(metres, 1) if metres < 3.0 else round(metres * 2) / 2
+            n = max(n, 0.1)
+        else:
+            per = FOOT_M if units == "feet" else STEP_LENGTH_M
+            n = max(1, round(metres / per))
+        text = f"{n:g}".replace(".", self.decimal)
+        unit = self.units[units]
+        return (unit.one if n == 1 else unit.many).format(n=text)
+
+    def name(self, kind: str) -> str:
+        """The spoken name of a map object or class; a kind without a phrase is said by its
+        own name (and logged once), never dropped."""
+        entry = self.names.get(kind)
+        if entry is not None:
+            return entry.say
+        if kind not in _warned:
+            _warned.add(kind)
+            log.warning(
+                "'%s' has no phrase in the %s table; it is said as '%s'",
+                kind,
+                self.language,
+                kind.replace("_", " "),
+            )
+        return kind.replace("_", " ")
+
+    def plural(self, kind: str) -> str:
+        entry = self.names.get(kind)
+        return entry.plural if entry is not None else self.name(kind)
+
+    def say(self, template: str, **fields: object) -> str:
+        return self.templates[template].format(**fields)
+
+    def kinds_asked(self, question: str) -> tuple[list[str], str | None]:
+        """The map kinds a question asks for ("where is the door?" -> ['doorway']) and the
+        word that matched; ([], None) when none."""
+        words = re.findall(r"[\w'-]+", question.lower())
+        text = " ".join(words)
+        best: tuple[int, str] | None = None
+        kinds: list[str] = []
+        for kind, entry in self.names.items():
+            for ask in entry.asks:
+                a = ask.lower()
+                if re.search(rf"\b{re.escape(a)}s?\b", text):
+                    if best is None or len(a) > best[0]:
+                        best, kinds = (len(a), a), [kind]
+                    elif len(a) == best[0] and kind not in kinds:
+                        kinds.append(kind)
+        return kinds, (best[1] if best else None)
+
+
+_warned: set[str] = set()
+
+
+def load_phrases(language_or_path: str | Path = "en") -> PhraseTable:
+    """A shipped table by language (configs/guidance/LANG.yaml) or a YAML file."""
+    path = Path(language_or_path)
+    if not path.is_file():
+        path = config_dir() / "guidance" / f"{language_or_path}.yaml"
+    if not path.is_file():
+        shipped = sorted(p.stem for p in (config_dir() / "guidance").glob("*.yaml"))
+        raise ConfigError(
+            f"no phrase table for language '{language_or_path}' (shipped: {', '.join(shipped)}; "
+            "or give a YAML file)"
+        )
+    try:
+        return PhraseTable.model_validate(read_yaml(path))
+    except ValidationError as error:
+        raise ConfigError(f"{path}: {format_validation_error(error)}") from None
