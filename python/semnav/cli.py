@@ -315,6 +315,8 @@ def _print_guidance(g: dict[str, Any], folder: Path) -> None:
         + ("" if g["floor_found"] else "; no floor found, so no warnings")
         + (f"; {g['failed']}" if g["failed"] else "")
     )
+    for note in g["notes"]:
+        typer.secho(f"guidance: {note}", fg=typer.colors.YELLOW, err=True)
     path = folder / "guidance.jsonl"
     if not path.is_file():
         return

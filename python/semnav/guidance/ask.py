@@ -59,8 +59,9 @@ def ask(
 
     wearer = WearerFrame.from_pose(pose, up)
     located = []
-    for o in found:
-        bearing, distance = wearer.bearing_distance(nearest_point(o, wearer))
+    for o in found:  # where: its middle; how far: its nearest edge (as guidance says it)
+        bearing = wearer.bearing_distance(np.asarray(o["centroid"], float))[0]
+        distance = wearer.bearing_distance(nearest_point(o, wearer))[1]
         located.append({**o, "bearing_deg": bearing, "distance": distance})
     located.sort(key=lambda o: o["distance"])
     first = located[0]

@@ -173,6 +173,7 @@ class GuidanceSession:
         self._last_t = 0.0
         self._start = time.perf_counter()
         self._transcript = (folder / "guidance.jsonl").open("w") if folder is not None else None
+        self.notes: list[str] = []  # fallbacks the user should know of (printed, reported)
         self.dropped = 0
         self.frames = 0
         self.failed: str | None = None
@@ -326,6 +327,7 @@ class GuidanceSession:
             "safety_start_after_ms": _stats(started),  # waiting for the voice included
             "floor_found": self.floor.floor is not None,
             "failed": self.failed,
+            "notes": self.notes,
             "wav_s": wav_s,
             "outputs": outputs or [],
         }
@@ -352,20 +354,23 @@ def open_guidance(
     from semnav.guidance.phrases import load_phrases
     from semnav.guidance.speech import open_speech, sound_card
 
+    notes = []
     try:
         phrases = load_phrases(settings.language)
     except ConfigError as error:
-        log.warning("%s; speaking English", error)
+        notes.append(f"{error}; speaking English")
         phrases = load_phrases("en")
     speech, speech_off = open_speech(settings.speak, phrases.language, phrases.espeak_voice)
     if speech_off and settings.speak != "none":
-        log.warning("speech: %s", speech_off)
+        notes.append(f"speech: {speech_off}")
     play = False
     if live and speech is not None and settings.speak in ("espeak", "piper"):
         no_card = sound_card()
         if no_card:
-            log.warning("speech: %s; sentences go to guidance.wav only", no_card)
+            notes.append(f"speech: {no_card}; sentences go to guidance.wav only")
         play = no_card is None
+    for note in notes:
+        log.warning("%s", note)
     guide = GuideSettings(
         verbosity=settings.verbosity,
         units=settings.units,
@@ -376,7 +381,7 @@ def open_guidance(
     corridor = CorridorSettings(
         half_width=settings.corridor_width / 2, ahead=settings.corridor_ahead
     )
-    return GuidanceSession(
+    session = GuidanceSession(
         camera,
         phrases,
         guide,
@@ -390,3 +395,5 @@ def open_guidance(
         corridor=corridor,
         echo=echo,
     )
+    session.notes = notes
+    return session

@@ -1,0 +1,342 @@
+"""Guidance: phrases, motion state, the wearer's frame, corridor hazards on scripted scenes
+(benchmarks/guidance_scenes.py), the policy, the voice timeline, speech, ask, and the CLI."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import wave
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from semnav.errors import ConfigError, SourceError
+from semnav.guidance import Guide, GuideSettings, ask, load_phrases
+from semnav.guidance.announcer import OBJECT, SAFETY
+from semnav.guidance.hazards import Hazard
+from semnav.guidance.motion import STILL, TURNING, UNKNOWN, WALKING, Motion, MotionTracker
+from semnav.guidance.speech import (
+    SAMPLE_RATE,
+    EspeakSpeech,
+    SpeechUnavailable,
+    Voice,
+    open_speech,
+    pan,
+    write_wav,
+)
+from semnav.wearer import WearerFrame, clock_hour
+from tests.unit.test_bad_input import cli, sample_copy
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import guidance_scenes  # noqa: E402
+
+UP = np.array([0.0, 0.0, 1.0])
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="no espeak-ng")
+
+
+def pose(x: float, y: float = 0.0, yaw_deg: float = 0.0, z: float = 1.3) -> np.ndarray:
+    """A level camera at (x, y, z) facing +x rotated by yaw (world z up, left +y)."""
+    yaw = np.radians(yaw_deg)
+    f = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    right = np.cross(f, UP)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([right, np.cross(f, right), f], axis=1)
+    T[:3, 3] = [x, y, z]
+    return T
+
+
+# --- phrases and the wearer's frame ---------------------------------------------------------
+
+
+def test_directions_clock_and_distances_come_from_the_table():
+    en = load_phrases("en")
+    assert [en.direction(b) for b in (0, -30, 45, -90, 100, -150, 170)] == [
+        "ahead",
+        "front-left",
+        "front-right",
+        "left",
+        "right",
+        "behind left",
+        "behind",
+    ]
+    assert [clock_hour(b) for b in (0, 90, -60, 180, -179)] == [12, 3, 10, 6, 6]
+    assert en.distance(0.52) == "0.5 metres" and en.distance(1.0) == "1 metre"
+    assert en.distance(4.2) == "4 metres" and en.distance(0.01) == "0.1 metres"
+    assert en.distance(2.0, "feet") == "7 feet" and en.distance(0.3, "steps") == "1 step"
+    de = load_phrases("de")
+    assert de.distance(1.5) == "1,5 Meter" and de.direction(-30) == "vorne links"
+    assert en.say("object", name="seat", direction="ahead", distance="1 metre") == (
+        "seat, ahead, 1 metre"
+    )
+
+
+def test_questions_find_the_map_kind_by_its_synonyms():
+    en = load_phrases("en")
+    assert en.kinds_asked("Where is the door?") == (["doorway"], "door")
+    assert en.kinds_asked("any chairs here") == (["seat"], "chair")
+    assert en.kinds_asked("find the kitchen counter")[0] == ["table-height surface"]
+    assert en.kinds_asked("where are the stairs")[0] == ["steps down"]
+    assert en.kinds_asked("hello") == ([], None)
+
+
+def test_a_kind_without_a_phrase_is_said_by_its_name_and_logged(caplog):
+    en = load_phrases("en")
+    assert en.name("fire_hydrant") == "fire hydrant"
+    assert "no phrase in the en table" in caplog.text
+
+
+def test_unknown_language_and_broken_tables_are_refused_by_name(tmp_path: Path):
+    with pytest.raises(ConfigError, match="no phrase table for language 'xx'.*shipped: de, en"):
+        load_phrases("xx")
+    broken = tmp_path / "t.yaml"
+    text = (Path(__file__).resolve().parents[2] / "configs/guidance/en.yaml").read_text()
+    broken.write_text(text.replace('  path_clear: "path clear"\n', ""))
+    with pytest.raises(ConfigError, match="templates: missing path_clear"):
+        load_phrases(broken)
+
+
+def test_wearer_frame_bearing_is_on_the_floor_and_negative_left():
+    T = pose(0.0, 0.0, 0.0)
+    T[:3, :3] = T[:3, :3] @ np.array(  # tilted 30 degrees down: heading stays +x
+        [[1, 0, 0], [0, np.cos(0.52), -np.sin(0.52)], [0, np.sin(0.52), np.cos(0.52)]]
+    )
+    wearer = WearerFrame.from_pose(T, UP)
+    assert np.allclose(wearer.forward, [1, 0, 0], atol=1e-6)
+    bearing, distance = wearer.bearing_distance(np.array([1.0, 1.0, 0.0]))  # +y is left
+    assert bearing == pytest.approx(-45.0) and distance == pytest.approx(np.sqrt(2))
+
+
+# --- motion state ---------------------------------------------------------------------------
+
+
+def motion_run(positions, yaws, fps=30.0, jitter=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    tracker, states = MotionTracker(), []
+    for i, (p, yaw) in enumerate(zip(positions, yaws)):
+        T = pose(p + rng.normal(0, jitter), rng.normal(0, jitter), yaw)
+        states.append(tracker.update(i / fps, WearerFrame.from_pose(T, UP)).state)
+    return states
+
+
+def test_standing_with_jitter_is_still_after_the_hold_and_walking_is_walking():
+    n = 90
+    states = motion_run(np.zeros(n), np.zeros(n), jitter=0.004)
+    assert states[-1] == STILL and STILL not in states[:30]  # 1 s hold
+    states = motion_run(np.arange(n) / 30.0, np.zeros(n), jitter=0.004)
+    assert states[20:] == [WALKING] * (n - 20)
+
+
+def test_turning_on_the_spot_and_lost_tracking():
+    n = 60
+    states = motion_run(np.zeros(n), np.arange(n) * 2.0)  # 60 degrees/s
+    assert states[-1] == TURNING
+    tracker = MotionTracker()
+    assert tracker.update(0.0, None).state == UNKNOWN
+
+
+# --- scripted scenes: hazards and standing-still announcements -------------------------------
+
+
+@pytest.mark.parametrize("name", ["box ahead", "overhang", "step down"])
+def test_every_corridor_hazard_is_announced_in_time_and_in_the_right_place(name):
+    scene = next(s for s in guidance_scenes.scenes() if s.name == name)
+    result = guidance_scenes.score(scene, guidance_scenes.run_scene(scene))
+    for check in result["checks"]:
+        assert check["announced"], result
+        assert check["before_1m"] and check["direction_ok"], result
+        assert check["distance_error_m"] <= 0.25, result
+    assert result["false_warnings"] == 0, result["sentences"]  # the side box: never
+    assert result["objects_said_while_walking"] == 0
+    assert result["non_safety_min_gap_s"] >= 3.0
+
+
+def test_standing_before_two_objects_names_them_nearest_first():
+    scene = next(s for s in guidance_scenes.scenes() if s.name == "two objects")
+    result = guidance_scenes.score(scene, guidance_scenes.run_scene(scene))
+    assert result["nearest_first"], result
+    assert all(c["direction_ok"] and c["distance_error_m"] <= 0.25 for c in result["checks"])
+    assert result["sentences"] == [
+        "obstacle, front-right, 1.3 metres",
+        "seat, front-left, 1.9 metres",
+    ]
+
+
+# --- the policy -----------------------------------------------------------------------------
+
+
+def walking(t: float, speed: float = 1.0) -> Motion:
+    return Motion(WALKING, speed, speed, 0.0, 0.0)
+
+
+def hazard(distance: float, id: int = 0, kind: str = "obstacle") -> Hazard:
+    return Hazard(kind, np.zeros(3), distance, 0.0, (0.1, 0.5), id=id, seen=2)
+
+
+def test_a_hazard_is_said_again_only_when_clearly_closer_and_path_clear_once():
+    guide = Guide(load_phrases("en"))
+    said = []
+    for i in range(200):  # 1 m/s towards a box 2.5 m ahead, then it is gone
+        t = i / 30
+        d = 2.5 - t
+        hazards = [hazard(d)] if d > 0.5 else []
+        said += [(round(t, 2), u.kind, u.text) for u in guide.step(t, walking(t), hazards)]
+    kinds = [k for _, k, _ in said]
+    assert kinds == ["warning", "warning", "path clear"], said
+    assert said[0][2] == "obstacle, ahead, 2.5 metres"
+    # Closer than 0.6 x 2.5 m after 1 s, but said again only 1.5 s after the first: at 1 m.
+    assert said[1][2] == "obstacle, ahead, 1 metre"
+
+
+def test_quiet_says_only_safety_and_chatty_uses_the_clock():
+    objects = [{"id": "a", "kind": "seat", "distance": 1.0, "bearing_deg": -60.0}]
+    still = Motion(STILL, 0.0, 0.0, 0.0, 0.0)
+    quiet = Guide(load_phrases("en"), GuideSettings(verbosity="quiet"))
+    assert quiet.step(0.0, still, [], lambda: objects) == []
+    chatty = Guide(load_phrases("en"), GuideSettings(verbosity="chatty"))
+    assert [u.text for u in chatty.step(0.0, still, [], lambda: objects)] == [
+        "seat at 10 o'clock, 1 metre"
+    ]
+
+
+def test_tracking_lost_is_said_once_and_recovery_too():
+    guide = Guide(load_phrases("en"))
+    texts = []
+    for i in range(90):
+        t = i / 30
+        state = WALKING if i < 20 or i >= 70 else UNKNOWN
+        since = 20 / 30 if state == UNKNOWN else 0.0
+        texts += [u.text for u in guide.step(t, Motion(state, 1.0, 1.0, 0.0, since), [])]
+    assert texts == ["position lost, guidance paused", "position found, guidance on"]
+
+
+def test_voice_a_warning_cuts_an_object_short_and_stale_sentences_drop():
+    voice = Voice()
+    second = SAMPLE_RATE
+    voice.place(0.0, 3 * second, OBJECT)
+    clip, cut = voice.place(1.0, second, SAFETY)
+    assert cut and clip.start_s == 1.0 and voice.clips[0].end_s == pytest.approx(1.0)
+    clip, cut = voice.place(1.5, second, SAFETY)  # another warning waits its turn
+    assert not cut and clip.start_s == pytest.approx(2.0)
+    voice.place(2.0, 10 * second, SAFETY)
+    dropped, _ = voice.place(3.0, second, OBJECT)  # would wait > 6 s
+    assert dropped is None
+
+
+# --- speech ---------------------------------------------------------------------------------
+
+
+def test_panning_puts_the_sound_where_the_thing_is():
+    tone = np.ones(100, np.float32)
+    left, right = pan(tone, -90.0), pan(tone, 45.0)
+    assert left[:, 1].max() < 1e-6 and left[:, 0].min() > 0.99
+    assert right[:, 1].mean() > right[:, 0].mean() > 0
+    centre = pan(tone, 0.0)
+    assert np.allclose(centre[:, 0], centre[:, 1]) and np.allclose((centre**2).sum(1), 1.0)
+
+
+def test_missing_engine_falls_back_to_text_and_says_why(monkeypatch):
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    speech, why = open_speech("espeak", "en", "en-us")
+    assert speech is None and "espeak-ng is not installed" in why and "text only" in why
+    speech, why = open_speech("none", "en", "en-us")
+    assert speech is None and "--speak none" in why
+    with pytest.raises(SpeechUnavailable, match="does not speak 'de'"):
+        from semnav.guidance.speech import PiperSpeech
+
+        PiperSpeech("de")
+
+
+@needs_espeak
+def test_espeak_speaks_and_an_unknown_voice_is_named():
+    audio = EspeakSpeech().synthesize("obstacle, ahead, 1 metre")
+    assert 0.5 < len(audio) / SAMPLE_RATE < 3.0 and np.abs(audio).max() > 0.1
+    with pytest.raises(SpeechUnavailable, match="no voice 'zz-nope'"):
+        EspeakSpeech("zz-nope")
+
+
+@needs_espeak
+def test_guidance_wav_has_speech_where_the_transcript_says_and_silence_elsewhere(tmp_path):
+    from semnav.guidance import GuidanceFrame, GuidanceSession
+
+    scene = next(s for s in guidance_scenes.scenes() if s.name == "box ahead")
+    session = GuidanceSession(
+        guidance_scenes.camera(),
+        load_phrases("en"),
+        speech=EspeakSpeech(),
+        folder=tmp_path,
+        threaded=False,
+    )
+    for i in range(int(scene.duration_s * 30)):
+        T = scene.pose(i / 30)
+        session.submit(GuidanceFrame(i, i / 30, 0.0, T, guidance_scenes.depth_frame(scene, T)))
+    summary = session.close()
+    assert summary["outputs"] == ["guidance.jsonl", "guidance.wav"]
+    records = [json.loads(x) for x in (tmp_path / "guidance.jsonl").read_text().splitlines()]
+    with wave.open(str(tmp_path / "guidance.wav")) as w:
+        assert (w.getnchannels(), w.getframerate()) == (2, SAMPLE_RATE)
+        pcm = np.frombuffer(w.readframes(w.getnframes()), "<i2").reshape(-1, 2)
+    assert len(pcm) / SAMPLE_RATE >= scene.duration_s - 0.1
+    loud = np.abs(pcm).max(axis=1) > 300
+    spoken = np.zeros(len(pcm), bool)
+    for r in records:
+        start = int(r["timeline_s"] * SAMPLE_RATE)
+        spoken[start : start + int(r["duration_s"] * SAMPLE_RATE)] = True
+        assert loud[start : start + int(0.3 * SAMPLE_RATE)].any()  # the earcon, then speech
+    assert not loud[~spoken].any() and loud[spoken].mean() > 0.3
+
+
+# --- ask the map ----------------------------------------------------------------------------
+
+
+def write_run(folder: Path, objects: list[dict]) -> Path:
+    folder.mkdir()
+    (folder / "objects.json").write_text(
+        json.dumps({"floor": {"normal": [0, 0, 1], "d": 0.0}, "objects": objects})
+    )
+    # The last pose: at the origin, 1.3 m up, facing +x (camera z), level.
+    (folder / "trajectory.txt").write_text(
+        "1.0 0 0 1.3 0.5 -0.5 0.5 -0.5\n2.0 0 0 1.3 0.5 -0.5 0.5 -0.5\n"
+    )
+    return folder
+
+
+def test_ask_answers_with_distance_and_clock_or_says_it_is_not_there(tmp_path: Path):
+    # A door in a wall along +x, its middle 60 degrees right (2 o'clock), its near edge 3.6 m.
+    door = {"id": 1, "class": "doorway", "centroid": [2.0, -3.46, 1.0]}
+    door |= {"extent": [0.9, 0.1, 2.0], "axis": [0.0, 1.0, 0.0]}
+    run = write_run(tmp_path / "run", [door])
+    answer = ask(run, "where is the door?")
+    assert answer.text == "doorway, 3.5 metres, at 2 o'clock", answer.objects
+    assert ask(run, "where is a chair").text == "no chair in the map"
+    assert ask(run, "good morning").text.startswith("I can look for: door")
+    with pytest.raises(SourceError, match="no objects.json"):
+        ask(tmp_path, "where is the door")
+
+
+# --- the CLI --------------------------------------------------------------------------------
+
+
+def test_run_writes_the_transcript_and_bad_options_are_named(tmp_path: Path):
+    seq = sample_copy(tmp_path / "seq", 40)
+    result = cli("run", seq, "--out", tmp_path / "o", "--no-segment", "--speak", "none")
+    assert result.exit_code == 0, result.output
+    assert "guidance (text only, normal)" in result.output
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert report["guidance"]["floor_found"] and report["guidance"]["frames"] >= 39
+    assert report["guidance"]["speech_off"] == "speech off (--speak none): guidance.jsonl only"
+    assert (tmp_path / "o" / "guidance.jsonl").is_file()
+    assert not (tmp_path / "o" / "guidance.wav").exists()
+    result = cli("run", seq, "--out", tmp_path / "b", "--verbosity", "loud")
+    assert result.exit_code == 2 and "--verbosity loud" in result.output
+    result = cli(
+        "run", seq, "--out", tmp_path / "c", "--no-segment", "--speak", "none", "--language", "xx"
+    )
+    assert result.exit_code == 0 and "no phrase table for language 'xx'" in result.output
+    result = cli("run", seq, "--out", tmp_path / "d", "--no-segment", "--no-guidance")
+    assert "guidance: guidance.enabled is off" in result.output
+    result = cli("ask", tmp_path / "o", "where is the table?")
+    assert result.exit_code == 0 and (
+        "table-height surface" in result.output or "no table in the map" in result.output
+    )
