@@ -321,7 +321,7 @@ def _print_guidance(g: dict[str, Any], folder: Path) -> None:
     if not path.is_file():
         return
     lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    said = [r for r in lines if not r["dropped"]]
+    said = sorted((r for r in lines if not r["dropped"]), key=lambda r: r["timeline_s"])
     for r in said[:TRANSCRIPT_LINES]:
         typer.echo(f"  {r['timeline_s']:6.1f} s  [{r['priority']}] {r['text']}")
     if len(said) > TRANSCRIPT_LINES:

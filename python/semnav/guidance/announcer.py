@@ -82,6 +82,7 @@ class Guide:
         self._tracked_once = False
         self._lost_said = False
         self._still_done = False
+        self._pending: list[Utterance] = []  # objects still to say while standing
 
     def where(self, bearing_deg: float) -> str:
         return self.phrases.direction(bearing_deg)
@@ -92,12 +93,16 @@ class Guide:
         motion: Motion,
         hazards: list[Hazard],
         objects_in_view: Any = None,
+        voice_free: bool = True,
     ) -> list[Utterance]:
         """This frame's sentences, most urgent first. `objects_in_view`: () -> objects (each
-        with id, kind, distance, bearing_deg), called only when the wearer has just stopped."""
+        with id, kind, distance, bearing_deg), called only when the wearer has just stopped;
+        they are said one by one while the wearer stands and the voice is free, and forgotten
+        once they walk on (stale by then)."""
         out: list[Utterance] = []
         s = self.settings
         if motion.state == UNKNOWN:  # lost (or not started): no warning can be given
+            self._pending = []
             if self._tracked_once and not self._lost_said and t - motion.since >= s.lost_after_s:
                 self._lost_said = True
                 out.append(self._status(t, "tracking_lost", motion))
@@ -108,12 +113,21 @@ class Guide:
             out.append(self._status(t, "tracking_back", motion))
         if motion.state in (WALKING, TURNING):
             self._still_done = False
+            self._pending = []
             out.extend(self._warnings(t, motion, hazards))
             self._path_clear(t, motion, hazards, out)
-        elif motion.state == STILL and not self._still_done:
-            self._still_done = True
-            if objects_in_view is not None:
-                out.extend(self._objects(t, motion, objects_in_view()))
+        elif motion.state == STILL:
+            if not self._still_done:
+                self._still_done = True
+                self._pending = self._objects(
+                    t, motion, objects_in_view() if objects_in_view else []
+                )
+            if self._pending and voice_free and not out:
+                u = self._pending.pop(0)
+                u.t = t
+                self._objects_said[u.object_ids[0]] = t
+                self._last_non_safety = t
+                out.append(u)
         return out
 
     def _status(self, t: float, template: str, motion: Motion) -> Utterance:
@@ -181,7 +195,6 @@ class Guide:
             key = str(o["id"])
             if t - self._objects_said.get(key, -1e9) < s.object_repeat_s:
                 continue
-            self._objects_said[key] = t
             name = self.phrases.name(o["kind"])
             distance = self.phrases.distance(o["distance"], s.units)
             if s.clock or s.verbosity == "chatty":
@@ -205,6 +218,4 @@ class Guide:
                     motion.state,
                 )
             )
-        if out:
-            self._last_non_safety = t
         return out

@@ -30,11 +30,12 @@ class CorridorSettings:
     max_height: float = 2.0
     ahead: float = 2.5  # warnings for what is this close
     look_ahead: float = 3.5  # seen (and confirmed) this far, so a warning is ready at 2.5 m
-    drop: float = 0.1  # lower than this below the floor is a drop-off
+    drop: float = 0.1  # lower than this below the floor is a drop-off, at the feet
+    drop_per_m: float = 0.02  # ... and this much more per metre ahead (depth noise, tilt)
     floor_tolerance: float = 0.05
     bin_m: float = 0.1
-    min_points: int = 6  # per 10 cm bin, at every 4th pixel
-    step: int = 4  # pixels between depth samples
+    min_points: int = 4  # per 10 cm bin, at every 8th pixel
+    step: int = 8  # pixels between depth samples
     confirm_frames: int = 2
     match_m: float = 0.5  # the same hazard in another frame
     memory_s: float = 3.0  # kept this long out of view
@@ -64,7 +65,7 @@ class CorridorDetector:
     def __init__(self, camera: CameraConfig, settings: CorridorSettings | None = None) -> None:
         self.settings = s = settings or CorridorSettings()
         v, u = np.mgrid[0 : camera.height : s.step, 0 : camera.width : s.step]
-        self._rays = np.stack(
+        self.rays = np.stack(
             [(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones(u.shape)], -1
         ).astype(np.float32)
 
@@ -75,7 +76,7 @@ class CorridorDetector:
         normal, d = np.asarray(floor[0], dtype=float), float(floor[1])
         z = depth[:: s.step, :: s.step]
         ok = np.isfinite(z) & (z > 0)
-        p_c = self._rays[ok] * z[ok, None]
+        p_c = self.rays[ok] * z[ok, None]
         p_w = p_c.astype(np.float64) @ T_w_c[:3, :3].T + T_w_c[:3, 3]
         wearer = WearerFrame.from_pose(T_w_c, normal)
         local = wearer.locate(p_w)
@@ -85,7 +86,10 @@ class CorridorDetector:
         ahead, right, height = ahead[lane], right[lane], height[lane]
         low = (height >= s.min_height) & (height < s.overhang_min)
         high = (height >= s.overhang_min) & (height <= s.max_height)
-        below = height < -s.drop
+        # Depth noise and a floor a degree off grow with range: a drop-off must be deeper, and
+        # better supported, than a few noisy floor points at grazing angles (redkitchen's
+        # floor beyond a counter, 10-12 cm "below" the floor at 2.5 m, was one).
+        below = height < -(s.drop + s.drop_per_m * ahead)
         floor_points = np.abs(height) <= s.floor_tolerance
         hazards = []
 
@@ -106,7 +110,7 @@ class CorridorDetector:
             if under.sum() < s.min_points:  # free space under it: head height
                 mask = high & (ahead <= near_high + 0.3)
                 hazards.append(hazard("overhang", mask, self._front(ahead[mask])))
-        near_below = self._nearest(ahead[below])
+        near_below = self._nearest(ahead[below], 3)
         if near_below is not None:
             # The first lower point seen is where a ray grazing the edge lands: with the
             # camera H above the floor and the lower level s below it, the edge is at
@@ -125,13 +129,15 @@ class CorridorDetector:
             hazards.append(found)
         return hazards
 
-    def _nearest(self, ahead: np.ndarray) -> float | None:
-        """Start of the nearest 10 cm bin holding enough points (depth noise is a few)."""
+    def _nearest(self, ahead: np.ndarray, support: int = 1) -> float | None:
+        """Start of the nearest 10 cm bin holding enough points (depth noise is a few);
+        `support` times more for what needs more evidence."""
         s = self.settings
-        if len(ahead) < s.min_points:
+        need = s.min_points * support
+        if len(ahead) < need:
             return None
         counts = np.bincount((ahead / s.bin_m).astype(int))
-        full = np.flatnonzero(counts >= s.min_points)
+        full = np.flatnonzero(counts >= need)
         return float(full[0] * s.bin_m) if len(full) else None
 
     def _front(self, ahead: np.ndarray) -> float:

@@ -60,10 +60,13 @@ class FloorEstimate:
         self._last = -1e9
         self._pending: list[tuple[np.ndarray, float]] = []
 
+    def due(self, t: float) -> bool:
+        return t - self._last >= (self.refit_s if self.floor is not None else 0.2)
+
     def update(self, t: float, points_w: np.ndarray, T_w_c: np.ndarray) -> None:
         from semnav import _core
 
-        if t - self._last < (self.refit_s if self.floor is not None else 0.2):
+        if not self.due(t):
             return
         self._last = t
         up = self.floor[0] if self.floor is not None else -T_w_c[:3, 1]
@@ -97,8 +100,11 @@ class ObjectsInView:
         self._last = -1e9
         self.tracks = ObjectTracks(match_m=0.4)
 
+    def due(self, t: float) -> bool:
+        return t - self._last >= self._every_s
+
     def add(self, t: float, points_w: np.ndarray) -> None:
-        if t - self._last >= self._every_s:
+        if self.due(t):
             self._last = t
             self._clouds.append(points_w)
 
@@ -216,19 +222,20 @@ class GuidanceSession:
             self._first_t = frame.t
         self._last_t = frame.t
         wearer, hazards = None, []
-        points_w = None
-        if frame.T_w_c is not None and frame.depth is not None:
+        tracked = frame.T_w_c is not None and frame.depth is not None
+        # The frame's whole cloud only when the floor refit or the objects' memory want it.
+        if tracked and (self.floor.due(frame.t) or self.objects.due(frame.t)):
             points_w = self._cloud(frame.depth, frame.T_w_c)
             if len(points_w) > 100:
                 self.floor.update(frame.t, points_w, frame.T_w_c)
+            if self.floor.floor is not None:
+                self.objects.add(frame.t, points_w)
         floor = self.floor.floor
         if frame.T_w_c is not None and floor is not None:
             wearer = WearerFrame.from_pose(frame.T_w_c, floor[0])
             if frame.depth is not None:
                 seen = self.detector.detect(frame.depth, frame.T_w_c, floor)
                 hazards = self.hazards.update(frame.t, seen, wearer)
-            if points_w is not None:
-                self.objects.add(frame.t, points_w)
         motion = self.motion.update(frame.t, wearer)
         T_w_c = frame.T_w_c
 
@@ -236,14 +243,16 @@ class GuidanceSession:
             assert T_w_c is not None and floor is not None
             return self.objects.find(frame.t, T_w_c, floor)
 
-        decided = self.guide.step(frame.t, motion, hazards, in_view if wearer else None)
+        assert self._first_t is not None
+        free = self.voice.busy_until() <= frame.t - self._first_t
+        decided = self.guide.step(frame.t, motion, hazards, in_view if wearer else None, free)
         return [self._speak(frame, u) for u in decided]
 
     def _cloud(self, depth: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
         step = self.detector.settings.step
         z = depth[::step, ::step]
         ok = np.isfinite(z) & (z > 0) & (z < 6.0)
-        p_c = self.detector._rays[ok] * z[ok, None]
+        p_c = self.detector.rays[ok] * z[ok, None]
         return p_c.astype(np.float64) @ T_w_c[:3, :3].T + T_w_c[:3, 3]
 
     def _speak(self, frame: GuidanceFrame, u: Utterance) -> dict[str, Any]:
