@@ -24,7 +24,6 @@ from semnav.guidance.speech import (
     Voice,
     open_speech,
     pan,
-    write_wav,
 )
 from semnav.wearer import WearerFrame, clock_hour
 from tests.unit.test_bad_input import cli, sample_copy
