@@ -247,6 +247,8 @@ def run_sequence(
                 write_json(report, summary)
     finally:
         live.close()
+        if guidance is not None:
+            guidance.close()  # on an error too: the transcript closed, guidance.wav written
     return RunOutputs(
         folder,
         paths["trajectory.txt"],

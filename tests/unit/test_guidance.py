@@ -339,3 +339,39 @@ def test_run_writes_the_transcript_and_bad_options_are_named(tmp_path: Path):
     assert result.exit_code == 0 and (
         "table-height surface" in result.output or "no table in the map" in result.output
     )
+
+
+def test_a_cut_stops_what_plays_and_drops_what_waits_but_one_decision_keeps_its_order():
+    voice = Voice()
+    second = SAMPLE_RATE
+    voice.place(0.0, 2 * second, SAFETY, distance=2.0)
+    voice.place(0.1, 2 * second, SAFETY, distance=1.9, may_cut=False)  # same decision: waits
+    assert voice.clips[1].start_s == pytest.approx(2.0)
+    _, cut = voice.place(0.5, second, SAFETY, distance=1.0)  # a nearer hazard, later
+    assert cut and voice.clips[0].end_s == pytest.approx(0.5) and voice.clips[1].samples == 0
+
+
+def test_slow_walk_after_standing_is_walking_so_warnings_stay_on():
+    n = 150
+    x = np.concatenate([np.zeros(60), np.arange(n - 60) * 0.25 / 30])  # stand, then 0.25 m/s
+    states = motion_run(x, np.zeros(n))
+    assert states[59] == STILL and states[-1] == WALKING
+
+
+def test_a_failing_speech_engine_keeps_the_sentence_and_goes_on(tmp_path):
+    from semnav.guidance import GuidanceFrame, GuidanceSession
+
+    class Broken:
+        name, sample_rate = "broken", SAMPLE_RATE
+
+        def synthesize(self, text):
+            raise RuntimeError("engine crashed")
+
+    scene = next(s for s in guidance_scenes.scenes() if s.name == "box ahead")
+    session = GuidanceSession(guidance_scenes.camera(), load_phrases("en"), speech=Broken())
+    for i in range(int(scene.duration_s * 30)):
+        T = scene.pose(i / 30)
+        session.submit(GuidanceFrame(i, i / 30, 0.0, T, guidance_scenes.depth_frame(scene, T)))
+    summary = session.close()
+    assert summary["speech_errors"] == 2 and summary["sentences"] == 2
+    assert summary["frames_failed"] == 0

@@ -3,8 +3,8 @@
 Speed and turn rate are measured over a window (half a second by default) rather than from
 frame to frame, so tracking jitter of a few millimetres per frame does not read as walking.
 Standing still is the paper's trigger for announcing what is around: it needs calm (speed and
-turn rate below thresholds) held for a while. Between the standing and walking speeds the
-previous state is kept (hysteresis), so a slow shuffle does not flip the state every frame.
+turn rate below thresholds) held for a while, so a pause of a step does not read as standing.
+Anything not calm is walking (or turning on the spot): a slow walk still gets warnings.
 """
 
 from __future__ import annotations
@@ -80,10 +80,8 @@ class MotionTracker:
                 state = WALKING
             elif abs(turn) >= s.turn_deg_s:
                 state = TURNING
-            elif self._state in (UNKNOWN, TURNING):
-                state = WALKING  # moving slowly, not calm: warnings stay on
-            else:
-                state = self._state
+            else:  # moving slowly, not calm: warnings on (a slow walk after standing too)
+                state = WALKING
         return self._set(state, t, speed, forward_speed, turn)
 
     def _set(self, state: str, t: float, speed: float, forward: float, turn: float) -> Motion:

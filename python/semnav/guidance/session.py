@@ -182,6 +182,9 @@ class GuidanceSession:
         self.notes: list[str] = []  # fallbacks the user should know of (printed, reported)
         self.dropped = 0
         self.frames = 0
+        self.errors = 0  # frames whose guidance failed (each logged once; guidance goes on)
+        self.speech_errors = 0  # sentences that could not be synthesized (timed, not heard)
+        self._closed: dict[str, Any] | None = None
         self.failed: str | None = None
         self._queue: queue.Queue[GuidanceFrame | None] | None = None
         self._thread: threading.Thread | None = None
@@ -208,11 +211,12 @@ class GuidanceSession:
     def _loop(self) -> None:
         assert self._queue is not None
         while (frame := self._queue.get()) is not None:
-            if self.failed is None:
-                try:
-                    self.process(frame)
-                except Exception as error:  # noqa: BLE001 - tracking goes on; the report says
-                    self.failed = f"guidance stopped at frame {frame.index}: {error}"
+            try:
+                self.process(frame)
+            except Exception as error:  # noqa: BLE001 - one bad frame must not end guidance
+                self.errors += 1
+                if self.failed is None:
+                    self.failed = f"guidance failed at frame {frame.index} (and went on): {error}"
                     log.warning("%s", self.failed)
 
     def process(self, frame: GuidanceFrame) -> list[dict[str, Any]]:
@@ -246,7 +250,7 @@ class GuidanceSession:
         assert self._first_t is not None
         free = self.voice.busy_until() <= frame.t - self._first_t
         decided = self.guide.step(frame.t, motion, hazards, in_view if wearer else None, free)
-        return [self._speak(frame, u) for u in decided]
+        return [self._speak(frame, u, may_cut=k == 0) for k, u in enumerate(decided)]
 
     def _cloud(self, depth: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
         step = self.detector.settings.step
@@ -255,10 +259,16 @@ class GuidanceSession:
         p_c = self.detector.rays[ok] * z[ok, None]
         return p_c.astype(np.float64) @ T_w_c[:3, :3].T + T_w_c[:3, 3]
 
-    def _speak(self, frame: GuidanceFrame, u: Utterance) -> dict[str, Any]:
+    def _speak(self, frame: GuidanceFrame, u: Utterance, may_cut: bool = True) -> dict[str, Any]:
         decided = time.perf_counter()
+        audio = None
         if self.speech is not None:
-            audio = self.speech.synthesize(u.text)
+            try:
+                audio = self.speech.synthesize(u.text)
+            except Exception as error:  # noqa: BLE001 - the sentence stays in the transcript
+                self.speech_errors += 1
+                log.warning("speech failed for %r: %s", u.text, error)
+        if audio is not None:
             if u.priority == SAFETY and u.kind == "warning" and self._earcon is not None:
                 audio = np.concatenate([self._earcon, audio])
             stereo = pan(audio, u.bearing_deg)
@@ -270,7 +280,7 @@ class GuidanceSession:
         assert self._first_t is not None
         at = frame.t - self._first_t + (ready - frame.arrival)
         clip, interrupted = self.voice.place(
-            at, samples, u.priority, stereo, u.object_ids, u.distance_m
+            at, samples, u.priority, stereo, u.object_ids, u.distance_m, may_cut
         )
         if clip is not None and self._player is not None and stereo is not None:
             self._player.play(stereo, u.priority)
@@ -297,6 +307,10 @@ class GuidanceSession:
         return record
 
     def close(self) -> dict[str, Any]:
+        """Writes guidance.wav and returns the report's section; a second call returns the
+        first one's result (the pipeline also closes on the way out of an error)."""
+        if self._closed is not None:
+            return self._closed
         if self._thread is not None and self._queue is not None:
             self._queue.put(None)
             self._thread.join()
@@ -310,7 +324,8 @@ class GuidanceSession:
             duration = self._last_t - (self._first_t or 0.0)
             wav_s = write_wav(self.folder / "guidance.wav", self.voice.clips, duration)
             outputs.append("guidance.wav")
-        return self.summary(outputs, wav_s)
+        self._closed = self.summary(outputs, wav_s)
+        return self._closed
 
     def summary(self, outputs: list[str] | None = None, wav_s: float | None = None) -> dict:
         said = [r for r in self.records if not r["dropped"]]
@@ -336,6 +351,8 @@ class GuidanceSession:
             "safety_start_after_ms": _stats(started),  # waiting for the voice included
             "floor_found": self.floor.floor is not None,
             "failed": self.failed,
+            "frames_failed": self.errors,
+            "speech_errors": self.speech_errors,
             "notes": self.notes,
             "wav_s": wav_s,
             "outputs": outputs or [],

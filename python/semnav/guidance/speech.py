@@ -68,13 +68,16 @@ class EspeakSpeech:
 
     def _run(self, text: str) -> np.ndarray | None:
         # The text goes through stdin: a phrase starting with "-" is never an option.
-        done = subprocess.run(
-            [self.executable, "-v", self.voice, "-s", str(self.words_per_minute), "--stdout"],
-            input=text.encode("utf-8"),
-            capture_output=True,
-            timeout=10,
-            check=False,
-        )
+        try:
+            done = subprocess.run(
+                [self.executable, "-v", self.voice, "-s", str(self.words_per_minute), "--stdout"],
+                input=text.encode("utf-8"),
+                capture_output=True,
+                timeout=10,
+                check=False,
+            )
+        except (subprocess.TimeoutExpired, OSError):
+            return None
         if done.returncode != 0 or b"data" not in done.stdout[:200]:
             return None
         return trim_silence(_pcm_from_streamed_wav(done.stdout))
@@ -102,6 +105,8 @@ def _pcm_from_streamed_wav(data: bytes) -> np.ndarray:
 
 
 def _resample(audio: np.ndarray, rate: int, target: int) -> np.ndarray:
+    if not len(audio):
+        return audio
     n = int(round(len(audio) * target / rate))
     return np.interp(np.linspace(0, len(audio) - 1, n), np.arange(len(audio)), audio).astype(
         np.float32
@@ -206,8 +211,11 @@ class Voice:
         audio: np.ndarray | None = None,
         about: list[str] | tuple[str, ...] = (),
         distance: float | None = None,
+        may_cut: bool = True,
     ) -> tuple[Clip | None, bool]:
-        """(the clip placed, whether it cut the previous one short); None: dropped."""
+        """(the clip placed, whether it cut the previous one short); None: dropped.
+        `may_cut` False: it waits its turn whatever it is (the sentences of one decision are
+        already in order: an overhang before a nearer obstacle)."""
         interrupted = False
         start = at_s
         if self.clips and self.clips[-1].end_s > at_s:
@@ -218,10 +226,15 @@ class Voice:
                 and last.distance is not None
                 and distance < last.distance
             )
-            if priority < last.priority or nearer or (about and tuple(about) == last.about):
-                last.samples = max(0, int((at_s - last.start_s) * SAMPLE_RATE))
-                if last.audio is not None:
-                    last.audio = last.audio[: last.samples]
+            if may_cut and (
+                priority < last.priority or nearer or (about and tuple(about) == last.about)
+            ):
+                # Cut what is playing, and drop what waits behind it.
+                for clip in self.clips:
+                    if clip.end_s > at_s:
+                        clip.samples = max(0, int((at_s - clip.start_s) * SAMPLE_RATE))
+                        if clip.audio is not None:
+                            clip.audio = clip.audio[: clip.samples]
                 interrupted = True
             else:
                 start = last.end_s
