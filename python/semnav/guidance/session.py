@@ -283,7 +283,7 @@ class GuidanceSession:
             at, samples, u.priority, stereo, u.object_ids, u.distance_m, may_cut
         )
         if clip is not None and self._player is not None and stereo is not None:
-            self._player.play(stereo, u.priority)
+            self._player.play(stereo, u.priority, cut=interrupted)
         record = {
             "frame": frame.index,
             **u.record(),

@@ -299,14 +299,20 @@ class LivePlayer:
         self._thread = threading.Thread(target=self._loop, name="semnav-audio", daemon=True)
         self._thread.start()
 
-    def play(self, audio: np.ndarray, priority: int) -> None:
+    def play(self, audio: np.ndarray, priority: int, cut: bool = False) -> None:
+        """Queues `audio`; `cut` (the timeline's decision, `Voice.place`) stops what plays and
+        drops what waits, as a more urgent priority does."""
         pcm = (np.clip(audio, -1.0, 1.0) * 32767).astype("<i2").tobytes()
         with self._wake:
             self._order += 1
+            urgent = self._playing is not None and priority < self._playing[0]
+            if cut or urgent:
+                if cut:
+                    self._queue.clear()
+                if self._playing is not None:
+                    self._playing[1].kill()
             self._queue.append((priority, self._order, pcm))
             self._queue.sort()
-            if self._playing is not None and priority < self._playing[0]:
-                self._playing[1].kill()
             self._wake.notify()
 
     def _loop(self) -> None:
@@ -317,11 +323,26 @@ class LivePlayer:
                 if not self._queue:
                     return
                 priority, _, pcm = self._queue.pop(0)
-                process = subprocess.Popen(
-                    ["aplay", "-q", "-t", "raw", "-f", "S16_LE", "-c", "2", "-r", str(SAMPLE_RATE)],
-                    stdin=subprocess.PIPE,
-                    stderr=subprocess.DEVNULL,
-                )
+                try:
+                    process = subprocess.Popen(
+                        [
+                            "aplay",
+                            "-q",
+                            "-t",
+                            "raw",
+                            "-f",
+                            "S16_LE",
+                            "-c",
+                            "2",
+                            "-r",
+                            str(SAMPLE_RATE),
+                        ],
+                        stdin=subprocess.PIPE,
+                        stderr=subprocess.DEVNULL,
+                    )
+                except OSError as error:  # said, and the next sentence tries again
+                    log.warning("sound card: aplay failed to start (%s)", error)
+                    continue
                 self._playing = (priority, process)
             try:
                 assert process.stdin is not None
