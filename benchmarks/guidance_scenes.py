@@ -177,7 +177,7 @@ def score(scene: Scene, records: list[dict]) -> dict:
     out = {"scene": scene.name, "sentences": [r["text"] for r in said], "checks": []}
     if scene.speed > 0:
         for e in scene.expected:
-            name = {"obstacle": "obstacle", "overhang": "head-height obstacle"}.get(e.kind, e.kind)
+            name = _spoken(e.kind)
             hits = [r for r in said if r["kind"] == "warning" and r["text"].startswith(name)]
             first = hits[0] if hits else None
             truth = e.near_x - first["camera_x"] if first else None
@@ -196,7 +196,8 @@ def score(scene: Scene, records: list[dict]) -> dict:
         wrong = [
             r
             for r in said
-            if r["kind"] == "warning" and not any(r["text"].startswith(n) for n in _names(scene))
+            if r["kind"] == "warning"
+            and not any(r["text"].startswith(_spoken(e.kind)) for e in scene.expected)
         ]
         out["false_warnings"] = len(wrong)
         non_safety = sorted(r["t"] for r in said if r["priority"] != "safety")
@@ -208,7 +209,7 @@ def score(scene: Scene, records: list[dict]) -> dict:
     else:
         objects = [r for r in said if r["kind"] == "object"]
         order = [r["text"].split(",")[0] for r in objects]
-        expected = [e.kind if e.kind != "obstacle" else "obstacle" for e in scene.expected]
+        expected = [_spoken(e.kind) for e in scene.expected]
         out["order"] = order
         out["nearest_first"] = order[: len(expected)] == expected and all(
             a["distance_m"] <= b["distance_m"] for a, b in zip(objects, objects[1:])
@@ -227,8 +228,11 @@ def score(scene: Scene, records: list[dict]) -> dict:
     return out
 
 
-def _names(scene: Scene) -> list[str]:
-    return [{"overhang": "head-height obstacle"}.get(e.kind, e.kind) for e in scene.expected]
+def _spoken(kind: str) -> str:
+    """What the English phrase table calls a kind ("overhang" -> "head-height obstacle")."""
+    from semnav.guidance import load_phrases
+
+    return load_phrases("en").name(kind)
 
 
 def main() -> None:

@@ -41,6 +41,16 @@ class WearerFrame:
         ahead, right, _ = self.locate(point_w)[0]
         return float(np.degrees(np.arctan2(right, ahead))), float(np.hypot(ahead, right))
 
+    def locate_object(self, o: dict) -> tuple[float, float]:
+        """(bearing to its middle, distance to the nearest point of its footprint) of a map
+        object (centroid, axis, extent): where it is, and how far until one touches it."""
+        c, axis = np.asarray(o["centroid"], float), np.asarray(o["axis"], float)
+        side = np.cross(self.up, axis)
+        q = self.origin - c
+        a = np.clip(q @ axis, -o["extent"][0] / 2, o["extent"][0] / 2)
+        b = np.clip(q @ side, -o["extent"][1] / 2, o["extent"][1] / 2)
+        return self.bearing_distance(c)[0], self.bearing_distance(c + a * axis + b * side)[1]
+
     def yaw(self) -> float:
         """The heading's angle (radians) in a floor basis fixed by `up` alone, so that yaw
         differences between frames are turns of the body."""

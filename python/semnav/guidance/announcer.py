@@ -84,9 +84,6 @@ class Guide:
         self._still_done = False
         self._pending: list[Utterance] = []  # objects still to say while standing
 
-    def where(self, bearing_deg: float) -> str:
-        return self.phrases.direction(bearing_deg)
-
     def step(
         self,
         t: float,
@@ -151,7 +148,7 @@ class Guide:
             text = self.phrases.say(
                 "warning",
                 name=self.phrases.name(h.kind),
-                direction=self.where(h.bearing_deg),
+                direction=self.phrases.direction(h.bearing_deg),
                 distance=self.phrases.distance(h.distance, s.units),
             )
             out.append(
@@ -203,7 +200,10 @@ class Guide:
                 )
             else:
                 text = self.phrases.say(
-                    "object", name=name, direction=self.where(o["bearing_deg"]), distance=distance
+                    "object",
+                    name=name,
+                    direction=self.phrases.direction(o["bearing_deg"]),
+                    distance=distance,
                 )
             out.append(
                 Utterance(

@@ -55,13 +55,10 @@ def ask(
     pose = _last_pose(folder / "trajectory.txt") if folder.is_dir() else None
     if pose is None:
         return Answer(phrases.say("no_pose", name=phrases.name(kind)), kind, found)
-    from semnav.guidance.session import nearest_point
-
     wearer = WearerFrame.from_pose(pose, up)
     located = []
-    for o in found:  # where: its middle; how far: its nearest edge (as guidance says it)
-        bearing = wearer.bearing_distance(np.asarray(o["centroid"], float))[0]
-        distance = wearer.bearing_distance(nearest_point(o, wearer))[1]
+    for o in found:
+        bearing, distance = wearer.locate_object(o)
         located.append({**o, "bearing_deg": bearing, "distance": distance})
     located.sort(key=lambda o: o["distance"])
     first = located[0]

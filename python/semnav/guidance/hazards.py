@@ -69,15 +69,19 @@ class CorridorDetector:
             [(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, np.ones(u.shape)], -1
         ).astype(np.float32)
 
-    def detect(
-        self, depth: np.ndarray, T_w_c: np.ndarray, floor: tuple[np.ndarray, float]
-    ) -> list[Hazard]:
-        s = self.settings
-        normal, d = np.asarray(floor[0], dtype=float), float(floor[1])
-        z = depth[:: s.step, :: s.step]
+    def cloud(self, depth: np.ndarray, T_w_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(world points, their depth) of every `step`th pixel with a measurement."""
+        z = depth[:: self.settings.step, :: self.settings.step]
         ok = np.isfinite(z) & (z > 0)
         p_c = self.rays[ok] * z[ok, None]
-        p_w = p_c.astype(np.float64) @ T_w_c[:3, :3].T + T_w_c[:3, 3]
+        return p_c.astype(np.float64) @ T_w_c[:3, :3].T + T_w_c[:3, 3], z[ok]
+
+    def detect(
+        self, p_w: np.ndarray, T_w_c: np.ndarray, floor: tuple[np.ndarray, float]
+    ) -> list[Hazard]:
+        """Hazards among one frame's world points (`cloud`), seen from T_w_c."""
+        s = self.settings
+        normal, d = np.asarray(floor[0], dtype=float), float(floor[1])
         wearer = WearerFrame.from_pose(T_w_c, normal)
         local = wearer.locate(p_w)
         ahead, right = local[:, 0], local[:, 1]

@@ -34,6 +34,7 @@ from semnav.wearer import WearerFrame
 
 log = logging.getLogger("semnav")
 
+CLOUD_MAX_DEPTH_M = 6.0  # depth beyond this is too noisy to fit a floor or find objects
 WORDS_PER_SECOND = 175 / 60  # to time sentences on the timeline when nothing is synthesized
 
 
@@ -123,21 +124,8 @@ class ObjectsInView:
         wearer = WearerFrame.from_pose(T_w_c, floor[0])
         for o in seen:
             o["id"] = f"object-{o['track_id']}"
-            # Where it is: its middle; how far: its nearest edge (how far until one touches it).
-            o["bearing_deg"] = wearer.bearing_distance(np.asarray(o["centroid"]))[0]
-            o["distance"] = wearer.bearing_distance(nearest_point(o, wearer))[1]
+            o["bearing_deg"], o["distance"] = wearer.locate_object(o)
         return sorted(seen, key=lambda o: o["distance"])
-
-
-def nearest_point(o: dict[str, Any], wearer: WearerFrame) -> np.ndarray:
-    """The point of an object's footprint (an oriented rectangle on the floor) nearest the
-    wearer: how far until one touches it."""
-    c, axis = np.asarray(o["centroid"], float), np.asarray(o["axis"], float)
-    side = np.cross(wearer.up, axis)
-    q = wearer.origin - c
-    a = np.clip(q @ axis, -o["extent"][0] / 2, o["extent"][0] / 2)
-    b = np.clip(q @ side, -o["extent"][1] / 2, o["extent"][1] / 2)
-    return c + a * axis + b * side
 
 
 class GuidanceSession:
@@ -157,7 +145,6 @@ class GuidanceSession:
         threaded: bool = True,
         motion: MotionSettings | None = None,
         corridor: CorridorSettings | None = None,
-        echo: Any = None,
     ) -> None:
         self.camera = camera
         self.phrases = phrases
@@ -172,7 +159,6 @@ class GuidanceSession:
         self.objects = ObjectsInView(camera)
         self.voice = Voice()
         self.records: list[dict[str, Any]] = []
-        self.echo = echo  # called with each record (the CLI prints the transcript)
         self._earcon = earcon() if use_earcon and speech is not None else None
         self._player: LivePlayer | None = LivePlayer() if play_live and speech else None
         self._first_t: float | None = None
@@ -226,19 +212,21 @@ class GuidanceSession:
             self._first_t = frame.t
         self._last_t = frame.t
         wearer, hazards = None, []
-        tracked = frame.T_w_c is not None and frame.depth is not None
-        # The frame's whole cloud only when the floor refit or the objects' memory want it.
-        if tracked and (self.floor.due(frame.t) or self.objects.due(frame.t)):
-            points_w = self._cloud(frame.depth, frame.T_w_c)
-            if len(points_w) > 100:
-                self.floor.update(frame.t, points_w, frame.T_w_c)
-            if self.floor.floor is not None:
-                self.objects.add(frame.t, points_w)
+        points_w = None
+        if frame.T_w_c is not None and frame.depth is not None:
+            points_w, depth = self.detector.cloud(frame.depth, frame.T_w_c)
+            # The floor refit and the objects' memory take the reliable range only.
+            if self.floor.due(frame.t) or self.objects.due(frame.t):
+                near = points_w[depth < CLOUD_MAX_DEPTH_M]
+                if len(near) > 100:
+                    self.floor.update(frame.t, near, frame.T_w_c)
+                if self.floor.floor is not None:
+                    self.objects.add(frame.t, near)
         floor = self.floor.floor
         if frame.T_w_c is not None and floor is not None:
             wearer = WearerFrame.from_pose(frame.T_w_c, floor[0])
-            if frame.depth is not None:
-                seen = self.detector.detect(frame.depth, frame.T_w_c, floor)
+            if points_w is not None:
+                seen = self.detector.detect(points_w, frame.T_w_c, floor)
                 hazards = self.hazards.update(frame.t, seen, wearer)
         motion = self.motion.update(frame.t, wearer)
         T_w_c = frame.T_w_c
@@ -251,13 +239,6 @@ class GuidanceSession:
         free = self.voice.busy_until() <= frame.t - self._first_t
         decided = self.guide.step(frame.t, motion, hazards, in_view if wearer else None, free)
         return [self._speak(frame, u, may_cut=k == 0) for k, u in enumerate(decided)]
-
-    def _cloud(self, depth: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
-        step = self.detector.settings.step
-        z = depth[::step, ::step]
-        ok = np.isfinite(z) & (z > 0) & (z < 6.0)
-        p_c = self.detector.rays[ok] * z[ok, None]
-        return p_c.astype(np.float64) @ T_w_c[:3, :3].T + T_w_c[:3, 3]
 
     def _speak(self, frame: GuidanceFrame, u: Utterance, may_cut: bool = True) -> dict[str, Any]:
         decided = time.perf_counter()
@@ -302,8 +283,6 @@ class GuidanceSession:
         if self._transcript is not None:
             self._transcript.write(json.dumps(record, ensure_ascii=False) + "\n")
             self._transcript.flush()
-        if self.echo is not None:
-            self.echo(record)
         return record
 
     def close(self) -> dict[str, Any]:
@@ -371,7 +350,6 @@ def open_guidance(
     folder: Path | None,
     live: bool = False,
     threaded: bool = True,
-    echo: Any = None,
 ) -> GuidanceSession:
     """The session for config.guidance. What cannot be had falls back with a warning that
     says why, never silently: an unknown language -> English; a missing speech engine or voice
@@ -419,7 +397,6 @@ def open_guidance(
         threaded=threaded,
         motion=MotionSettings(still_hold_s=settings.still_hold_s),
         corridor=corridor,
-        echo=echo,
     )
     session.notes = notes
     return session

@@ -7,6 +7,7 @@ what to install, and the caller falls back (to WAV-less text) and says why.
 
 from __future__ import annotations
 
+import io
 import logging
 import shutil
 import subprocess
@@ -153,15 +154,19 @@ def open_speech(speak: str, language: str, voice: str) -> tuple[Speech | None, s
         raise SpeechUnavailable(f"--speak {speak}: expected one of {', '.join(SPEAK_CHOICES)}")
     if speak == "none":
         return None, "speech off (--speak none): guidance.jsonl only"
+    kinds = {"espeak": ("espeak",), "piper": ("piper",), "wav": ("espeak", "piper")}[speak]
     tried = []
-    for kind in ("piper",) if speak == "piper" else ("espeak", "piper"):
-        if speak == "espeak" and kind == "piper":
-            break
+    for kind in kinds:
         try:
             return (EspeakSpeech(voice) if kind == "espeak" else PiperSpeech(language)), None
         except SpeechUnavailable as error:
             tried.append(str(error))
     return None, "; ".join(tried) + ": guidance is written as text only (guidance.jsonl)"
+
+
+def pcm16(audio: np.ndarray) -> np.ndarray:
+    """Float samples in [-1, 1] as little-endian 16-bit PCM (clipped)."""
+    return (np.clip(audio, -1.0, 1.0) * 32767).astype("<i2")
 
 
 def pan(audio: np.ndarray, bearing_deg: float | None) -> np.ndarray:
@@ -259,9 +264,7 @@ def write_wav(path: Path, clips: list[Clip], duration_s: float) -> float:
         i = int(round(c.start_s * SAMPLE_RATE))
         n = min(len(c.audio), total - i)
         samples[i : i + n] += c.audio[:n]
-    pcm = (np.clip(samples, -1.0, 1.0) * 32767).astype("<i2")
-    import io
-
+    pcm = pcm16(samples)
     buffer = io.BytesIO()
     with wave.open(buffer, "wb") as out:
         out.setnchannels(2)
@@ -302,7 +305,7 @@ class LivePlayer:
     def play(self, audio: np.ndarray, priority: int, cut: bool = False) -> None:
         """Queues `audio`; `cut` (the timeline's decision, `Voice.place`) stops what plays and
         drops what waits, as a more urgent priority does."""
-        pcm = (np.clip(audio, -1.0, 1.0) * 32767).astype("<i2").tobytes()
+        pcm = pcm16(audio).tobytes()
         with self._wake:
             self._order += 1
             urgent = self._playing is not None and priority < self._playing[0]
