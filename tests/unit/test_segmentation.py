@@ -83,7 +83,8 @@ def test_export_form_is_the_same_function():
         torch.testing.assert_close(exported(x), logits, rtol=1e-4, atol=1e-4)
         labels, confidence = LabelsAndConfidence(model)(x)
     probabilities = torch.softmax(logits, dim=1)
-    torch.testing.assert_close(confidence, probabilities.max(dim=1).values, rtol=1e-5, atol=1e-6)
+    # float32 rounding of two softmax forms: random inputs (unseeded) gave up to 4e-5 relative.
+    torch.testing.assert_close(confidence, probabilities.max(dim=1).values, rtol=1e-4, atol=1e-5)
     assert torch.equal(labels.long(), logits.argmax(dim=1))
 
 

@@ -5,7 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "semnav/io/atomic_file.hpp"
+#include "semnav/core/atomic_file.hpp"
 
 namespace semnav {
 
