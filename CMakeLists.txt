@@ -47,4 +47,5 @@ endif()
 
 if(SEMNAV_BUILD_PYTHON)
   install(DIRECTORY configs/ DESTINATION semnav/configs)
+  install(FILES models/enets_camvid.onnx models/orb_vocabulary.bin DESTINATION semnav/models)
 endif()

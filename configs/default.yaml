@@ -23,6 +23,9 @@ tracking:
   relocalization_keyframes: 8
   descriptor_ratio: 0.9
   descriptor_max_distance: 80
+  relocalization_candidates: 10
+  new_map_after_s: 0.5
+  new_map_after_frames: 5
   seed: 42
 mapping:
   local_ba: true
@@ -32,6 +35,11 @@ mapping:
   min_observations: 3
   redundant_ratio: 0.9
   close_depth: 3.2
+places:
+  vocabulary: shipped
+  merge: true
+  merge_candidates: 3
+  merge_min_inliers: 80
 semantics:
   segment: true
   navigation: true

@@ -21,6 +21,8 @@
 #include "semnav/semantics/navigation_map.hpp"
 #include "semnav/system/system.hpp"
 
+#include <opencv2/imgcodecs.hpp>
+
 namespace nb = nanobind;
 using namespace nb::literals;
 using namespace semnav;
@@ -85,8 +87,28 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["keyframes_labelled"] = s.keyframes_labelled;
     d["label_votes"] = s.label_votes;
     d["labelled_points"] = s.labelled_points;
+    d["maps_created"] = s.maps_created;
+    d["maps_merged"] = s.maps_merged;
+    d["relocalisations"] = s.relocalisations;
+    d["times_lost"] = s.times_lost;
+    d["vocabulary"] = s.vocabulary;
+    d["vocabulary_load_ms"] = s.vocabulary_load_ms;
     d["timings_ms"] = s.timings_ms;
     return d;
+}
+
+std::vector<cv::Mat> orb_descriptors(const std::vector<std::string>& paths, const OrbConfig& config) {
+    const OrbExtractor extractor(config);
+    std::vector<cv::Mat> out;
+    for (const std::string& path : paths) {
+        const cv::Mat gray = cv::imread(path, cv::IMREAD_GRAYSCALE);
+        if (gray.empty()) throw InputError(path + ": not a readable image");
+        std::vector<cv::KeyPoint> keypoints;
+        cv::Mat descriptors;
+        extractor.extract(gray, keypoints, descriptors);
+        out.push_back(descriptors);
+    }
+    return out;
 }
 
 // C++ log lines wait here until Python drains them (after each tracked frame): calling into
@@ -227,6 +249,9 @@ NB_MODULE(_core, m) {
         .def_rw("relocalization_keyframes", &TrackingConfig::relocalization_keyframes)
         .def_rw("descriptor_ratio", &TrackingConfig::descriptor_ratio)
         .def_rw("descriptor_max_distance", &TrackingConfig::descriptor_max_distance)
+        .def_rw("relocalization_candidates", &TrackingConfig::relocalization_candidates)
+        .def_rw("new_map_after_s", &TrackingConfig::new_map_after_s)
+        .def_rw("new_map_after_frames", &TrackingConfig::new_map_after_frames)
         .def_rw("seed", &TrackingConfig::seed);
 
     nb::class_<MappingConfig>(m, "MappingConfig")
@@ -246,6 +271,49 @@ NB_MODULE(_core, m) {
         .def_rw("min_confidence", &LabelFusionConfig::min_confidence)
         .def_rw("confidence_weighted", &LabelFusionConfig::confidence_weighted);
 
+    nb::class_<PlaceConfig>(m, "PlaceConfig")
+        .def(nb::init<>())
+        .def_rw("merge", &PlaceConfig::merge)
+        .def_rw("merge_candidates", &PlaceConfig::merge_candidates)
+        .def_rw("merge_min_inliers", &PlaceConfig::merge_min_inliers);
+
+    nb::class_<Vocabulary>(m, "Vocabulary")
+        .def_static("load", [](const std::string& path) {
+            nb::gil_scoped_release release;
+            return Vocabulary::load(path);
+        }, "path"_a, "Reads a vocabulary file; raises ValueError naming the problem.")
+        .def_static("train", [](const std::vector<std::string>& images, const OrbConfig& orb, int branching, int depth,
+                                int iterations, uint32_t seed) {
+            nb::gil_scoped_release release;
+            Vocabulary::TrainOptions options;
+            options.branching = branching;
+            options.depth = depth;
+            options.iterations = iterations;
+            options.seed = seed;
+            return Vocabulary::train(orb_descriptors(images, orb), options);
+        }, "images"_a, "orb"_a, "branching"_a = 10, "depth"_a = 5, "iterations"_a = 10, "seed"_a = 1,
+           "Trains on the ORB descriptors of image files (k-majority tree, idf weights).")
+        .def("save", [](const Vocabulary& v, const std::string& path) {
+            nb::gil_scoped_release release;
+            v.save(path);
+        }, "path"_a)
+        .def_prop_ro("num_words", &Vocabulary::num_words)
+        .def_prop_ro("branching", &Vocabulary::branching)
+        .def_prop_ro("depth", &Vocabulary::depth)
+        .def_prop_ro("fingerprint", &Vocabulary::fingerprint)
+        .def("image_bow", [](const Vocabulary& v, const std::string& path, const OrbConfig& orb) {
+            BowVector bow;
+            {
+                nb::gil_scoped_release release;
+                v.transform(orb_descriptors({path}, orb).front(), bow);
+            }
+            std::map<uint32_t, float> out(bow.begin(), bow.end());
+            return out;
+        }, "path"_a, "orb"_a, "The BoW vector (word -> weight, L1 = 1) of an image file.");
+    m.def("bow_score", [](const std::map<uint32_t, float>& a, const std::map<uint32_t, float>& b) {
+        return bow_score(BowVector(a.begin(), a.end()), BowVector(b.begin(), b.end()));
+    }, "a"_a, "b"_a, "L1 similarity of two BoW vectors, in [0, 1].");
+
     nb::class_<SystemConfig>(m, "SystemConfig")
         .def(nb::init<>())
         .def_rw("camera", &SystemConfig::camera)
@@ -254,6 +322,8 @@ NB_MODULE(_core, m) {
         .def_rw("tracking", &SystemConfig::tracking)
         .def_rw("mapping", &SystemConfig::mapping)
         .def_rw("semantics", &SystemConfig::semantics)
+        .def_rw("places", &SystemConfig::places)
+        .def_rw("vocabulary", &SystemConfig::vocabulary)
         .def_rw("local_mapping", &SystemConfig::local_mapping)
         .def_rw("deterministic", &SystemConfig::deterministic)
         .def("validate", &SystemConfig::validate);
@@ -264,7 +334,10 @@ NB_MODULE(_core, m) {
         .def_ro("new_keyframe", &TrackResult::new_keyframe)
         .def_ro("inliers", &TrackResult::inliers)
         .def_ro("keyframe_id", &TrackResult::keyframe_id)
-        .def_ro("reason", &TrackResult::reason);
+        .def_ro("reason", &TrackResult::reason)
+        .def_ro("map_id", &TrackResult::map_id)
+        .def_ro("new_map", &TrackResult::new_map)
+        .def_ro("relocalized", &TrackResult::relocalized);
 
     nb::class_<System>(m, "System")
         .def(nb::init<const SystemConfig&>(), "config"_a)
@@ -307,15 +380,46 @@ NB_MODULE(_core, m) {
         }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, observations.")
         .def("skip_frame", &System::skip_frame, "timestamp"_a,
              "Counts a frame the source could not deliver.")
-        .def("trajectory", [](const System& s) { return poses_to_numpy(s.trajectory()); },
-             "(timestamps (N,), T_w_c (N, 4, 4)) of every tracked frame.")
-        .def("keyframe_trajectory", [](const System& s) { return poses_to_numpy(s.keyframe_trajectory()); })
+        .def("trajectory", [](const System& s, std::optional<uint32_t> map_id) { return poses_to_numpy(s.trajectory(map_id)); },
+             "map_id"_a = nb::none(),
+             "(timestamps (N,), T_w_c (N, 4, 4)) of the tracked frames posed in a map (default: the main map).")
+        .def("keyframe_trajectory", [](const System& s, std::optional<uint32_t> map_id) {
+            return poses_to_numpy(s.keyframe_trajectory(map_id));
+        }, "map_id"_a = nb::none())
+        .def("main_map", &System::main_map, "The map with most tracked frames.")
+        .def("maps", [](const System& s) {
+            nb::list out;
+            for (const MapSummary& m : s.maps()) {
+                nb::dict d;
+                d["id"] = m.id;
+                d["keyframes"] = m.keyframes;
+                d["frames"] = m.frames;
+                out.append(d);
+            }
+            return out;
+        }, "Maps of the atlas (main map first): dicts of id, keyframes, frames.")
+        .def("events", [](const System& s) {
+            nb::list out;
+            for (const SystemEvent& e : s.events()) {
+                nb::dict d;
+                d["kind"] = to_string(e.kind);
+                d["timestamp"] = e.timestamp;
+                d["frame"] = e.frame_id;
+                d["map"] = e.map_id;
+                if (e.kind == SystemEvent::Kind::MapsMerged) d["merged_map"] = e.other_map;
+                if (!e.detail.empty()) d["detail"] = e.detail;
+                out.append(d);
+            }
+            return out;
+        }, "Tracking and atlas events in order: dicts of kind, timestamp, frame, map, ...")
         .def("frame_states", [](const System& s) {
             std::vector<std::string> out;
             for (const FrameRecord& r : s.frames()) out.emplace_back(to_string(r.state));
             return out;
         })
-        .def("save_trajectory", [](const System& s, const std::string& path) { write_tum_trajectory(path, s.trajectory()); }, "path"_a)
+        .def("save_trajectory", [](const System& s, const std::string& path, std::optional<uint32_t> map_id) {
+            write_tum_trajectory(path, s.trajectory(map_id));
+        }, "path"_a, "map_id"_a = nb::none())
         .def("save_keyframe_trajectory", [](const System& s, const std::string& path) {
             write_tum_trajectory(path, s.keyframe_trajectory());
         }, "path"_a)

@@ -13,7 +13,7 @@ from typing import Annotated, Any, TypeVar
 import typer
 
 from semnav._version import __version__
-from semnav.errors import ConfigError, describe, expected
+from semnav.errors import ConfigError, SourceError, describe, expected
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="semnav: semantic RGB-D SLAM")
 
@@ -229,6 +229,19 @@ def run(
     if "track_total" in s["timings"]:
         t = s["timings"]["track_total"]
         typer.echo(f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame")
+    atlas = s["atlas"]
+    if atlas["maps_created"] > 1 or atlas["relocalisations"] or atlas["times_lost"]:
+        others = [m for m in atlas["maps"][1:] if m["frames"]]
+        typer.echo(
+            f"atlas: lost {atlas['times_lost']} times, relocalised {atlas['relocalisations']} times, "
+            f"{atlas['maps_created']} maps started, {atlas['maps_merged']} merged"
+            + (
+                "; unmerged: "
+                + ", ".join(f"{m['trajectory']} ({m['frames']} frames)" for m in others)
+                if others
+                else ""
+            )
+        )
     sem = s["semantics"]
     if sem["enabled"]:
         lag = sem["lag"]
@@ -580,3 +593,58 @@ def eval_seg(
 
 if __name__ == "__main__":
     app()
+
+
+vocab_app = typer.Typer(
+    no_args_is_help=True, help="Bag-of-words vocabularies for place recognition."
+)
+app.add_typer(vocab_app, name="vocab")
+
+
+@vocab_app.command("train")
+@user_facing
+def vocab_train(
+    folders: Annotated[
+        list[Path], typer.Argument(help="Image folders (a recording's rgb/ is used when present).")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Vocabulary file to write.")],
+    branching: Annotated[int, typer.Option(min=2, max=64, help="Children per node.")] = 10,
+    depth: Annotated[int, typer.Option(min=1, max=8, help="Levels of the tree.")] = 5,
+    max_images: Annotated[
+        int, typer.Option(min=0, help="Use at most this many images, evenly spread (0: all).")
+    ] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Clustering seed.")] = 1,
+) -> None:
+    """Train a vocabulary on the ORB features of images (k-majority tree, idf weights)."""
+    from semnav.vocabulary import train_vocabulary
+
+    if out.is_dir():
+        raise ConfigError(f"{out}: is a folder; name the vocabulary file to write")
+    done = train_vocabulary(folders, out, branching, depth, max_images, seed)
+    typer.echo(
+        f"wrote {out}: {done['words']} words from {done['images']} images "
+        f"({done['bytes'] / 1e6:.1f} MB, trained in {done['train_s']} s, loads in "
+        f"{done['load_ms']} ms, fingerprint {done['fingerprint']})"
+    )
+
+
+@vocab_app.command("info")
+@user_facing
+def vocab_info(
+    path: Annotated[Path, typer.Argument(help="Vocabulary file.")],
+) -> None:
+    """Check a vocabulary file and print its size and fingerprint."""
+    import time
+
+    from semnav import _core
+
+    start = time.perf_counter()
+    try:
+        vocabulary = _core.Vocabulary.load(str(path))
+    except ValueError as error:
+        raise SourceError(str(error)) from None
+    ms = 1000 * (time.perf_counter() - start)
+    typer.echo(
+        f"{path}: {vocabulary.num_words} words, branching {vocabulary.branching}, depth "
+        f"{vocabulary.depth}, fingerprint {vocabulary.fingerprint:016x}, loaded in {ms:.0f} ms"
+    )

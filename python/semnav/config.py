@@ -160,6 +160,10 @@ class TrackingSettings(_Strict):
     relocalization_keyframes: int = Field(default=8, ge=1)
     descriptor_ratio: float = Field(default=0.9, gt=0, le=1)
     descriptor_max_distance: int = Field(default=80, ge=1, le=256)
+    relocalization_candidates: int = Field(default=10, ge=0)  # recognised places tried when lost
+    # Lost this long and this many frames (both): a new map starts from the current frame.
+    new_map_after_s: float = Field(default=0.5, ge=0)
+    new_map_after_frames: int = Field(default=5, ge=1)
     seed: int = Field(default=42, ge=0)
 
 
@@ -171,6 +175,17 @@ class MappingSettings(_Strict):
     min_observations: int = Field(default=3, ge=1)
     redundant_ratio: float = Field(default=0.9, gt=0, le=1)
     close_depth: float = Field(default=3.2, gt=0)
+
+
+class PlaceSettings(_Strict):
+    """Place recognition: relocalisation over the whole atlas and merging maps."""
+
+    # "shipped" (models/orb_vocabulary.bin), "none" (recent keyframes only, no merging) or a
+    # file written by `semnav vocab train`.
+    vocabulary: str = Field(default="shipped", min_length=1)
+    merge: bool = True  # merge maps when a keyframe recognises another map's place
+    merge_candidates: int = Field(default=3, ge=1)
+    merge_min_inliers: int = Field(default=80, ge=20)
 
 
 class SemanticsSettings(_Strict):
@@ -218,6 +233,7 @@ class SystemConfig(_Strict):
     depth: DepthSettings = Field(default_factory=DepthSettings)
     tracking: TrackingSettings = Field(default_factory=TrackingSettings)
     mapping: MappingSettings = Field(default_factory=MappingSettings)
+    places: PlaceSettings = Field(default_factory=PlaceSettings)
     semantics: SemanticsSettings = Field(default_factory=SemanticsSettings)
     guidance: GuidanceSettings = Field(default_factory=GuidanceSettings)
     local_mapping: bool = True
@@ -251,6 +267,13 @@ class SystemConfig(_Strict):
         for key in ("min_votes", "min_ratio", "min_confidence", "confidence_weighted"):
             setattr(fusion, key, getattr(self.semantics, key))
         core.semantics = fusion
+        places = core.places
+        for key, value in self.places.model_dump(exclude={"vocabulary"}).items():
+            setattr(places, key, value)
+        core.places = places
+        from semnav.vocabulary import resolve_vocabulary
+
+        core.vocabulary = resolve_vocabulary(self.places.vocabulary)
         core.local_mapping = self.local_mapping
         core.deterministic = self.deterministic
         try:

@@ -233,6 +233,7 @@ def run_sequence(
                 system.finish()
                 wall = time.perf_counter() - run.start
                 system.save_trajectory(paths["trajectory.txt"])
+                _save_other_maps(system, folder)
                 system.save_keyframe_trajectory(paths["keyframes.txt"])
                 summary = run.summary(system, wall, final=True)
                 summary["semantics"] = _semantics(
@@ -258,6 +259,36 @@ def run_sequence(
         groundtruth,
         summary,
     )
+
+
+def _atlas(system: System, stats: dict[str, Any]) -> dict[str, Any]:
+    """The maps of the run and what happened to them (report.json's "atlas")."""
+    maps = system.maps()
+    events = system.events()
+    return {
+        "vocabulary": stats["vocabulary"],
+        "vocabulary_load_ms": round(stats["vocabulary_load_ms"], 1),
+        "main_map": maps[0]["id"] if maps else 0,
+        "maps": [
+            {**m, "trajectory": "trajectory.txt" if k == 0 else f"trajectory_map{m['id']}.txt"}
+            for k, m in enumerate(maps)
+        ],
+        "maps_created": stats["maps_created"],
+        "maps_merged": stats["maps_merged"],
+        "relocalisations": stats["relocalisations"],
+        "times_lost": stats["times_lost"],
+        "events": events[:500],
+        "events_left_out": max(0, len(events) - 500),
+    }
+
+
+def _save_other_maps(system: System, folder: Path) -> None:
+    """trajectory_map<N>.txt for each map never merged into the main one (trajectory.txt)."""
+    for stale in folder.glob("trajectory_map*.txt"):
+        stale.unlink()
+    for m in system.maps()[1:]:
+        if m["frames"]:
+            system.save_trajectory(folder / f"trajectory_map{m['id']}.txt", m["id"])
 
 
 class _RunState:
@@ -305,6 +336,7 @@ class _RunState:
             "points_fused": stats["points_fused"],
             "ba_outliers": stats["ba_outliers"],
             "max_mapper_queue": stats["max_mapper_queue"],
+            "atlas": _atlas(system, stats),
             "wall_time_s": wall,
             "frames_per_second": self.done / wall if wall > 0 else 0.0,
             "realtime": self.realtime,

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from semnav.config import CameraConfig, SystemConfig, resolve_camera
-from semnav.errors import OutputError, SourceError
+from semnav.errors import ConfigError, OutputError, SourceError
 from semnav.sources.frame import FrameError, RGBDFrame
 
 core_log = logging.getLogger("semnav.core")
@@ -39,7 +39,11 @@ class System:
         self.config = config or SystemConfig()
         # The core logs what Python's logging would show: -v reaches its info lines.
         _core.set_log_level(1 if core_log.isEnabledFor(logging.INFO) else 2)
-        self._core = _core.System(self.config.to_core(self.camera))
+        core_config = self.config.to_core(self.camera)
+        try:
+            self._core = _core.System(core_config)
+        except ValueError as error:  # a vocabulary file that does not load
+            raise ConfigError(f"places.vocabulary: {error}") from None
 
     def track(self, frame: RGBDFrame | FrameError) -> Any:
         """Tracks one frame (a FrameError is counted as skipped). Returns `_core.TrackResult`
@@ -117,19 +121,30 @@ class System:
         self._core.finish()
         forward_core_log()
 
-    def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
-        """(timestamps (N,), T_w_c (N, 4, 4)) of every tracked frame."""
-        return self._core.trajectory()
+    def trajectory(self, map_id: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(timestamps (N,), T_w_c (N, 4, 4)) of the tracked frames posed in a map of the
+        atlas: by default the main map (the one the others were merged into, or the largest)."""
+        return self._core.trajectory(map_id)
 
-    def keyframe_trajectory(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._core.keyframe_trajectory()
+    def keyframe_trajectory(self, map_id: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(timestamps, T_w_c) of the keyframes of a map (default: the main map)."""
+        return self._core.keyframe_trajectory(map_id)
+
+    def maps(self) -> list[dict[str, int]]:
+        """The atlas's maps that were not merged away: id, keyframes, frames; main map first."""
+        return self._core.maps()
+
+    def events(self) -> list[dict[str, Any]]:
+        """Tracking and atlas events in order: kind (tracking_lost, relocalised, map_created,
+        maps_merged), timestamp, frame, map (and merged_map, detail)."""
+        return self._core.events()
 
     def frame_states(self) -> list[str]:
         return self._core.frame_states()
 
-    def save_trajectory(self, path: str | Path) -> None:
-        """TUM file of every tracked frame, written atomically."""
-        self._save(self._core.save_trajectory, path)
+    def save_trajectory(self, path: str | Path, map_id: int | None = None) -> None:
+        """TUM file of the tracked frames of a map (default: the main map), written atomically."""
+        self._save(lambda p: self._core.save_trajectory(p, map_id), path)
 
     def save_keyframe_trajectory(self, path: str | Path) -> None:
         self._save(self._core.save_keyframe_trajectory, path)

@@ -97,3 +97,24 @@ def test_core_config_carries_every_value():
     assert core.tracking.seed == 9
     assert core.camera.fx == 517.3
     assert list(core.camera.distortion)[1] == pytest.approx(-0.9531)
+
+
+def test_core_struct_defaults_match_the_model_defaults():
+    """Defaults live in the C++ structs too (for C++ users): they must not drift apart from
+    the pydantic model (and so from default.yaml, checked above)."""
+    from semnav import _core
+
+    model = SystemConfig()
+    sections = {
+        "orb": _core.OrbConfig(),
+        "depth": _core.DepthConfig(),
+        "tracking": _core.TrackingConfig(),
+        "mapping": _core.MappingConfig(),
+        "places": _core.PlaceConfig(),
+    }
+    for section, core in sections.items():
+        for key, value in getattr(model, section).model_dump(exclude={"vocabulary"}).items():
+            assert getattr(core, key) == pytest.approx(value), f"{section}.{key}"
+    fusion = _core.LabelFusionConfig()
+    for key in ("min_votes", "min_ratio", "min_confidence", "confidence_weighted"):
+        assert getattr(fusion, key) == pytest.approx(getattr(model.semantics, key)), key

@@ -40,4 +40,9 @@ void Frame::clear_matches() {
     outlier.assign(points.size(), false);
 }
 
+void Frame::compute_bow(const Vocabulary& vocabulary) {
+    if (!bow.empty() || vocabulary.empty()) return;
+    vocabulary.transform(features->descriptors, bow, &feature_vector, kBowLevelsUp);
+}
+
 }  // namespace semnav

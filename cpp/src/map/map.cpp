@@ -3,9 +3,9 @@
 namespace semnav {
 
 std::shared_ptr<KeyFrame> Map::create_keyframe(uint64_t frame_id, double timestamp, const SE3& T_c_w,
-                                               std::shared_ptr<const FrameFeatures> features) {
+                                               std::shared_ptr<const FrameFeatures> features, uint32_t map_id) {
     std::lock_guard<std::mutex> lock(mutex_);
-    auto kf = std::make_shared<KeyFrame>(next_keyframe_id_++, frame_id, timestamp, T_c_w, std::move(features));
+    auto kf = std::make_shared<KeyFrame>(next_keyframe_id_++, frame_id, timestamp, T_c_w, std::move(features), map_id);
     keyframes_.emplace(kf->id(), kf);
     return kf;
 }
@@ -69,6 +69,7 @@ void Map::erase_keyframe(const std::shared_ptr<KeyFrame>& keyframe) {
     std::shared_ptr<KeyFrame> parent = keyframe->parent() ? keyframe->parent()->shared_from_this() : nullptr;
     const std::set<KeyFrame*, KeyFrameIdLess> children = keyframe->children();
     for (KeyFrame* child : children) child->set_parent(parent);
+    places_.erase(keyframe.get());
     keyframe->set_bad();  // freezes the pose relative to the parent first
     if (parent) parent->erase_child(keyframe.get());  // it keeps its parent for its pose
     std::lock_guard<std::mutex> lock(mutex_);
@@ -116,6 +117,39 @@ std::shared_ptr<KeyFrame> Map::keyframe(uint64_t id) const {
     std::lock_guard<std::mutex> lock(mutex_);
     const auto it = keyframes_.find(id);
     return it == keyframes_.end() ? nullptr : it->second;
+}
+
+uint32_t Map::new_map_id() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return next_map_id_++;
+}
+
+uint32_t Map::maps_created() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return next_map_id_;
+}
+
+void Map::transform_map(uint32_t moving, uint32_t anchor, const SE3& T_anchor_moving) {
+    const SE3 T_moving_anchor = T_anchor_moving.inverse();
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [id, kf] : keyframes_) {
+        if (kf->map_id() != moving) continue;
+        kf->set_pose(kf->T_c_w() * T_moving_anchor);
+        kf->set_map_id(anchor);
+    }
+    for (const auto& [id, p] : points_) {
+        if (p->map_id() != moving) continue;
+        p->set_position(T_anchor_moving * p->position());
+        p->set_map_id(anchor);
+    }
+}
+
+std::vector<std::shared_ptr<KeyFrame>> Map::keyframes_of(uint32_t map_id) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::vector<std::shared_ptr<KeyFrame>> out;
+    for (const auto& [id, kf] : keyframes_)
+        if (kf->map_id() == map_id) out.push_back(kf);
+    return out;
 }
 
 }  // namespace semnav

@@ -11,7 +11,7 @@ namespace semnav {
 
 MapPoint::MapPoint(uint64_t id, const Vec3& p_w, KeyFrame* reference, size_t keypoint_index,
                    const ScalePyramid& pyramid)
-    : id_(id), p_w_(p_w), reference_(reference), first_keyframe_id_(reference->id()) {
+    : id_(id), map_id_(reference->map_id()), p_w_(p_w), reference_(reference), first_keyframe_id_(reference->id()) {
     descriptor_ = reference->features().descriptors.row(static_cast<int>(keypoint_index)).clone();
     add_observation(reference, keypoint_index);
     update_normal_and_depth(pyramid);

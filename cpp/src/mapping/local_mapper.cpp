@@ -78,6 +78,10 @@ void LocalMapper::cull_points(const KeyFrame& keyframe) {
         const uint64_t age = keyframe.id() - p->first_keyframe_id();
         if (p->is_bad()) {
             it = recent_points_.erase(it);
+        } else if (p->map_id() != keyframe.map_id()) {
+            // Tracking moved to another map: this map's keyframes stopped coming, so its
+            // young points can no longer be judged by how many later keyframes see them.
+            it = recent_points_.erase(it);
         } else if (p->found_ratio() < config_.min_found_ratio ||
                    (age >= 2 && p->observation_weight() <= config_.min_observations)) {
             map_->erase_point(p);
@@ -209,7 +213,7 @@ void LocalMapper::cull_keyframes(KeyFrame& keyframe) {
     std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
     size_t culled = 0;
     for (KeyFrame* kf : keyframe.best_covisible(1000)) {
-        if (kf->id() == 0 || kf->is_bad()) continue;
+        if (kf->is_origin() || kf->is_bad()) continue;
         int total = 0, redundant = 0;
         const FrameFeatures& f = kf->features();
         for (size_t i = 0; i < f.size(); ++i) {

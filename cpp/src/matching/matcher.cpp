@@ -97,6 +97,31 @@ bool Matcher::is_in_frustum(MapPoint& point, const Frame& frame, double min_view
     return true;
 }
 
+int Matcher::search_points_by_projection(Frame& current, const std::vector<std::shared_ptr<MapPoint>>& points,
+                                         double radius) const {
+    int matches = 0;
+    const FrameFeatures& cf = *current.features;
+    const Vec3 center = current.T_c_w.inverse().translation();
+    for (const auto& point : points) {
+        if (!point || point->is_bad()) continue;
+        const Vec3 p_c = current.T_c_w * point->position();
+        if (p_c.z() <= 0) continue;
+        const Vec2 uv = camera_.project(p_c);
+        if (!camera_.in_image(uv)) continue;
+        const double distance = (point->position() - center).norm();
+        if (distance < point->min_distance() || distance > point->max_distance()) continue;
+        const int level = point->predict_level(distance, pyramid_);
+        const double r = radius * pyramid_.scale[level];
+        const std::vector<int> candidates = cf.in_area(uv.x(), uv.y(), r, level - 1, level + 1);
+        if (candidates.empty()) continue;
+        const Best best = best_candidate(current, candidates, point->descriptor(), uv.x() - camera_.bf() / p_c.z(), r);
+        if (best.index < 0 || best.distance > kMatchThresholdHigh || current.points[best.index]) continue;
+        current.points[best.index] = point;
+        ++matches;
+    }
+    return matches;
+}
+
 int Matcher::search_local_points(Frame& current, const std::vector<std::shared_ptr<MapPoint>>& points, double radius) const {
     int matches = 0;
     const FrameFeatures& cf = *current.features;
@@ -119,15 +144,39 @@ int Matcher::search_local_points(Frame& current, const std::vector<std::shared_p
 
 int Matcher::search_by_descriptors(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
                                    std::vector<std::pair<int, int>>* matches_out) const {
+    return match_keyframe(keyframe, current, ratio, max_distance, nullptr, matches_out);
+}
+
+int Matcher::search_by_bow(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
+                           std::vector<std::pair<int, int>>* matches_out) const {
+    // For each keyframe feature, the current frame's features under the same node.
+    std::vector<const std::vector<int>*> allowed(keyframe.features().size(), nullptr);
+    const FeatureVector& kf_nodes = keyframe.feature_vector();
+    for (const auto& [node, current_indices] : current.feature_vector) {
+        const auto it = kf_nodes.find(node);
+        if (it == kf_nodes.end()) continue;
+        for (int i : it->second) allowed[i] = &current_indices;
+    }
+    return match_keyframe(keyframe, current, ratio, max_distance, &allowed, matches_out);
+}
+
+int Matcher::match_keyframe(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
+                            const std::vector<const std::vector<int>*>* allowed,
+                            std::vector<std::pair<int, int>>* matches_out) const {
     const FrameFeatures& kf = keyframe.features();
     const FrameFeatures& cf = *current.features;
     std::vector<int> best_for_current(cf.size(), 256);
     std::vector<int> owner(cf.size(), -1);
     for (size_t i = 0; i < kf.size(); ++i) {
-        if (!keyframe.point(i)) continue;
+        const auto& point = keyframe.point(i);
+        if (!point || point->is_bad()) continue;
+        const std::vector<int>* candidates = allowed ? (*allowed)[i] : nullptr;
+        if (allowed && !candidates) continue;
         const uint8_t* d = kf.descriptor(i);
         int best = 256, second = 256, best_index = -1;
-        for (size_t j = 0; j < cf.size(); ++j) {
+        const size_t n = candidates ? candidates->size() : cf.size();
+        for (size_t k = 0; k < n; ++k) {
+            const size_t j = candidates ? static_cast<size_t>((*candidates)[k]) : k;
             const int dist = hamming_distance(d, cf.descriptor(j));
             if (dist < best) {
                 second = best;

@@ -169,7 +169,7 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
     // or else the oldest in the window is held.
     for (KeyFrame* kf : fixed) problem.SetParameterBlockConstant(poses[kf].data());
     for (KeyFrame* kf : window)
-        if (kf->id() == 0) problem.SetParameterBlockConstant(poses[kf].data());
+        if (kf->is_origin()) problem.SetParameterBlockConstant(poses[kf].data());
     if (fixed.empty()) problem.SetParameterBlockConstant(poses.begin()->second.data());
 
     AbortCallback callback(abort);

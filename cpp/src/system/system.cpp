@@ -7,6 +7,7 @@
 
 #include "semnav/core/error.hpp"
 #include "semnav/core/log.hpp"
+#include "semnav/optimization/local_bundle_adjustment.hpp"
 
 namespace semnav {
 
@@ -16,6 +17,7 @@ void SystemConfig::validate() const {
     tracking.validate();
     mapping.validate();
     semantics.validate();
+    places.validate();
     if (tracking.min_init_features > orb.num_features)
         throw InputError("tracking.min_init_features (" + std::to_string(tracking.min_init_features) +
                          ") must not exceed orb.num_features (" + std::to_string(orb.num_features) +
@@ -32,11 +34,28 @@ void SystemConfig::validate() const {
                          "]: a larger border leaves too little of the image with depth");
 }
 
+const char* to_string(SystemEvent::Kind kind) {
+    switch (kind) {
+        case SystemEvent::Kind::TrackingLost: return "tracking_lost";
+        case SystemEvent::Kind::Relocalised: return "relocalised";
+        case SystemEvent::Kind::MapCreated: return "map_created";
+        default: return "maps_merged";
+    }
+}
+
 System::System(const SystemConfig& config)
     : config_(config), extractor_((config.validate(), config.orb)), pyramid_(config.orb),
       map_(std::make_shared<Map>()) {
-    tracker_ = std::make_unique<Tracker>(map_, config_.camera, pyramid_, config_.tracking);
+    if (!config_.vocabulary.empty()) {
+        const auto start = std::chrono::steady_clock::now();
+        vocabulary_ = std::make_shared<const Vocabulary>(Vocabulary::load(config_.vocabulary));
+        vocabulary_load_ms_ =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    }
+    tracker_ = std::make_unique<Tracker>(map_, config_.camera, pyramid_, config_.tracking, vocabulary_);
     if (config_.local_mapping) mapper_ = std::make_unique<LocalMapper>(map_, config_.camera, pyramid_, config_.mapping);
+    if (vocabulary_ && config_.local_mapping && config_.places.merge)
+        merger_ = std::make_unique<MapMerger>(map_, config_.camera, pyramid_, config_.places);
     if (config_.deterministic) cv::setNumThreads(1);
     if (mapper_ && !config_.deterministic) mapping_thread_ = std::thread([this] { mapping_loop(); });
 }
@@ -50,7 +69,7 @@ void System::mapping_loop() {
     while (std::shared_ptr<KeyFrame> keyframe = queue_.pop()) {
         interrupt_mapping_ = false;
         try {
-            mapper_->process(keyframe, &interrupt_mapping_);
+            process_keyframe(keyframe, &interrupt_mapping_);
         } catch (const std::exception& e) {
             log(LogLevel::Error, std::string("local mapping failed on a keyframe: ") + e.what());
         }
@@ -58,11 +77,65 @@ void System::mapping_loop() {
     }
 }
 
+void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort) {
+    mapper_->process(keyframe, abort);
+    if (!merger_) return;
+    StageTimings timings;
+    struct Publish {  // stage times reach stats() on every way out
+        System& system;
+        StageTimings& timings;
+        ~Publish() {
+            std::lock_guard<std::mutex> lock(system.merges_mutex_);
+            for (const auto& [stage, values] : timings.samples())
+                for (double ms : values) system.merge_timings_.add(stage, ms);
+        }
+    } publish{*this, timings};
+    std::optional<MergeCandidate> candidate;
+    {
+        ScopedTimer timer(timings, "merge_detect");
+        candidate = merger_->detect(keyframe);
+    }
+    if (!candidate) return;
+    MergeResult merged;
+    {
+        ScopedTimer timer(timings, "merge_weld");
+        merged = merger_->merge(*candidate, [this](const MergeResult& r) {
+            std::lock_guard<std::mutex> lock(merges_mutex_);
+            pending_merges_.push_back(r);
+        });
+    }
+    {
+        // Bundle adjustment across the seam, now that both sides share points.
+        ScopedTimer timer(timings, "merge_ba");
+        local_bundle_adjustment(*map_, *keyframe, config_.camera, pyramid_, nullptr, config_.mapping.ba_extra_keyframes);
+    }
+    add_event({SystemEvent::Kind::MapsMerged, keyframe->timestamp(), keyframe->frame_id(), merged.anchor, merged.moved,
+               "keyframe " + std::to_string(merged.query_keyframe) + " recognised keyframe " +
+                   std::to_string(merged.match_keyframe) + " (" + std::to_string(merged.inliers) + " inliers)"});
+}
+
+void System::follow_merges() {
+    std::lock_guard<std::mutex> lock(merges_mutex_);
+    for (const MergeResult& r : pending_merges_) tracker_->reanchor(r.moved, r.anchor, r.T_anchor_moved);
+    pending_merges_.clear();
+}
+
+void System::add_event(SystemEvent event) {
+    std::lock_guard<std::mutex> lock(events_mutex_);
+    events_.push_back(std::move(event));
+}
+
+std::vector<SystemEvent> System::events() const {
+    std::lock_guard<std::mutex> lock(events_mutex_);
+    return events_;
+}
+
 void System::hand_to_mapping(const std::shared_ptr<KeyFrame>& keyframe) {
     ++keyframes_created_;
+    map_->places().add(keyframe);  // recognisable from now on (relocalisation, merging)
     if (!mapper_) return;
     if (config_.deterministic) {
-        mapper_->process(keyframe, nullptr);
+        process_keyframe(keyframe, nullptr);
         return;
     }
     if (!queue_.idle()) interrupt_mapping_ = true;  // let the mapper get to the newer keyframe
@@ -93,13 +166,24 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     Frame frame(next_frame_id_++, timestamp, std::move(features));
     const MapperStatus mapper{queue_.idle(), queue_.size()};
     TrackResult result;
-    if (tracker_->state() == TrackingState::NotInitialized) {
-        std::unique_lock<std::shared_mutex> lock(map_->update_mutex());  // creates the map
-        result = tracker_->track(std::move(frame), timings_, mapper);
+    const TrackingState before = tracker_->state();
+    if (tracker_->may_create_map(timestamp)) {
+        std::unique_lock<std::shared_mutex> lock(map_->update_mutex());  // may create a map
+        follow_merges();
+        result = tracker_->track(std::move(frame), timings_, mapper, true);
     } else {
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
-        result = tracker_->track(std::move(frame), timings_, mapper);
+        follow_merges();
+        result = tracker_->track(std::move(frame), timings_, mapper, false);
     }
+    const uint64_t frame_id = next_frame_id_ - 1;
+    if (result.lost_now)
+        add_event({SystemEvent::Kind::TrackingLost, timestamp, frame_id, tracker_->map_id(), 0, result.reason});
+    if (result.relocalized)
+        add_event({SystemEvent::Kind::Relocalised, timestamp, frame_id, result.map_id, 0, ""});
+    if (result.initialized)
+        add_event({SystemEvent::Kind::MapCreated, timestamp, frame_id, result.map_id, 0,
+                   before == TrackingState::NotInitialized ? "first map" : "after tracking was lost"});
     if (result.initialized) {
         result.keyframe_id = static_cast<int64_t>(tracker_->reference_keyframe()->id());
         hand_to_mapping(tracker_->reference_keyframe());
@@ -109,6 +193,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         {
             ScopedTimer timer(timings_, "keyframe");
             std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+            follow_merges();
             keyframe = tracker_->insert_keyframe();
         }
         result.keyframe_id = static_cast<int64_t>(keyframe->id());
@@ -118,8 +203,11 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     FrameRecord record{next_frame_id_ - 1, timestamp, result.state, nullptr, SE3::Identity()};
     if (result.state == TrackingState::Ok) {
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+        follow_merges();  // a merge since tracking moved the frame: its pose is in the new coordinates
         record.reference = tracker_->last_frame().reference_keyframe;
-        record.T_c_r = result.T_w_c.inverse() * record.reference->resolved_T_w_c();
+        result.T_w_c = tracker_->last_frame().T_c_w.inverse();
+        result.map_id = tracker_->map_id();
+        record.T_c_r = tracker_->last_frame().T_c_w * record.reference->resolved_T_w_c();
     }
     records_.push_back(record);
     return result;
@@ -177,18 +265,53 @@ std::vector<PointSnapshot> System::map_points() const {
 
 void System::finish() { queue_.wait_idle(); }
 
-std::vector<StampedPose> System::trajectory() const {
-    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
-    std::vector<StampedPose> out;
+std::map<uint32_t, size_t> System::frames_per_map() const {
+    std::map<uint32_t, size_t> counts;
+    for (const auto& kf : map_->keyframes()) counts[kf->map_id()] += 0;  // maps without frames too
     for (const FrameRecord& r : records_)
-        if (r.reference) out.push_back({r.timestamp, r.reference->resolved_T_w_c() * r.T_c_r.inverse()});
+        if (r.reference) ++counts[r.reference->map_id()];
+    return counts;
+}
+
+uint32_t System::main_map() const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    uint32_t best = 0;
+    size_t most = 0;
+    for (const auto& [id, frames] : frames_per_map())
+        if (frames > most) {
+            most = frames;
+            best = id;
+        }
+    return best;
+}
+
+std::vector<MapSummary> System::maps() const {
+    const uint32_t main = main_map();
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    std::vector<MapSummary> out;
+    for (const auto& [id, frames] : frames_per_map()) {
+        MapSummary summary{id, map_->keyframes_of(id).size(), frames};
+        if (id == main) out.insert(out.begin(), summary);
+        else out.push_back(summary);
+    }
     return out;
 }
 
-std::vector<StampedPose> System::keyframe_trajectory() const {
+std::vector<StampedPose> System::trajectory(std::optional<uint32_t> map_id) const {
+    const uint32_t wanted = map_id ? *map_id : main_map();
     std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
     std::vector<StampedPose> out;
-    for (const auto& kf : map_->keyframes()) out.push_back({kf->timestamp(), kf->T_w_c()});
+    for (const FrameRecord& r : records_)
+        if (r.reference && r.reference->map_id() == wanted)
+            out.push_back({r.timestamp, r.reference->resolved_T_w_c() * r.T_c_r.inverse()});
+    return out;
+}
+
+std::vector<StampedPose> System::keyframe_trajectory(std::optional<uint32_t> map_id) const {
+    const uint32_t wanted = map_id ? *map_id : main_map();
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    std::vector<StampedPose> out;
+    for (const auto& kf : map_->keyframes_of(wanted)) out.push_back({kf->timestamp(), kf->T_w_c()});
     return out;
 }
 
@@ -210,6 +333,21 @@ RunStats System::stats() const {
     {
         std::lock_guard<std::mutex> lock(label_timing_mutex_);
         for (const auto& [stage, values] : label_timings_.samples()) s.timings_ms[stage] = values;
+    }
+    {
+        std::lock_guard<std::mutex> lock(events_mutex_);
+        for (const SystemEvent& e : events_) {
+            if (e.kind == SystemEvent::Kind::MapCreated) ++s.maps_created;
+            else if (e.kind == SystemEvent::Kind::MapsMerged) ++s.maps_merged;
+            else if (e.kind == SystemEvent::Kind::Relocalised) ++s.relocalisations;
+            else ++s.times_lost;
+        }
+    }
+    s.vocabulary = vocabulary_ != nullptr;
+    s.vocabulary_load_ms = vocabulary_load_ms_;
+    {
+        std::lock_guard<std::mutex> lock(merges_mutex_);
+        for (const auto& [stage, values] : merge_timings_.samples()) s.timings_ms[stage] = values;
     }
     s.keyframes_labelled = keyframes_labelled_;
     s.label_votes = label_votes_;

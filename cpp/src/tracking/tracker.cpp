@@ -17,24 +17,40 @@ const char* to_string(TrackingState state) {
 }
 
 Tracker::Tracker(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
-                 const TrackingConfig& config)
-    : map_(std::move(map)), camera_(camera), pyramid_(pyramid), config_(config), matcher_(camera, pyramid) {
+                 const TrackingConfig& config, std::shared_ptr<const Vocabulary> vocabulary)
+    : map_(std::move(map)), camera_(camera), pyramid_(pyramid), config_(config), matcher_(camera, pyramid),
+      vocabulary_(std::move(vocabulary)) {
     config_.validate();
+    if (vocabulary_ && vocabulary_->empty()) vocabulary_.reset();
 }
 
-TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper) {
+bool Tracker::may_create_map(double timestamp) const {
+    if (state_ == TrackingState::NotInitialized) return true;
+    return state_ == TrackingState::Lost && lost_frames_ + 1 >= config_.new_map_after_frames &&
+           timestamp - last_tracked_timestamp_ >= config_.new_map_after_s;
+}
+
+void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_moved) {
+    if (map_id_ != moved) return;
+    last_.T_c_w = last_.T_c_w * T_anchor_moved.inverse();
+    map_id_ = anchor;
+}
+
+TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper, bool may_create_map) {
     TrackResult result;
     last_.refresh_points();  // mapping may have fused or culled points since
     if (state_ == TrackingState::NotInitialized) {
         ScopedTimer timer(timings, "initialize");
-        if (initialize(frame)) {
+        if (may_create_map && initialize(frame, 0)) {
             state_ = TrackingState::Ok;
             result.initialized = true;
             result.inliers = frame.num_matches();
+            last_tracked_timestamp_ = frame.timestamp;
         } else {
             result.reason = initialization_failure(frame);
         }
         result.state = state_;
+        result.map_id = map_id_;
         result.T_w_c = frame.T_c_w.inverse();
         last_ = std::move(frame);
         return result;
@@ -57,26 +73,9 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         if (!ok) reason = "too few inliers against the local map";
     }
     if (!ok) {
-        // Relocalise against the most recent keyframes (descriptor matching + 3D-3D RANSAC).
         ScopedTimer timer(timings, "relocalize");
-        std::vector<std::shared_ptr<KeyFrame>> keyframes = map_->keyframes();
-        std::reverse(keyframes.begin(), keyframes.end());
-        if (keyframes.size() > static_cast<size_t>(config_.relocalization_keyframes))
-            keyframes.resize(config_.relocalization_keyframes);
-        for (const auto& kf : keyframes) {
-            if (kf->is_bad()) continue;
-            if (track_reference_keyframe(frame, kf.get(), true) &&
-                track_local_map(frame, config_.min_inliers_after_relocal)) {
-                ok = true;
-                last_relocalization_frame_ = frame.id;
-                if (state_ == TrackingState::Lost)
-                    log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against keyframe " +
-                                            std::to_string(kf->id()));
-                break;
-            }
-        }
-        if (!ok) reason += std::string(reason.empty() ? "" : "; ") + "relocalisation failed against " +
-                           std::to_string(keyframes.size()) + " recent keyframes";
+        ok = relocalize(frame, reason);
+        result.relocalized = ok;
     }
 
     if (ok) {
@@ -86,19 +85,85 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         state_ = TrackingState::Ok;
         result.new_keyframe = need_keyframe(frame, mapper);
         frame.reference_keyframe = reference_;
+        map_id_ = reference_->map_id();
     } else {
-        if (state_ == TrackingState::Ok)
+        if (state_ == TrackingState::Ok) {
             log(LogLevel::Warning, "frame " + std::to_string(frame.id) + ": tracking lost (" + reason + ")");
+            result.lost_now = true;
+            lost_frames_ = 0;
+        }
         state_ = TrackingState::Lost;
         velocity_.reset();
-        result.reason = reason;
+        ++lost_frames_;
+        if (may_create_map) {
+            // Lost for long: a new map from this frame (depth makes one frame enough); the
+            // old maps stay, and place recognition merges them when it sees one again.
+            ScopedTimer init_timer(timings, "new_map");
+            frame.clear_matches();
+            const uint32_t previous = map_id_;
+            const int lost = lost_frames_;
+            if (initialize(frame, map_->new_map_id())) {
+                ok = true;
+                state_ = TrackingState::Ok;
+                result.initialized = result.new_map = true;
+                log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": new map " + std::to_string(map_id_) +
+                                        " after " + std::to_string(lost) + " lost frames (map " +
+                                        std::to_string(previous) + " kept)");
+            } else {
+                reason += "; a new map needs more features with depth";
+            }
+        }
+        if (!ok) result.reason = reason;
+    }
+    if (ok) {
+        lost_frames_ = 0;
+        last_tracked_timestamp_ = frame.timestamp;
     }
     discard_outliers(frame);
     result.state = state_;
+    result.map_id = map_id_;
     result.T_w_c = frame.T_c_w.inverse();
-    result.inliers = ok ? inliers_ : 0;
+    result.inliers = ok ? (result.new_map ? frame.num_matches() : inliers_) : 0;
     if (ok) last_ = std::move(frame);
     return result;
+}
+
+bool Tracker::relocalize(Frame& frame, std::string& reason) {
+    // Candidates: keyframes that look like this frame in any map (place recognition over the
+    // whole atlas), then the most recent keyframes (a brief blackout, or no vocabulary).
+    std::vector<std::pair<std::shared_ptr<KeyFrame>, bool>> candidates;  // (keyframe, by BoW)
+    if (vocabulary_ && config_.relocalization_candidates > 0) {
+        frame.compute_bow(*vocabulary_);
+        const auto any = [](const KeyFrame&) { return true; };
+        for (const auto& c : map_->places().query(frame.bow, any, 0.0, config_.relocalization_candidates))
+            candidates.emplace_back(c.keyframe, true);
+    }
+    const size_t by_place = candidates.size();
+    std::vector<std::shared_ptr<KeyFrame>> recent = map_->keyframes();
+    std::reverse(recent.begin(), recent.end());
+    int added = 0;
+    for (const auto& kf : recent) {
+        if (added >= config_.relocalization_keyframes) break;
+        const auto same = [&kf](const auto& c) { return c.first == kf; };
+        if (std::any_of(candidates.begin(), candidates.end(), same)) continue;
+        candidates.emplace_back(kf, false);
+        ++added;
+    }
+    for (const auto& [kf, by_bow] : candidates) {
+        if (kf->is_bad()) continue;
+        if (track_reference_keyframe(frame, kf.get(), true, by_bow) &&
+            track_local_map(frame, config_.min_inliers_after_relocal)) {
+            last_relocalization_frame_ = frame.id;
+            if (state_ == TrackingState::Lost)
+                log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against keyframe " +
+                                        std::to_string(kf->id()) + " of map " + std::to_string(kf->map_id()) +
+                                        (by_bow ? " (place recognition)" : " (recent keyframe)"));
+            return true;
+        }
+    }
+    reason += std::string(reason.empty() ? "" : "; ") + "relocalisation failed against " + std::to_string(by_place) +
+              " recognised places and " + std::to_string(added) + " recent keyframes";
+    return false;
 }
 
 std::string Tracker::initialization_failure(const Frame& frame) const {
@@ -112,13 +177,20 @@ std::string Tracker::initialization_failure(const Frame& frame) const {
     return "not enough features with valid depth to start the map";
 }
 
-bool Tracker::initialize(Frame& frame) {
+bool Tracker::initialize(Frame& frame, uint32_t map_id) {
     int with_depth = 0;
     for (float d : frame.features->depth)
         if (d > 0) ++with_depth;
     if (with_depth < config_.min_init_features) return false;
-    frame.T_c_w = SE3::Identity();  // the world frame is the first camera's
-    auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features);
+    frame.T_c_w = SE3::Identity();  // the map's world frame is its first camera's
+    auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id);
+    kf->set_origin();
+    if (vocabulary_) {
+        frame.compute_bow(*vocabulary_);
+        kf->set_bow(frame.bow, frame.feature_vector);
+    }
+    map_id_ = map_id;
+    velocity_.reset();
     for (size_t i = 0; i < frame.size(); ++i) {
         Vec3 p_w;
         if (!frame.unproject(i, camera_, p_w)) continue;
@@ -131,7 +203,7 @@ bool Tracker::initialize(Frame& frame) {
     frame.reference_keyframe = kf;
     local_keyframes_ = {kf.get()};
     inliers_ = with_depth;
-    log(LogLevel::Info, "map initialised with " + std::to_string(with_depth) + " points");
+    if (map_id == 0) log(LogLevel::Info, "map initialised with " + std::to_string(with_depth) + " points");
     return true;
 }
 
@@ -166,12 +238,14 @@ bool Tracker::track_with_motion_model(Frame& frame) {
     return inliers >= 10;
 }
 
-bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing) {
+bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing, bool by_bow) {
     if (!keyframe) return false;
     frame.clear_matches();
     std::vector<std::pair<int, int>> pairs;
-    const int matches = matcher_.search_by_descriptors(*keyframe, frame, static_cast<float>(config_.descriptor_ratio),
-                                                        config_.descriptor_max_distance, &pairs);
+    const float ratio = static_cast<float>(config_.descriptor_ratio);
+    const int matches =
+        by_bow ? matcher_.search_by_bow(*keyframe, frame, ratio, config_.descriptor_max_distance, &pairs)
+               : matcher_.search_by_descriptors(*keyframe, frame, ratio, config_.descriptor_max_distance, &pairs);
     if (matches < 15) return false;
     // Initial pose from 3D-3D correspondences (the current frame has depth), which copes with
     // large motion where the last pose is a poor starting point.
@@ -327,7 +401,11 @@ bool Tracker::need_keyframe(const Frame& frame, const MapperStatus& mapper) cons
 
 std::shared_ptr<KeyFrame> Tracker::insert_keyframe() {
     Frame& frame = last_;
-    auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features);
+    auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id_);
+    if (vocabulary_) {
+        frame.compute_bow(*vocabulary_);
+        kf->set_bow(frame.bow, frame.feature_vector);
+    }
     for (size_t i = 0; i < frame.size(); ++i) {
         const auto& point = frame.points[i];
         if (!point || frame.outlier[i] || point->is_bad()) continue;

@@ -22,6 +22,9 @@ void TrackingConfig::validate() const {
     if (descriptor_max_distance < 1 || descriptor_max_distance > 256)
         throw InputError("tracking.descriptor_max_distance must be in [1, 256]");
     if (relocalization_keyframes < 1) throw InputError("tracking.relocalization_keyframes must be >= 1");
+    if (relocalization_candidates < 0) throw InputError("tracking.relocalization_candidates must be >= 0");
+    if (!(new_map_after_s >= 0)) throw InputError("tracking.new_map_after_s must be >= 0");
+    if (new_map_after_frames < 1) throw InputError("tracking.new_map_after_frames must be >= 1");
 }
 
 }  // namespace semnav

@@ -75,6 +75,7 @@ TEST(LocalMapper, CullsAKeyframeWhosePointsOthersSee) {
     LocalMapper mapper(fx.map, fx.camera, fx.pyramid, fx.config);
     std::vector<std::shared_ptr<KeyFrame>> kfs;
     for (int k = 0; k < 5; ++k) kfs.push_back(fx.map->create_keyframe(k, 0.1 * k, SE3::Identity(), features(20, true)));
+    kfs[0]->set_origin();  // as tracking marks the first keyframe of a map
     for (int i = 0; i < 20; ++i) {
         auto p = fx.map->create_point(Vec3(0.1 * i, 0, 2), kfs[0].get(), i, fx.pyramid);
         for (int k = 0; k < 5; ++k) {
@@ -85,7 +86,7 @@ TEST(LocalMapper, CullsAKeyframeWhosePointsOthersSee) {
     for (auto& kf : kfs) kf->update_connections();
     mapper.process(kfs[4]);
     // Keyframes 1-3 each see only points that four others see too: redundant. Culling one
-    // makes the rest less redundant, so at least one goes; keyframe 0 never does.
+    // makes the rest less redundant, so at least one goes; the map's origin never does.
     EXPECT_FALSE(kfs[0]->is_bad());
     EXPECT_GE(mapper.stats().keyframes_culled, 1u);
     EXPECT_EQ(fx.map->num_keyframes(), 5u - mapper.stats().keyframes_culled);

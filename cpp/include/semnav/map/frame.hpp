@@ -3,6 +3,7 @@
 #include <memory>
 #include <vector>
 
+#include "semnav/features/vocabulary.hpp"
 #include "semnav/map/frame_features.hpp"
 
 namespace semnav {
@@ -19,6 +20,9 @@ struct Frame {
     std::vector<bool> outlier;
     SE3 T_c_w = SE3::Identity();
     std::shared_ptr<KeyFrame> reference_keyframe;
+    /// Bag of words, computed only when needed (relocalisation, keyframes): see compute_bow.
+    BowVector bow;
+    FeatureVector feature_vector;
 
     Frame() = default;
     Frame(uint64_t id, double timestamp, std::shared_ptr<const FrameFeatures> features);
@@ -30,6 +34,8 @@ struct Frame {
     void clear_matches();
     /// Swaps points fused away by mapping for their replacement and drops culled ones.
     void refresh_points();
+    /// Fills bow / feature_vector once (a no-op with an empty vocabulary).
+    void compute_bow(const Vocabulary& vocabulary);
 };
 
 }  // namespace semnav

@@ -7,6 +7,7 @@
 #include <set>
 #include <vector>
 
+#include "semnav/features/vocabulary.hpp"
 #include "semnav/map/frame_features.hpp"
 #include "semnav/map/map_point.hpp"
 
@@ -21,7 +22,7 @@ public:
     static constexpr int kMinCovisibility = 15;
 
     KeyFrame(uint64_t id, uint64_t frame_id, double timestamp, const SE3& T_c_w,
-             std::shared_ptr<const FrameFeatures> features);
+             std::shared_ptr<const FrameFeatures> features, uint32_t map_id = 0);
 
     uint64_t id() const { return id_; }
     uint64_t frame_id() const { return frame_id_; }
@@ -31,6 +32,23 @@ public:
     Vec3 camera_center() const { return T_c_w_.inverse().translation(); }
     void set_pose(const SE3& T_c_w) { T_c_w_ = T_c_w; }
     const FrameFeatures& features() const { return *features_; }
+    const std::shared_ptr<const FrameFeatures>& shared_features() const { return features_; }
+
+    /// The map (of the atlas) this keyframe belongs to; changes when maps are merged.
+    uint32_t map_id() const { return map_id_; }
+    void set_map_id(uint32_t map_id) { map_id_ = map_id; }
+    /// The first keyframe of its map: its pose is the map's gauge, never culled.
+    bool is_origin() const { return origin_; }
+    void set_origin() { origin_ = true; }
+
+    /// Bag-of-words vector and direct index (empty without a vocabulary). Set once, when the
+    /// keyframe is created, before anyone else can see it.
+    const BowVector& bow() const { return bow_; }
+    const FeatureVector& feature_vector() const { return feature_vector_; }
+    void set_bow(BowVector bow, FeatureVector features) {
+        bow_ = std::move(bow);
+        feature_vector_ = std::move(features);
+    }
 
     const std::vector<std::shared_ptr<MapPoint>>& points() const { return points_; }
     const std::shared_ptr<MapPoint>& point(size_t index) const { return points_[index]; }
@@ -76,6 +94,10 @@ private:
     double timestamp_;
     SE3 T_c_w_;
     std::shared_ptr<const FrameFeatures> features_;
+    uint32_t map_id_ = 0;
+    bool origin_ = false;
+    BowVector bow_;
+    FeatureVector feature_vector_;
     std::vector<std::shared_ptr<MapPoint>> points_;
     std::vector<LabelVote> label_votes_;
     std::map<KeyFrame*, int, KeyFrameIdLess> connections_;

@@ -7,12 +7,18 @@
 #include <vector>
 
 #include "semnav/map/keyframe.hpp"
+#include "semnav/map/keyframe_database.hpp"
 #include "semnav/map/map_point.hpp"
 
 namespace semnav {
 
 /// The single owner of keyframes and map points. Containers are ordered by id so that
 /// anything iterating them (optimisation, saving) is deterministic.
+///
+/// It is also the atlas: keyframes and points carry the id of the map they belong to. A new
+/// map starts when tracking is lost for good; maps never share points or covisibility edges,
+/// so local tracking, mapping and BA stay within one map without knowing of the others,
+/// until place recognition merges two (transform_map).
 ///
 /// Locking: `update_mutex()` guards the content of keyframes and points (poses, positions,
 /// observations, connections). Tracking holds it shared while it matches and optimises a
@@ -21,7 +27,19 @@ namespace semnav {
 class Map {
 public:
     std::shared_ptr<KeyFrame> create_keyframe(uint64_t frame_id, double timestamp, const SE3& T_c_w,
-                                              std::shared_ptr<const FrameFeatures> features);
+                                              std::shared_ptr<const FrameFeatures> features, uint32_t map_id = 0);
+    /// An id for a new map (the first map is 0).
+    uint32_t new_map_id();
+    /// Maps created so far (merged ones included).
+    uint32_t maps_created() const;
+    /// Moves map `moving` into map `anchor`: every keyframe pose and point position of
+    /// `moving` is re-expressed through T_anchor_moving and relabelled. Exclusive lock.
+    void transform_map(uint32_t moving, uint32_t anchor, const SE3& T_anchor_moving);
+    /// Keyframes (good ones) of one map.
+    std::vector<std::shared_ptr<KeyFrame>> keyframes_of(uint32_t map_id) const;
+    /// Place recognition index over the good keyframes (filled by whoever owns the loop).
+    KeyFrameDatabase& places() { return places_; }
+    const KeyFrameDatabase& places() const { return places_; }
     std::shared_ptr<MapPoint> create_point(const Vec3& p_w, KeyFrame* reference, size_t index,
                                            const ScalePyramid& pyramid);
 
@@ -50,6 +68,8 @@ private:
     mutable std::mutex mutex_;
     mutable std::shared_mutex update_mutex_;
     uint64_t next_keyframe_id_ = 0, next_point_id_ = 0;
+    uint32_t next_map_id_ = 1;
+    KeyFrameDatabase places_;
     std::map<uint64_t, std::shared_ptr<KeyFrame>> keyframes_;
     std::map<uint64_t, std::shared_ptr<MapPoint>> points_;
 };

@@ -29,6 +29,9 @@ public:
              const ScalePyramid& pyramid);
 
     uint64_t id() const { return id_; }
+    /// The map (of the atlas) the point belongs to: its creating keyframe's.
+    uint32_t map_id() const { return map_id_; }
+    void set_map_id(uint32_t map_id) { map_id_ = map_id; }
     const Vec3& position() const { return p_w_; }
     void set_position(const Vec3& p_w) { p_w_ = p_w; }
     const cv::Mat& descriptor() const { return descriptor_; }
@@ -93,6 +96,7 @@ public:
 
 private:
     uint64_t id_;
+    uint32_t map_id_ = 0;
     Vec3 p_w_;
     cv::Mat descriptor_;
     Vec3 normal_ = Vec3::Zero();

@@ -31,6 +31,17 @@ public:
     /// `matches` receives (keyframe index, current index).
     int search_by_descriptors(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
                               std::vector<std::pair<int, int>>* matches = nullptr) const;
+    /// The same search guided by the vocabulary's direct index: only features under the same
+    /// node are compared (ORB-SLAM's SearchByBoW), about 1 % of the pairs. Needs the feature
+    /// vectors of both (keyframe.feature_vector(), current.feature_vector).
+    int search_by_bow(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
+                      std::vector<std::pair<int, int>>* matches = nullptr) const;
+
+    /// Projects `points` with current.T_c_w and matches each in a window of `radius` pixels
+    /// (times its predicted level's scale). Unlike search_local_points it keeps no state in
+    /// the points, so any thread may call it (under the map's shared lock).
+    int search_points_by_projection(Frame& current, const std::vector<std::shared_ptr<MapPoint>>& points,
+                                    double radius) const;
 
     /// Pairs (index in kf1, index in kf2) of keypoints without map points that match by
     /// descriptor (ratio 0.6, TH_LOW) and satisfy the epipolar constraint of the two poses
@@ -49,6 +60,10 @@ public:
     bool is_in_frustum(MapPoint& point, const Frame& frame, double min_view_cos) const;
 
 private:
+    int match_keyframe(const KeyFrame& keyframe, Frame& current, float ratio, int max_distance,
+                       const std::vector<const std::vector<int>*>* allowed,
+                       std::vector<std::pair<int, int>>* matches) const;
+
     const PinholeCamera& camera_;
     const ScalePyramid& pyramid_;
 };

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -10,6 +11,7 @@
 #include "semnav/core/timing.hpp"
 #include "semnav/features/orb_extractor.hpp"
 #include "semnav/io/trajectory.hpp"
+#include "semnav/loop/map_merger.hpp"
 #include "semnav/map/map.hpp"
 #include "semnav/mapping/label_fusion.hpp"
 #include "semnav/mapping/local_mapper.hpp"
@@ -25,6 +27,10 @@ struct SystemConfig {
     TrackingConfig tracking;
     MappingConfig mapping;
     LabelFusionConfig semantics;
+    PlaceConfig places;
+    /// Bag-of-words vocabulary file (Vocabulary::save). Empty: no place recognition, so
+    /// relocalisation tries recent keyframes only and maps are never merged.
+    std::string vocabulary;
     /// Local mapping on its own thread. Off: tracking only (visual odometry against the map).
     bool local_mapping = true;
     /// Single-threaded with fixed seeds: mapping runs inline after each keyframe, so identical
@@ -44,6 +50,24 @@ struct FrameRecord {
     SE3 T_c_r;
 };
 
+/// Something that happened to tracking or the atlas, for the outside to count and log.
+struct SystemEvent {
+    enum class Kind { TrackingLost, Relocalised, MapCreated, MapsMerged };
+    Kind kind;
+    double timestamp;   ///< of the frame at which it happened
+    uint64_t frame_id;
+    uint32_t map_id;    ///< the map concerned (merged: the map that remains)
+    uint32_t other_map = 0;  ///< merged: the map that was moved into map_id
+    std::string detail;
+};
+const char* to_string(SystemEvent::Kind kind);
+
+/// A map of the atlas as the outside sees it.
+struct MapSummary {
+    uint32_t id;
+    size_t keyframes = 0, frames = 0;  ///< good keyframes; tracked frames posed in it
+};
+
 /// A map point as the outside sees it (map snapshot).
 struct PointSnapshot {
     uint64_t id;
@@ -60,6 +84,9 @@ struct RunStats {
     MappingStats mapping;
     size_t max_queue = 0;
     size_t keyframes_labelled = 0, label_votes = 0, labelled_points = 0;
+    size_t maps_created = 0, maps_merged = 0, relocalisations = 0, times_lost = 0;
+    bool vocabulary = false;
+    double vocabulary_load_ms = 0;
     std::map<std::string, std::vector<double>> timings_ms;
 };
 
@@ -87,8 +114,14 @@ public:
     /// Waits until local mapping has processed every queued keyframe.
     void finish();
 
-    std::vector<StampedPose> trajectory() const;  ///< tracked frames only
-    std::vector<StampedPose> keyframe_trajectory() const;
+    /// Tracked frames posed in `map_id` (default: the main map, see main_map).
+    std::vector<StampedPose> trajectory(std::optional<uint32_t> map_id = std::nullopt) const;
+    std::vector<StampedPose> keyframe_trajectory(std::optional<uint32_t> map_id = std::nullopt) const;
+    /// The map with most tracked frames (the one the others were merged into, after merges).
+    uint32_t main_map() const;
+    /// The maps that still exist (not merged away), with their sizes, main map first.
+    std::vector<MapSummary> maps() const;
+    std::vector<SystemEvent> events() const;
     const std::vector<FrameRecord>& frames() const { return records_; }
     RunStats stats() const;
     const SystemConfig& config() const { return config_; }
@@ -97,6 +130,12 @@ public:
 private:
     void hand_to_mapping(const std::shared_ptr<KeyFrame>& keyframe);
     void mapping_loop();
+    /// Local mapping, then place recognition, for one keyframe (mapping thread or inline).
+    void process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort);
+    /// Moves the tracker with maps merged since it last looked. Caller holds the map lock.
+    void follow_merges();
+    void add_event(SystemEvent event);
+    std::map<uint32_t, size_t> frames_per_map() const;  ///< caller holds the lock shared
 
     SystemConfig config_;
     OrbExtractor extractor_;
@@ -104,6 +143,14 @@ private:
     std::shared_ptr<Map> map_;
     std::unique_ptr<Tracker> tracker_;
     std::unique_ptr<LocalMapper> mapper_;
+    std::shared_ptr<const Vocabulary> vocabulary_;
+    double vocabulary_load_ms_ = 0;
+    std::unique_ptr<MapMerger> merger_;
+    mutable std::mutex merges_mutex_;
+    std::vector<MergeResult> pending_merges_;  // moved maps the tracker has not followed yet
+    StageTimings merge_timings_;               // mapping thread; read under merges_mutex_
+    mutable std::mutex events_mutex_;
+    std::vector<SystemEvent> events_;
     KeyFrameQueue queue_;
     std::atomic<bool> interrupt_mapping_{false};
     std::thread mapping_thread_;

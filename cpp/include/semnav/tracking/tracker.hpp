@@ -30,6 +30,10 @@ struct TrackResult {
     std::string reason;  ///< why the frame is not tracked, empty when Ok
     /// Id of the keyframe this frame became (it started the map or was inserted), else -1.
     int64_t keyframe_id = -1;
+    uint32_t map_id = 0;       ///< the map (of the atlas) the pose is in
+    bool new_map = false;      ///< this frame started a new map after tracking was lost
+    bool relocalized = false;  ///< found again after being lost
+    bool lost_now = false;     ///< tracked before, lost at this frame
 };
 
 /// Frame-to-map RGB-D tracking: constant-velocity prediction and projection search, a
@@ -38,13 +42,24 @@ struct TrackResult {
 /// keyframes when lost.
 class Tracker {
 public:
+    /// `vocabulary` (may be null) enables relocalisation over the whole atlas by place
+    /// recognition; without it only recent keyframes are tried.
     Tracker(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
-            const TrackingConfig& config);
+            const TrackingConfig& config, std::shared_ptr<const Vocabulary> vocabulary = nullptr);
 
     /// Tracks a frame whose features are already built; the caller holds the map's update
-    /// lock shared. `timings` receives stage times. When the result asks for a keyframe, call
-    /// insert_keyframe (under the exclusive lock) before the next frame.
-    TrackResult track(Frame frame, StageTimings& timings, const MapperStatus& mapper = {});
+    /// lock shared, or exclusively when may_create_map(timestamp) said so (the frame may
+    /// start a map). `timings` receives stage times. When the result asks for a keyframe,
+    /// call insert_keyframe (under the exclusive lock) before the next frame.
+    TrackResult track(Frame frame, StageTimings& timings, const MapperStatus& mapper = {},
+                      bool may_create_map = false);
+    /// Whether a frame at `timestamp` may start a map (the first, or a new one after being
+    /// lost long enough): the caller then takes the exclusive lock.
+    bool may_create_map(double timestamp) const;
+    /// Map `moved` was re-expressed in map `anchor` (a merge): moves the last frame with it.
+    /// Caller holds the map lock (either kind).
+    void reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_moved);
+    uint32_t map_id() const { return map_id_; }
     /// Makes the last tracked frame a keyframe with new points from its depth. Exclusive lock.
     std::shared_ptr<KeyFrame> insert_keyframe();
 
@@ -54,10 +69,11 @@ public:
     const std::shared_ptr<KeyFrame>& reference_keyframe() const { return reference_; }
 
 private:
-    bool initialize(Frame& frame);
+    bool initialize(Frame& frame, uint32_t map_id);
+    bool relocalize(Frame& frame, std::string& reason);
     std::string initialization_failure(const Frame& frame) const;
     bool track_with_motion_model(Frame& frame);
-    bool track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing);
+    bool track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing, bool by_bow = false);
     bool track_local_map(Frame& frame, int min_inliers);
     void update_local_map(Frame& frame);
     bool need_keyframe(const Frame& frame, const MapperStatus& mapper) const;
@@ -68,6 +84,7 @@ private:
     const ScalePyramid& pyramid_;
     TrackingConfig config_;
     Matcher matcher_;
+    std::shared_ptr<const Vocabulary> vocabulary_;
 
     TrackingState state_ = TrackingState::NotInitialized;
     Frame last_;
@@ -75,6 +92,9 @@ private:
     std::shared_ptr<KeyFrame> reference_;
     uint64_t last_keyframe_frame_ = 0;
     uint64_t last_relocalization_frame_ = 0;
+    uint32_t map_id_ = 0;
+    double last_tracked_timestamp_ = 0;
+    int lost_frames_ = 0;
     int inliers_ = 0;
     uint64_t local_map_token_ = 0;
     std::vector<KeyFrame*> local_keyframes_;

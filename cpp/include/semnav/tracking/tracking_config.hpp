@@ -18,6 +18,12 @@ struct TrackingConfig {
     double projection_radius = 7.0;    ///< motion-model search window (pixels at level 0)
     double local_radius = 3.0;         ///< local-map search window
     int relocalization_keyframes = 8;  ///< recent keyframes tried when lost
+    /// Place-recognition candidates (bag of words, any map of the atlas) tried when lost.
+    int relocalization_candidates = 10;
+    /// Lost for at least this long and this many frames (both): a new map starts from the
+    /// current frame, so the wearer is never without a pose for long.
+    double new_map_after_s = 0.5;
+    int new_map_after_frames = 5;
     /// Brute-force matching against a keyframe (fallback and relocalisation). Looser than
     /// ORB-SLAM's 0.7 / 50 because every match set is verified by 3D-3D RANSAC; large motion
     /// in low texture (TUM cabinet at 1.5 Hz) needs it.

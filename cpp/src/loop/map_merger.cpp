@@ -1,0 +1,158 @@
+#include "semnav/loop/map_merger.hpp"
+
+#include <algorithm>
+#include <mutex>
+#include <set>
+#include <shared_mutex>
+
+#include "semnav/core/error.hpp"
+#include "semnav/core/log.hpp"
+#include "semnav/geometry/rigid_alignment.hpp"
+#include "semnav/map/frame.hpp"
+#include "semnav/optimization/pose_optimizer.hpp"
+
+namespace semnav {
+
+void PlaceConfig::validate() const {
+    if (merge_candidates < 1) throw InputError("places.merge_candidates must be >= 1");
+    if (merge_min_inliers < 20) throw InputError("places.merge_min_inliers must be >= 20");
+}
+
+std::vector<KeyFrame*> neighbourhood(KeyFrame& keyframe, size_t n) {
+    std::vector<KeyFrame*> out{&keyframe};
+    for (KeyFrame* kf : keyframe.best_covisible(n))
+        if (!kf->is_bad()) out.push_back(kf);
+    return out;
+}
+
+std::vector<std::shared_ptr<MapPoint>> neighbourhood_points(const std::vector<KeyFrame*>& keyframes) {
+    std::set<MapPoint*> seen;
+    std::vector<std::shared_ptr<MapPoint>> out;
+    for (KeyFrame* kf : keyframes)
+        for (const auto& p : kf->points())
+            if (p && !p->is_bad() && seen.insert(p.get()).second) out.push_back(p);
+    return out;
+}
+
+MapMerger::MapMerger(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
+                     const PlaceConfig& config)
+    : map_(std::move(map)), camera_(camera), pyramid_(pyramid), config_(config), matcher_(camera, pyramid) {
+    config_.validate();
+}
+
+std::optional<MergeCandidate> MapMerger::detect(const std::shared_ptr<KeyFrame>& keyframe) const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    if (keyframe->is_bad() || keyframe->bow().empty()) return std::nullopt;
+    // A place must look at least as alike as the keyframe's own neighbours do (ORB-SLAM's
+    // relative threshold: the bar adapts to how textured the scene is).
+    double min_score = 1.0;
+    bool any_neighbour = false;
+    for (KeyFrame* kf : keyframe->best_covisible(10)) {
+        if (kf->is_bad() || kf->bow().empty()) continue;
+        min_score = std::min(min_score, bow_score(keyframe->bow(), kf->bow()));
+        any_neighbour = true;
+    }
+    if (!any_neighbour) min_score = 0.0;
+    const uint32_t own = keyframe->map_id();
+    const auto other_map = [own](const KeyFrame& kf) { return kf.map_id() != own; };
+    const auto candidates = map_->places().query(keyframe->bow(), other_map, min_score, config_.merge_candidates);
+    if (log_enabled(LogLevel::Debug))
+        log(LogLevel::Debug, "merge search: keyframe " + std::to_string(keyframe->id()) + " (map " + std::to_string(own) +
+                                 "), bar " + std::to_string(min_score) + ", " + std::to_string(candidates.size()) +
+                                 " candidates" +
+                                 (candidates.empty() ? "" : ", best " + std::to_string(candidates.front().score)));
+    for (const auto& c : candidates)
+        if (auto verified = verify(keyframe, c.keyframe, c.score)) return verified;
+    return std::nullopt;
+}
+
+std::optional<MergeCandidate> MapMerger::verify(const std::shared_ptr<KeyFrame>& query,
+                                                const std::shared_ptr<KeyFrame>& match, double score) const {
+    Frame frame(query->frame_id(), query->timestamp(), query->shared_features());
+    frame.bow = query->bow();
+    frame.feature_vector = query->feature_vector();
+    std::vector<std::pair<int, int>> pairs;
+    const int bow_matches = matcher_.search_by_bow(*match, frame, 0.75f, kMatchThresholdHigh - 20, &pairs);
+    if (bow_matches < 20) {
+        if (log_enabled(LogLevel::Debug))
+            log(LogLevel::Debug, "merge check: keyframe " + std::to_string(query->id()) + " against keyframe " +
+                                     std::to_string(match->id()) + ": " + std::to_string(bow_matches) + " BoW matches");
+        return std::nullopt;
+    }
+    // The query's depth gives its side in 3D: an SE3 from 3D-3D pairs, no scale to find.
+    const FrameFeatures& f = query->features();
+    std::vector<Vec3> in_match, in_query;
+    std::vector<double> tolerance;
+    std::vector<int> index;
+    for (const auto& [match_index, query_index] : pairs) {
+        const float z = f.depth[query_index];
+        if (z <= 0) continue;
+        const cv::Point2f& pt = f.keypoints[query_index].pt;
+        in_match.push_back(match->point(match_index)->position());
+        in_query.push_back(camera_.unproject(pt.x, pt.y, z));
+        tolerance.push_back(0.03 + 0.02 * z);
+        index.push_back(query_index);
+    }
+    const RigidRansacResult ransac = ransac_rigid(in_match, in_query, tolerance, 300, 15, 7 + static_cast<uint32_t>(query->id()));
+    if (!ransac.success) return std::nullopt;
+    std::vector<std::shared_ptr<MapPoint>> consistent(frame.size());
+    for (int k : ransac.inliers) consistent[index[k]] = frame.points[index[k]];
+    frame.points = std::move(consistent);
+    frame.T_c_w = ransac.T_dst_src;  // query camera from the match's map
+    // Verified against the match's whole neighbourhood, not one keyframe.
+    const std::vector<std::shared_ptr<MapPoint>> local = neighbourhood_points(neighbourhood(*match, 10));
+    optimize_pose(frame, camera_, pyramid_);
+    for (size_t i = 0; i < frame.size(); ++i)
+        if (frame.outlier[i]) frame.points[i] = nullptr;
+    frame.outlier.assign(frame.size(), false);
+    matcher_.search_points_by_projection(frame, local, 3.0);
+    const int inliers = optimize_pose(frame, camera_, pyramid_);
+    if (log_enabled(LogLevel::Debug))
+        log(LogLevel::Debug, "merge check: keyframe " + std::to_string(query->id()) + " (map " +
+                                 std::to_string(query->map_id()) + ") against keyframe " + std::to_string(match->id()) +
+                                 " (map " + std::to_string(match->map_id()) + "): " + std::to_string(pairs.size()) +
+                                 " BoW matches, " + std::to_string(ransac.inliers.size()) + " RANSAC, " +
+                                 std::to_string(inliers) + " inliers");
+    if (inliers < config_.merge_min_inliers) return std::nullopt;
+    MergeCandidate out;
+    out.query = query;
+    out.match = match;
+    out.query_map = query->map_id();
+    out.match_map = match->map_id();
+    // T_q_match = frame.T_c_w, T_q_query = query pose: T_match_query = T_q_match^-1 T_q_query.
+    out.T_match_query = frame.T_c_w.inverse() * query->T_c_w();
+    out.inliers = inliers;
+    out.score = score;
+    return out;
+}
+
+MergeResult MapMerger::merge(const MergeCandidate& c, const std::function<void(const MergeResult&)>& on_moved) {
+    std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+    MergeResult result;
+    // The older map keeps its coordinates: the run's world frame stays the first camera's.
+    const bool query_moves = c.query_map > c.match_map;
+    result.anchor = query_moves ? c.match_map : c.query_map;
+    result.moved = query_moves ? c.query_map : c.match_map;
+    result.T_anchor_moved = query_moves ? c.T_match_query : c.T_match_query.inverse();
+    result.query_keyframe = c.query->id();
+    result.match_keyframe = c.match->id();
+    result.inliers = c.inliers;
+    map_->transform_map(result.moved, result.anchor, result.T_anchor_moved);
+    if (on_moved) on_moved(result);
+    // Weld the seam: points of the match's neighbourhood fused into the query's
+    // neighbourhood, so both sides share points and covisibility edges from now on.
+    const std::vector<KeyFrame*> query_side = neighbourhood(*c.query, 10);
+    const std::vector<KeyFrame*> match_side = neighbourhood(*c.match, 10);
+    const std::vector<std::shared_ptr<MapPoint>> match_points = neighbourhood_points(match_side);
+    for (KeyFrame* kf : query_side) result.points_fused += matcher_.fuse(*kf, match_points, 3.0, *map_);
+    for (KeyFrame* kf : query_side) kf->update_connections();
+    for (KeyFrame* kf : match_side) kf->update_connections();
+    log(LogLevel::Info, "maps merged: map " + std::to_string(result.moved) + " into map " +
+                            std::to_string(result.anchor) + " (keyframe " + std::to_string(c.query->id()) +
+                            " recognised keyframe " + std::to_string(c.match->id()) + ", " +
+                            std::to_string(c.inliers) + " inliers, " + std::to_string(result.points_fused) +
+                            " points fused)");
+    return result;
+}
+
+}  // namespace semnav

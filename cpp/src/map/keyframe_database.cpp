@@ -1,0 +1,95 @@
+#include "semnav/map/keyframe_database.hpp"
+
+#include <algorithm>
+
+namespace semnav {
+
+void KeyFrameDatabase::add(const std::shared_ptr<KeyFrame>& keyframe) {
+    if (!keyframe || keyframe->bow().empty()) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!keyframes_.emplace(keyframe.get(), keyframe).second) return;
+    for (const auto& [word, weight] : keyframe->bow()) index_[word].push_back(keyframe.get());
+}
+
+void KeyFrameDatabase::erase(const KeyFrame* keyframe) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (keyframes_.erase(keyframe) == 0) return;
+    for (const auto& [word, weight] : keyframe->bow()) {
+        auto it = index_.find(word);
+        if (it == index_.end()) continue;
+        auto& list = it->second;
+        list.erase(std::remove(list.begin(), list.end(), keyframe), list.end());
+        if (list.empty()) index_.erase(it);
+    }
+}
+
+size_t KeyFrameDatabase::size() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return keyframes_.size();
+}
+
+std::vector<KeyFrameDatabase::Candidate> KeyFrameDatabase::query(
+    const BowVector& bow, const std::function<bool(const KeyFrame&)>& accept, double min_score,
+    size_t max_candidates) const {
+    std::unordered_map<KeyFrame*, int> shared_words;
+    std::unordered_map<KeyFrame*, std::shared_ptr<KeyFrame>> alive;
+    {
+        std::lock_guard<std::mutex> lock(mutex_);
+        for (const auto& [word, weight] : bow) {
+            const auto it = index_.find(word);
+            if (it == index_.end()) continue;
+            for (KeyFrame* kf : it->second) ++shared_words[kf];
+        }
+        for (auto it = shared_words.begin(); it != shared_words.end();) {
+            std::shared_ptr<KeyFrame> kf = keyframes_.at(it->first).lock();
+            if (!kf || kf->is_bad() || !accept(*kf)) {
+                it = shared_words.erase(it);
+                continue;
+            }
+            alive.emplace(it->first, std::move(kf));
+            ++it;
+        }
+    }
+    if (shared_words.empty()) return {};
+    int most = 0;
+    for (const auto& [kf, n] : shared_words) most = std::max(most, n);
+    const int min_shared = static_cast<int>(0.8 * most);
+    std::unordered_map<KeyFrame*, double> scores;
+    for (const auto& [kf, n] : shared_words) {
+        if (n < min_shared) continue;
+        const double s = bow_score(bow, kf->bow());
+        if (s >= min_score) scores.emplace(kf, s);
+    }
+    // A true place is seen by several neighbouring keyframes: score the group.
+    std::vector<Candidate> groups;
+    double best_group = 0;
+    for (const auto& [kf, score] : scores) {
+        double group = score, best = score;
+        KeyFrame* best_kf = kf;
+        for (KeyFrame* neighbour : kf->best_covisible(10)) {
+            const auto it = scores.find(neighbour);
+            if (it == scores.end()) continue;
+            group += it->second;
+            if (it->second > best) {
+                best = it->second;
+                best_kf = neighbour;
+            }
+        }
+        groups.push_back({alive.at(best_kf), best, group});
+        best_group = std::max(best_group, group);
+    }
+    std::vector<Candidate> out;
+    for (const Candidate& c : groups) {
+        if (c.group_score < 0.75 * best_group) continue;
+        if (std::none_of(out.begin(), out.end(), [&](const Candidate& o) { return o.keyframe == c.keyframe; }))
+            out.push_back(c);
+    }
+    std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
+        if (a.group_score != b.group_score) return a.group_score > b.group_score;
+        return a.keyframe->id() < b.keyframe->id();
+    });
+    if (out.size() > max_candidates) out.resize(max_candidates);
+    return out;
+}
+
+}  // namespace semnav

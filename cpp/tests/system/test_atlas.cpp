@@ -1,0 +1,142 @@
+// Never lost for good: relocalisation by place recognition over the whole map, a new map
+// when lost in a new place, and the maps merged when the places meet again. Synthetic
+// textured wall, known poses.
+#include <gtest/gtest.h>
+
+#include "../synthetic.hpp"
+#include "semnav/features/orb_extractor.hpp"
+#include "semnav/system/system.hpp"
+
+using namespace semnav;
+
+namespace {
+
+/// A vocabulary trained on other textures than the scene's (as the shipped one is trained
+/// on other sequences than those it is measured on).
+const std::string& test_vocabulary() {
+    static const std::string path = [] {
+        OrbExtractor extractor;
+        std::vector<cv::Mat> images;
+        for (uint32_t seed = 101; seed <= 112; ++seed) {
+            std::vector<cv::KeyPoint> keypoints;
+            cv::Mat descriptors;
+            extractor.extract(test::make_texture(640, 480, seed), keypoints, descriptors);
+            images.push_back(descriptors);
+        }
+        Vocabulary::TrainOptions options;
+        options.depth = 4;
+        const std::string out = ::testing::TempDir() + "atlas_test.vocab";
+        Vocabulary::train(images, options).save(out);
+        return out;
+    }();
+    return path;
+}
+
+SE3 pose_at(double x, double y, double wobble) {
+    Vec6 xi;
+    xi << x, y, 0.03 * std::sin(wobble), 0.02 * std::sin(wobble), 0.03 * std::cos(wobble), 0.0;
+    SE3 T = se3_exp(xi);
+    T.translation() = Vec3(x, y, 0.03 * std::sin(wobble));
+    return T;
+}
+
+struct Wall {
+    SystemConfig config;
+    cv::Mat texture = test::make_texture(4800, 2400, 23);  // 9.6 m x 4.8 m at 500 px/m
+    explicit Wall(bool vocabulary) {
+        config.camera = test::test_camera();
+        config.deterministic = true;
+        if (vocabulary) config.vocabulary = test_vocabulary();
+    }
+    TrackResult feed(System& system, double t, const SE3& T_w_c) const {
+        cv::Mat rgb, depth;
+        test::render_plane(texture, 500.0, 2.0, config.camera, T_w_c.inverse(), rgb, depth);
+        return system.track(t, rgb, depth);
+    }
+};
+
+double error_cm(const std::vector<StampedPose>& trajectory, const std::map<double, SE3>& truth, double t) {
+    for (const StampedPose& p : trajectory)
+        if (p.timestamp == t) return 100 * (truth.at(t).translation() - p.T_w_c.translation()).norm();
+    return 1e9;
+}
+
+}  // namespace
+
+TEST(Atlas, RelocalisesByPlaceRecognitionAgainstAnOldPartOfTheMap) {
+    for (const bool with_vocabulary : {true, false}) {
+        Wall wall(with_vocabulary);
+        wall.config.tracking.new_map_after_frames = 1000;  // relocalise or stay lost
+        // The walk makes ~8 keyframes: only the 2 most recent are tried without a vocabulary.
+        wall.config.tracking.relocalization_keyframes = 2;
+        System system(wall.config);
+        std::map<double, SE3> truth;
+        double t = 0;
+        // Walk 3 m along the wall; the start is then far from the recent keyframes.
+        for (int i = 0; i <= 200; ++i, t += 1 / 30.0) {
+            truth[t] = pose_at(0.015 * i, 0, 0.1 * i);
+            ASSERT_EQ(wall.feed(system, t, truth[t]).state, TrackingState::Ok) << "frame " << i;
+        }
+        // Then the view jumps back to near the start (a covered camera, a fast turn).
+        t += 0.1;
+        truth[t] = pose_at(-0.3, 0.1, 0.0);
+        const TrackResult result = wall.feed(system, t, truth[t]);
+        if (with_vocabulary) {
+            ASSERT_EQ(result.state, TrackingState::Ok) << result.reason;
+            EXPECT_TRUE(result.relocalized);
+            EXPECT_EQ(result.map_id, 0u);
+            EXPECT_LT(error_cm(system.trajectory(), truth, t), 2.0);
+        } else {
+            EXPECT_EQ(result.state, TrackingState::Lost) << "the 2 recent keyframes do not see the start";
+        }
+    }
+}
+
+TEST(Atlas, NewMapWhenLostInANewPlaceThenMergedWhenThePlacesMeet) {
+    Wall wall(true);
+    System system(wall.config);
+    std::map<double, SE3> truth;
+    double t = 0;
+    int frame = 0;
+    for (; frame < 60; ++frame, t += 1 / 30.0) {
+        truth[t] = pose_at(0.2 * std::sin(2 * M_PI * frame / 60.0), 0, 0.1 * frame);
+        ASSERT_EQ(wall.feed(system, t, truth[t]).state, TrackingState::Ok);
+    }
+    // A second later the camera looks at a part of the wall never seen (3.5 m to the right).
+    t += 1.0;
+    int lost = 0, first_new_map = -1;
+    for (int k = 0; k <= 175; ++k, ++frame, t += 1 / 30.0) {
+        truth[t] = pose_at(3.5 - 0.02 * k, 0, 0.1 * frame);
+        const TrackResult r = wall.feed(system, t, truth[t]);
+        if (r.state != TrackingState::Ok) ++lost;
+        if (r.new_map && first_new_map < 0) first_new_map = k;
+        if (k >= 5) EXPECT_EQ(r.state, TrackingState::Ok) << "frame " << frame << ": " << r.reason;
+    }
+    EXPECT_EQ(first_new_map, 4) << "a new map after 5 lost frames (and 0.5 s)";
+    EXPECT_EQ(lost, 4);
+    system.finish();
+
+    const RunStats stats = system.stats();
+    EXPECT_EQ(stats.maps_created, 2u);
+    EXPECT_EQ(stats.maps_merged, 1u);
+    const std::vector<MapSummary> maps = system.maps();
+    ASSERT_EQ(maps.size(), 1u) << "the new map was merged into the first";
+    EXPECT_EQ(maps[0].id, 0u);
+    // Every tracked frame is in the main map, in the first camera's coordinates.
+    const std::vector<StampedPose> trajectory = system.trajectory();
+    EXPECT_EQ(trajectory.size(), stats.tracked);
+    // The frames near the seam sit where the first map says (the merge transform is right);
+    // farther along, the second map's own odometry drift remains (one seam: nothing for a
+    // pose graph to spread; measured ~3 % of the 3 m walked on this flat wall).
+    const double seam_from = t - 20 / 30.0;
+    for (const StampedPose& p : trajectory) {
+        const double error = error_cm(trajectory, truth, p.timestamp);
+        if (p.timestamp >= seam_from) {
+            EXPECT_LT(error, 2.0) << "t " << p.timestamp;
+        }
+        EXPECT_LT(error, 15.0) << "t " << p.timestamp;
+    }
+    const auto events = system.events();
+    ASSERT_FALSE(events.empty());
+    EXPECT_EQ(events.back().kind, SystemEvent::Kind::MapsMerged);
+}
