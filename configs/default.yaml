@@ -38,7 +38,7 @@ mapping:
 places:
   vocabulary: shipped
   merge: true
-  merge_candidates: 3
+  merge_candidates: 5
   merge_min_inliers: 80
 semantics:
   segment: true

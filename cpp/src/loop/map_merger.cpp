@@ -43,16 +43,9 @@ MapMerger::MapMerger(std::shared_ptr<Map> map, const PinholeCamera& camera, cons
 std::optional<MergeCandidate> MapMerger::detect(const std::shared_ptr<KeyFrame>& keyframe) const {
     std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
     if (keyframe->is_bad() || keyframe->bow().empty()) return std::nullopt;
-    // A place must look at least as alike as the keyframe's own neighbours do (ORB-SLAM's
-    // relative threshold: the bar adapts to how textured the scene is).
-    double min_score = 1.0;
-    bool any_neighbour = false;
-    for (KeyFrame* kf : keyframe->best_covisible(10)) {
-        if (kf->is_bad() || kf->bow().empty()) continue;
-        min_score = std::min(min_score, bow_score(keyframe->bow(), kf->bow()));
-        any_neighbour = true;
-    }
-    if (!any_neighbour) min_score = 0.0;
+    // No relative score bar (ORB-SLAM's loop detector's): a new map's keyframes are far more
+    // alike one another than any old place is to them; geometry decides instead.
+    const double min_score = 0.0;
     const uint32_t own = keyframe->map_id();
     const auto other_map = [own](const KeyFrame& kf) { return kf.map_id() != own; };
     const auto candidates = map_->places().query(keyframe->bow(), other_map, min_score, config_.merge_candidates);
@@ -72,11 +65,18 @@ std::optional<MergeCandidate> MapMerger::verify(const std::shared_ptr<KeyFrame>&
     frame.bow = query->bow();
     frame.feature_vector = query->feature_vector();
     std::vector<std::pair<int, int>> pairs;
-    const int bow_matches = matcher_.search_by_bow(*match, frame, 0.75f, kMatchThresholdHigh - 20, &pairs);
-    if (bow_matches < 20) {
+    int matches = matcher_.search_by_bow(*match, frame, 0.75f, kMatchThresholdHigh - 20, &pairs);
+    if (matches < 20) {
+        // BoW-guided matching misses matches under strong viewpoint change; compare all
+        // pairs (about a millisecond on this thread), RANSAC and the inlier bar still decide.
+        frame.clear_matches();
+        pairs.clear();
+        matches = matcher_.search_by_descriptors(*match, frame, 0.8f, kMatchThresholdHigh - 20, &pairs);
+    }
+    if (matches < 20) {
         if (log_enabled(LogLevel::Debug))
             log(LogLevel::Debug, "merge check: keyframe " + std::to_string(query->id()) + " against keyframe " +
-                                     std::to_string(match->id()) + ": " + std::to_string(bow_matches) + " BoW matches");
+                                     std::to_string(match->id()) + ": " + std::to_string(matches) + " matches");
         return std::nullopt;
     }
     // The query's depth gives its side in 3D: an SE3 from 3D-3D pairs, no scale to find.

@@ -151,8 +151,11 @@ bool Tracker::relocalize(Frame& frame, std::string& reason) {
     }
     for (const auto& [kf, by_bow] : candidates) {
         if (kf->is_bad()) continue;
-        if (track_reference_keyframe(frame, kf.get(), true, by_bow) &&
-            track_local_map(frame, config_.min_inliers_after_relocal)) {
+        // BoW-guided matching is fast but misses matches under strong viewpoint change; the
+        // brute-force search (verified by RANSAC) is the fallback for a recognised place.
+        const bool posed = track_reference_keyframe(frame, kf.get(), true, by_bow) ||
+                           (by_bow && track_reference_keyframe(frame, kf.get(), true, false));
+        if (posed && track_local_map(frame, config_.min_inliers_after_relocal)) {
             last_relocalization_frame_ = frame.id;
             if (state_ == TrackingState::Lost)
                 log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against keyframe " +

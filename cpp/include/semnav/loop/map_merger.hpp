@@ -13,7 +13,7 @@ namespace semnav {
 /// Place recognition between the maps of the atlas.
 struct PlaceConfig {
     bool merge = true;           ///< merge maps when a keyframe recognises another map
-    int merge_candidates = 3;    ///< places (BoW groups) verified per keyframe
+    int merge_candidates = 5;    ///< places (BoW groups) verified per keyframe
     /// Inliers of the verified pose against the other map's local points: a merge that is
     /// wrong would put the wearer in the wrong room, so the bar is high (ORB-SLAM's loop
     /// check needs 40 monocular matches; RGB-D gives far more where the place is right).
