@@ -1,6 +1,6 @@
 // Mutation fuzzing of the C++ input surface, meant to run under ASan/UBSan (`make fuzz`):
-// image files (colour JPEG and PNG, 16-bit depth PNG), TUM trajectory text, and camera /
-// tracking settings, each mutated and fed to the same functions semnav uses, then decoded
+// image files (colour JPEG and PNG, 16-bit depth PNG), TUM trajectory text, bag-of-words
+// vocabulary files (a third of the cases), and camera / tracking settings, each mutated and fed to the same functions semnav uses, then decoded
 // frames tracked. Any memory error or undefined behaviour aborts the run (the sanitizers'
 // halt_on_error); an InputError is the expected answer to bad input and is counted.
 //
@@ -10,6 +10,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -22,6 +23,8 @@
 
 #include "semnav/core/error.hpp"
 #include "semnav/core/log.hpp"
+#include "semnav/features/orb_extractor.hpp"
+#include "semnav/features/vocabulary.hpp"
 #include "semnav/io/image_io.hpp"
 #include "semnav/io/trajectory.hpp"
 #include "semnav/system/system.hpp"
@@ -129,8 +132,19 @@ int main(int argc, char** argv) {
     std::string trajectory = text_of(sample + "/groundtruth.txt");
     trajectory.resize(trajectory.rfind('\n', 4000) + 1);  // whole lines
     const SystemConfig config = base_config();
+    // A small vocabulary of the sample image's own features, saved as semnav saves one.
+    cv::Mat gray, descriptors;
+    cv::cvtColor(rgb0, gray, cv::COLOR_RGB2GRAY);
+    std::vector<cv::KeyPoint> keypoints;
+    OrbExtractor().extract(gray, keypoints, descriptors);
+    Vocabulary::TrainOptions small;
+    small.depth = 3;
+    Vocabulary::train({descriptors}, small).save(tmp + ".vocab");
+    const std::vector<uint8_t> vocabulary = file_bytes(tmp + ".vocab");
+    std::remove((tmp + ".vocab").c_str());
 
-    const std::array<const char*, 6> kinds{"rgb_jpeg", "rgb_png", "depth_png", "trajectory", "settings", "depth_values"};
+    const std::array<const char*, 9> kinds{"rgb_jpeg",   "rgb_png",      "depth_png",  "trajectory", "settings",
+                                           "depth_values", "vocabulary", "vocabulary", "vocabulary"};
     std::map<std::string, std::array<long, 3>> counts;  // accepted, refused, tracked
     for (long i = 0; i < cases; ++i) {
         const int kind = static_cast<int>(i % long(kinds.size()));
@@ -154,6 +168,23 @@ int main(int argc, char** argv) {
                 } catch (const std::runtime_error&) {
                     ++c[1];  // the reader's own error, naming file and line
                 }
+            } else if (kind >= 6) {
+                std::vector<uint8_t> bytes = mutate(vocabulary, rng);
+                // Two in three with the checksum made to match, so the tree checks behind it
+                // (child ranges, levels, words) meet the mutations too.
+                constexpr size_t kChecksumAt = 36, kPayloadAt = 44;
+                if (kind >= 7 && bytes.size() >= kPayloadAt) {
+                    uint64_t hash = 1469598103934665603ull;
+                    for (size_t k = kPayloadAt; k < bytes.size(); ++k) hash = (hash ^ bytes[k]) * 1099511628211ull;
+                    std::memcpy(bytes.data() + kChecksumAt, &hash, 8);
+                }
+                write_bytes(tmp, bytes);
+                const Vocabulary loaded = Vocabulary::load(tmp);
+                ++c[0];
+                BowVector bow;
+                FeatureVector direct;
+                loaded.transform(descriptors, bow, &direct, kBowLevelsUp);  // a loaded tree must be walkable
+                ++c[2];
             } else if (kind == 5) {
                 // Depth as an API caller may pass it: NaN, infinite, negative or huge values.
                 cv::Mat depth = depth0.clone();
@@ -181,10 +212,10 @@ int main(int argc, char** argv) {
         }
     }
     std::remove(tmp.c_str());
-    std::cout << "| input kind | cases | accepted | refused (InputError) | of them tracked |\n|---|---|---|---|---|\n";
+    std::cout << "| input kind | cases | accepted | refused (InputError) | of them used (tracked, or a vocabulary walked) |\n"
+                 "|---|---|---|---|---|\n";
     long total = 0;
-    for (const char* kind : kinds) {
-        const auto& c = counts[kind];
+    for (const auto& [kind, c] : counts) {
         const long n = c[0] + c[1];
         total += n;
         std::cout << "| " << kind << " | " << n << " | " << c[0] << " | " << c[1] << " | " << c[2] << " |\n";

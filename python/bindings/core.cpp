@@ -97,6 +97,17 @@ nb::dict stats_to_dict(const RunStats& s) {
     return d;
 }
 
+nb::dict map_info_to_dict(const MapFileInfo& info) {
+    nb::dict d;
+    d["version"] = info.version;
+    d["vocabulary"] = info.vocabulary;
+    d["camera"] = info.camera;
+    d["keyframes"] = info.keyframes;
+    d["points"] = info.points;
+    d["bytes"] = info.bytes;
+    return d;
+}
+
 std::vector<cv::Mat> orb_descriptors(const std::vector<std::string>& paths, const OrbConfig& config) {
     const OrbExtractor extractor(config);
     std::vector<cv::Mat> out;
@@ -325,6 +336,7 @@ NB_MODULE(_core, m) {
         .def_rw("places", &SystemConfig::places)
         .def_rw("vocabulary", &SystemConfig::vocabulary)
         .def_rw("local_mapping", &SystemConfig::local_mapping)
+        .def_rw("localization_only", &SystemConfig::localization_only)
         .def_rw("deterministic", &SystemConfig::deterministic)
         .def("validate", &SystemConfig::validate);
 
@@ -425,7 +437,24 @@ NB_MODULE(_core, m) {
         }, "path"_a)
         .def("finish", &System::finish, nb::call_guard<nb::gil_scoped_release>(),
              "Waits until local mapping has processed every queued keyframe.")
-        .def("stats", [](const System& s) { return stats_to_dict(s.stats()); });
+        .def("stats", [](const System& s) { return stats_to_dict(s.stats()); })
+        .def("save_map", [](const System& s, const std::string& path) {
+            MapFileInfo info;
+            {
+                nb::gil_scoped_release release;
+                info = s.save_map(path);
+            }
+            return map_info_to_dict(info);
+        }, "path"_a, "Saves the atlas atomically (call finish first); returns its header.")
+        .def("load_map", [](System& s, const std::string& path) {
+            MapFileInfo info;
+            {
+                nb::gil_scoped_release release;
+                info = s.load_map(path);
+            }
+            return map_info_to_dict(info);
+        }, "path"_a, "Loads a saved atlas before the first frame; raises ValueError naming the problem.");
+    m.def("read_map_info", [](const std::string& path) { return map_info_to_dict(read_map_info(path)); }, "path"_a);
 
     nb::class_<FloorFitConfig>(m, "FloorFitConfig")
         .def(nb::init<>())

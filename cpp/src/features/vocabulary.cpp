@@ -10,6 +10,7 @@
 #include <set>
 
 #include "semnav/core/atomic_file.hpp"
+#include "semnav/core/binary.hpp"
 #include "semnav/core/error.hpp"
 #include "semnav/features/descriptor.hpp"
 
@@ -19,20 +20,6 @@ namespace {
 constexpr char kMagic[8] = {'S', 'N', 'V', 'O', 'C', 'A', 'B', '\0'};
 constexpr size_t kHeaderBytes = 8 + 5 * 4 + 2 * 8;
 constexpr size_t kNodeBytes = 32 + 4 + 2 + 1 + 1 + 4 + 4 + 4;
-
-uint64_t fnv1a(const char* data, size_t size) {
-    uint64_t hash = 1469598103934665603ull;
-    for (size_t i = 0; i < size; ++i) {
-        hash ^= static_cast<uint8_t>(data[i]);
-        hash *= 1099511628211ull;
-    }
-    return hash;
-}
-
-template <typename T>
-void put(std::string& out, T value) {
-    out.append(reinterpret_cast<const char*>(&value), sizeof(T));
-}
 
 template <typename T>
 T get(const char*& in) {

@@ -98,16 +98,20 @@ std::shared_ptr<const FrameFeatures> FrameFeatures::build(const cv::Mat& gray, c
     for (size_t i = 0; i < n; ++i)
         f->u_right[i] = f->depth[i] > 0 ? static_cast<float>(f->keypoints[i].pt.x - camera.bf() / f->depth[i]) : -1.0f;
 
-    f->grid.assign(kGridCols * kGridRows, {});
-    f->grid_scale_x = kGridCols / static_cast<double>(camera.width);
-    f->grid_scale_y = kGridRows / static_cast<double>(camera.height);
-    for (size_t i = 0; i < n; ++i) {
-        const int c = static_cast<int>(f->keypoints[i].pt.x * f->grid_scale_x);
-        const int r = static_cast<int>(f->keypoints[i].pt.y * f->grid_scale_y);
-        if (c < 0 || r < 0 || c >= kGridCols || r >= kGridRows) continue;  // undistorted outside
-        f->grid[r * kGridCols + c].push_back(static_cast<int>(i));
-    }
+    f->assign_grid(camera);
     return f;
+}
+
+void FrameFeatures::assign_grid(const PinholeCamera& camera) {
+    grid.assign(kGridCols * kGridRows, {});
+    grid_scale_x = kGridCols / static_cast<double>(camera.width);
+    grid_scale_y = kGridRows / static_cast<double>(camera.height);
+    for (size_t i = 0; i < keypoints.size(); ++i) {
+        const int c = static_cast<int>(keypoints[i].pt.x * grid_scale_x);
+        const int r = static_cast<int>(keypoints[i].pt.y * grid_scale_y);
+        if (c < 0 || r < 0 || c >= kGridCols || r >= kGridRows) continue;  // undistorted outside
+        grid[r * kGridCols + c].push_back(static_cast<int>(i));
+    }
 }
 
 }  // namespace semnav

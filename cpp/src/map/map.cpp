@@ -1,5 +1,7 @@
 #include "semnav/map/map.hpp"
 
+#include <algorithm>
+
 namespace semnav {
 
 std::shared_ptr<KeyFrame> Map::create_keyframe(uint64_t frame_id, double timestamp, const SE3& T_c_w,
@@ -150,6 +152,23 @@ std::vector<std::shared_ptr<KeyFrame>> Map::keyframes_of(uint32_t map_id) const 
     for (const auto& [id, kf] : keyframes_)
         if (kf->map_id() == map_id) out.push_back(kf);
     return out;
+}
+
+void Map::restore(const std::shared_ptr<KeyFrame>& keyframe) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    keyframes_[keyframe->id()] = keyframe;
+    next_keyframe_id_ = std::max(next_keyframe_id_, keyframe->id() + 1);
+}
+
+void Map::restore(const std::shared_ptr<MapPoint>& point) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    points_[point->id()] = point;
+    next_point_id_ = std::max(next_point_id_, point->id() + 1);
+}
+
+void Map::restore_map_ids(uint32_t next_map_id) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    next_map_id_ = std::max(next_map_id_, next_map_id);
 }
 
 }  // namespace semnav

@@ -53,8 +53,9 @@ System::System(const SystemConfig& config)
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     }
     tracker_ = std::make_unique<Tracker>(map_, config_.camera, pyramid_, config_.tracking, vocabulary_);
-    if (config_.local_mapping) mapper_ = std::make_unique<LocalMapper>(map_, config_.camera, pyramid_, config_.mapping);
-    if (vocabulary_ && config_.local_mapping && config_.places.merge)
+    tracker_->set_localization_only(config_.localization_only);
+    if (config_.local_mapping && !config_.localization_only) mapper_ = std::make_unique<LocalMapper>(map_, config_.camera, pyramid_, config_.mapping);
+    if (vocabulary_ && mapper_ && config_.places.merge)
         merger_ = std::make_unique<MapMerger>(map_, config_.camera, pyramid_, config_.places);
     if (config_.deterministic) cv::setNumThreads(1);
     if (mapper_ && !config_.deterministic) mapping_thread_ = std::thread([this] { mapping_loop(); });
@@ -153,6 +154,8 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     if (rgb.size() != depth_m.size())
         throw InputError("depth is " + std::to_string(depth_m.cols) + "x" + std::to_string(depth_m.rows) +
                          " but colour is " + std::to_string(rgb.cols) + "x" + std::to_string(rgb.rows));
+    if (config_.localization_only && !map_loaded_)
+        throw InputError("localisation-only mode needs a saved map to track against (load one first)");
     last_timestamp_ = timestamp;
 
     ScopedTimer total(timings_, "track_total");
@@ -264,6 +267,32 @@ std::vector<PointSnapshot> System::map_points() const {
 }
 
 void System::finish() { queue_.wait_idle(); }
+
+MapFileInfo System::save_map(const std::string& path) const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    return semnav::save_map(*map_, path, vocabulary_ ? vocabulary_->fingerprint() : 0,
+                            camera_fingerprint(config_.camera, config_.orb));
+}
+
+MapFileInfo System::load_map(const std::string& path) {
+    if (next_frame_id_ != 0 || map_loaded_) throw InputError("map " + path + ": load it before the first frame");
+    MapFileInfo info;
+    {
+        std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+        info = semnav::load_map(*map_, path, vocabulary_.get(), camera_fingerprint(config_.camera, config_.orb),
+                                config_.camera, pyramid_);
+        uint32_t largest = 0;
+        size_t most = 0;
+        std::map<uint32_t, size_t> sizes;
+        for (const auto& kf : map_->keyframes())
+            if (++sizes[kf->map_id()] > most) most = sizes[kf->map_id()], largest = kf->map_id();
+        tracker_->start_in_loaded_map(largest);
+    }
+    map_loaded_ = true;
+    log(LogLevel::Info, "map " + path + " loaded: " + std::to_string(info.keyframes) + " keyframes, " +
+                            std::to_string(info.points) + " points");
+    return info;
+}
 
 std::map<uint32_t, size_t> System::frames_per_map() const {
     std::map<uint32_t, size_t> counts;

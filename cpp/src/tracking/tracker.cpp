@@ -24,7 +24,17 @@ Tracker::Tracker(std::shared_ptr<Map> map, const PinholeCamera& camera, const Sc
     if (vocabulary_ && vocabulary_->empty()) vocabulary_.reset();
 }
 
+void Tracker::start_in_loaded_map(uint32_t map_id) {
+    state_ = TrackingState::Lost;
+    map_id_ = map_id;
+    lost_frames_ = 0;
+    last_tracked_timestamp_ = -1e300;  // lost "for ever": a new map may start at once if nothing is recognised
+    velocity_.reset();
+    reference_.reset();
+}
+
 bool Tracker::may_create_map(double timestamp) const {
+    if (localization_only_) return false;
     if (state_ == TrackingState::NotInitialized) return true;
     return state_ == TrackingState::Lost && lost_frames_ + 1 >= config_.new_map_after_frames &&
            timestamp - last_tracked_timestamp_ >= config_.new_map_after_s;
@@ -83,7 +93,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         if (state_ == TrackingState::Ok) velocity_ = frame.T_c_w * last_.T_c_w.inverse();
         else velocity_.reset();
         state_ = TrackingState::Ok;
-        result.new_keyframe = need_keyframe(frame, mapper);
+        result.new_keyframe = !localization_only_ && need_keyframe(frame, mapper);
         frame.reference_keyframe = reference_;
         map_id_ = reference_->map_id();
     } else {

@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include "../synthetic.hpp"
+#include <fstream>
+
+#include "semnav/core/error.hpp"
 #include "semnav/features/orb_extractor.hpp"
 #include "semnav/system/system.hpp"
 
@@ -139,4 +142,118 @@ TEST(Atlas, NewMapWhenLostInANewPlaceThenMergedWhenThePlacesMeet) {
     const auto events = system.events();
     ASSERT_FALSE(events.empty());
     EXPECT_EQ(events.back().kind, SystemEvent::Kind::MapsMerged);
+}
+
+TEST(MapFile, SaveLoadRoundTripThenLocaliseWithoutChangingTheMap) {
+    Wall wall(true);
+    std::map<double, SE3> truth;
+    const std::string path = ::testing::TempDir() + "wall.map";
+    std::vector<StampedPose> original;
+    {
+        System system(wall.config);
+        for (int i = 0; i < 90; ++i) {
+            const double t = i / 30.0;
+            truth[t] = pose_at(0.01 * i, 0.003 * i, 0.1 * i);
+            ASSERT_EQ(wall.feed(system, t, truth[t]).state, TrackingState::Ok);
+        }
+        system.finish();
+        original = system.trajectory();
+        const MapFileInfo saved = system.save_map(path);
+        EXPECT_EQ(saved.keyframes, system.stats().keyframes);
+        EXPECT_EQ(saved.points, system.stats().map_points);
+
+        // Everything equal after a reload.
+        SystemConfig config = wall.config;
+        System reloaded(config);
+        const MapFileInfo loaded = reloaded.load_map(path);
+        EXPECT_EQ(loaded.keyframes, saved.keyframes);
+        EXPECT_EQ(loaded.points, saved.points);
+        const auto before = system.map()->keyframes();
+        const auto after = reloaded.map()->keyframes();
+        ASSERT_EQ(before.size(), after.size());
+        for (size_t k = 0; k < before.size(); ++k) {
+            EXPECT_EQ(before[k]->id(), after[k]->id());
+            EXPECT_TRUE(before[k]->T_c_w().isApprox(after[k]->T_c_w(), 1e-12));
+            EXPECT_EQ(before[k]->features().size(), after[k]->features().size());
+            EXPECT_EQ(cv::norm(before[k]->features().descriptors, after[k]->features().descriptors, cv::NORM_HAMMING), 0);
+            EXPECT_EQ(before[k]->connections().size(), after[k]->connections().size());
+            EXPECT_EQ(before[k]->bow(), after[k]->bow());
+        }
+        const auto points_before = system.map()->points();
+        const auto points_after = reloaded.map()->points();
+        ASSERT_EQ(points_before.size(), points_after.size());
+        for (size_t k = 0; k < points_before.size(); ++k) {
+            EXPECT_EQ(points_before[k]->id(), points_after[k]->id());
+            EXPECT_TRUE(points_before[k]->position().isApprox(points_after[k]->position(), 1e-12));
+            EXPECT_EQ(points_before[k]->num_observations(), points_after[k]->num_observations());
+        }
+    }
+    // Localisation only: every 2nd frame of the same path, posed against the loaded map,
+    // which stays as it was.
+    SystemConfig config = wall.config;
+    config.localization_only = true;
+    System localiser(config);
+    localiser.load_map(path);
+    const size_t keyframes = localiser.stats().keyframes;
+    int localised = 0;
+    for (int i = 0; i < 90; i += 2) {
+        const double t = i / 30.0;
+        const TrackResult r = wall.feed(localiser, t, truth[t]);
+        if (r.state != TrackingState::Ok) continue;
+        ++localised;
+        EXPECT_EQ(r.keyframe_id, -1);
+        EXPECT_LT((r.T_w_c.translation() - original[i].T_w_c.translation()).norm(), 0.01) << "frame " << i;
+    }
+    EXPECT_EQ(localised, 45);
+    EXPECT_EQ(localiser.stats().keyframes, keyframes);
+    EXPECT_EQ(localiser.stats().keyframes_created, 0u);
+}
+
+TEST(MapFile, RefusesDamagedForeignAndMismatchedFiles) {
+    Wall wall(true);
+    const std::string path = ::testing::TempDir() + "small.map";
+    {
+        System system(wall.config);
+        for (int i = 0; i < 10; ++i) wall.feed(system, i / 30.0, pose_at(0.01 * i, 0, 0));
+        system.finish();
+        system.save_map(path);
+    }
+    std::ifstream in(path, std::ios::binary);
+    const std::string good((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    auto refused = [&](const std::string& bytes, SystemConfig config, const std::string& why) {
+        const std::string bad = ::testing::TempDir() + "bad.map";
+        std::ofstream(bad, std::ios::binary | std::ios::trunc) << bytes;
+        System system(config);
+        try {
+            system.load_map(bad);
+            ADD_FAILURE() << "accepted a map that should fail with: " << why;
+        } catch (const InputError& e) {
+            EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+        }
+    };
+    refused(good.substr(0, good.size() / 2), wall.config, "truncated");
+    std::string flipped = good;
+    flipped[good.size() - 100] ^= 0x01;
+    refused(flipped, wall.config, "checksum");
+    std::string version = good;
+    version[8] = 7;
+    refused(version, wall.config, "version 7");
+    refused("not a map at all", wall.config, "not a semnav map");
+    SystemConfig other_camera = wall.config;
+    other_camera.camera.fx += 1;
+    refused(good, other_camera, "another camera");
+    SystemConfig no_vocabulary = wall.config;
+    no_vocabulary.vocabulary.clear();
+    refused(good, no_vocabulary, "another vocabulary");
+    // Loading after tracking has begun is refused too.
+    System started(wall.config);
+    wall.feed(started, 0.0, pose_at(0, 0, 0));
+    EXPECT_THROW(started.load_map(path), InputError);
+    // Localisation-only without a map says what is missing.
+    SystemConfig localise = wall.config;
+    localise.localization_only = true;
+    System without_map(localise);
+    cv::Mat rgb, depth;
+    test::render_plane(wall.texture, 500.0, 2.0, localise.camera, SE3::Identity(), rgb, depth);
+    EXPECT_THROW(without_map.track(0.0, rgb, depth), InputError);
 }

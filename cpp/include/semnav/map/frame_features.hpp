@@ -53,6 +53,9 @@ struct FrameFeatures {
     bool reprojection_consistent(size_t i, const Vec2& uv, double predicted_u_right,
                                  const ScalePyramid& pyramid) const;
 
+    /// Fills `grid` from the keypoints (after building, or loading a saved map).
+    void assign_grid(const PinholeCamera& camera);
+
     /// Extracts ORB from `gray`, undistorts, samples `depth_m` (CV_32F metres, same size).
     static std::shared_ptr<const FrameFeatures> build(const cv::Mat& gray, const cv::Mat& depth_m,
                                                       const PinholeCamera& camera,

@@ -37,6 +37,11 @@ public:
     void transform_map(uint32_t moving, uint32_t anchor, const SE3& T_anchor_moving);
     /// Keyframes (good ones) of one map.
     std::vector<std::shared_ptr<KeyFrame>> keyframes_of(uint32_t map_id) const;
+    /// A keyframe or point read from a saved map, with its saved id (loading only; the map
+    /// was empty). The id counters move past them.
+    void restore(const std::shared_ptr<KeyFrame>& keyframe);
+    void restore(const std::shared_ptr<MapPoint>& point);
+    void restore_map_ids(uint32_t next_map_id);
     /// Place recognition index over the good keyframes (filled by whoever owns the loop).
     KeyFrameDatabase& places() { return places_; }
     const KeyFrameDatabase& places() const { return places_; }

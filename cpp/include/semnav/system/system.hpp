@@ -10,6 +10,7 @@
 
 #include "semnav/core/timing.hpp"
 #include "semnav/features/orb_extractor.hpp"
+#include "semnav/io/map_file.hpp"
 #include "semnav/io/trajectory.hpp"
 #include "semnav/loop/map_merger.hpp"
 #include "semnav/map/map.hpp"
@@ -33,6 +34,9 @@ struct SystemConfig {
     std::string vocabulary;
     /// Local mapping on its own thread. Off: tracking only (visual odometry against the map).
     bool local_mapping = true;
+    /// Track against a loaded map without changing it (load_map first): no keyframes, no
+    /// mapping, no new maps.
+    bool localization_only = false;
     /// Single-threaded with fixed seeds: mapping runs inline after each keyframe, so identical
     /// inputs give identical outputs.
     bool deterministic = false;
@@ -113,6 +117,11 @@ public:
     void skip_frame(double timestamp);
     /// Waits until local mapping has processed every queued keyframe.
     void finish();
+    /// Saves the atlas (io/map_file.hpp) atomically; call finish() first. Returns the header.
+    MapFileInfo save_map(const std::string& path) const;
+    /// Loads a saved atlas before the first frame; tracking then relocalises against it.
+    /// Throws InputError for a bad file or one made with another vocabulary or camera.
+    MapFileInfo load_map(const std::string& path);
 
     /// Tracked frames posed in `map_id` (default: the main map, see main_map).
     std::vector<StampedPose> trajectory(std::optional<uint32_t> map_id = std::nullopt) const;
@@ -163,6 +172,7 @@ private:
     StageTimings label_timings_;  // written by the labelling thread, not tracking
     std::array<bool, 256> dynamic_classes_{};
     double last_timestamp_ = -1e300;
+    bool map_loaded_ = false;
 };
 
 }  // namespace semnav

@@ -60,6 +60,10 @@ public:
     /// Caller holds the map lock (either kind).
     void reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_moved);
     uint32_t map_id() const { return map_id_; }
+    /// A map was loaded: track by relocalising against it (the state becomes Lost).
+    void start_in_loaded_map(uint32_t map_id);
+    /// Track against the map without changing it: no keyframes, no new maps.
+    void set_localization_only(bool on) { localization_only_ = on; }
     /// Makes the last tracked frame a keyframe with new points from its depth. Exclusive lock.
     std::shared_ptr<KeyFrame> insert_keyframe();
 
@@ -93,6 +97,7 @@ private:
     uint64_t last_keyframe_frame_ = 0;
     uint64_t last_relocalization_frame_ = 0;
     uint32_t map_id_ = 0;
+    bool localization_only_ = false;
     double last_tracked_timestamp_ = 0;
     int lost_frames_ = 0;
     int inliers_ = 0;

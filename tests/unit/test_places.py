@@ -1,0 +1,132 @@
+"""Place recognition from Python: the vocabulary CLI, the config, the atlas API and report."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from semnav.cli import app
+from semnav.config import SystemConfig
+from semnav.errors import ConfigError
+from semnav.sources import open_source
+from semnav.system import System
+from semnav.vocabulary import collect_images, default_vocabulary
+from typer.testing import CliRunner
+
+from tests.conftest import SAMPLE
+
+runner = CliRunner()
+
+
+def test_vocab_train_and_info_round_trip(tmp_path: Path):
+    out = tmp_path / "v.bin"
+    result = runner.invoke(
+        app,
+        ["vocab", "train", str(SAMPLE), "--out", str(out), "--depth", "3", "--max-images", "12"],
+    )
+    assert result.exit_code == 0, result.output
+    assert "words from 12 images" in result.output
+    result = runner.invoke(app, ["vocab", "info", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "branching 10, depth 3" in result.output
+
+
+def test_vocab_info_names_a_damaged_file(tmp_path: Path):
+    bad = tmp_path / "bad.bin"
+    bad.write_bytes(default_vocabulary().read_bytes()[:100_000])
+    result = runner.invoke(app, ["vocab", "info", str(bad)])
+    assert result.exit_code == 2
+    assert "truncated" in result.output
+    result = runner.invoke(app, ["vocab", "info", str(SAMPLE / "rgb.txt")])
+    assert result.exit_code == 2
+    assert "not a semnav vocabulary" in result.output
+
+
+def test_vocab_train_refuses_a_folder_without_images(tmp_path: Path):
+    (tmp_path / "empty").mkdir()
+    result = runner.invoke(
+        app, ["vocab", "train", str(tmp_path / "empty"), "-o", str(tmp_path / "v")]
+    )
+    assert result.exit_code == 2
+    assert "no colour images" in result.output
+
+
+def test_collect_images_uses_rgb_and_skips_depth(tmp_path: Path):
+    images = collect_images([SAMPLE])
+    assert len(images) == 150
+    assert all(p.parent.name == "rgb" for p in images)
+    assert len(collect_images([SAMPLE], max_images=10)) == 10
+
+
+def test_missing_or_corrupt_vocabulary_is_a_config_error(tmp_path: Path):
+    source = open_source(SAMPLE)
+    config = SystemConfig()
+    config.places.vocabulary = str(tmp_path / "nope.bin")
+    with pytest.raises(ConfigError, match="nope.bin does not exist"):
+        System(source.camera, config)
+    corrupt = tmp_path / "corrupt.bin"
+    data = bytearray(default_vocabulary().read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    corrupt.write_bytes(bytes(data))
+    config.places.vocabulary = str(corrupt)
+    with pytest.raises(ConfigError, match="checksum"):
+        System(source.camera, config)
+
+
+def test_lost_in_a_blackout_then_found_again_and_reported(tmp_path: Path):
+    """Frames 0-39 of the sample, 20 black frames, then 40-79: lost in the gap, relocalised
+    in the same map right after it, every event in order."""
+    source = open_source(SAMPLE)
+    config = SystemConfig(deterministic=True)
+    config.semantics.segment = False
+    system = System(source.camera, config)
+    results = []
+    for i in range(80):
+        frame = source.read(i)
+        if 40 <= i < 60:
+            frame = replace(frame, rgb=np.zeros_like(frame.rgb), depth=np.zeros_like(frame.depth))
+        results.append(system.track(frame))
+    system.finish()
+    assert all(r.state == "ok" for r in results[:40])
+    assert all(r.state == "lost" for r in results[40:60])
+    assert results[60].state == "ok" and results[60].relocalized and results[60].map_id == 0
+    kinds = [e["kind"] for e in system.events()]
+    assert kinds == ["map_created", "tracking_lost", "relocalised"]
+    assert system.events()[1]["frame"] == 40
+    maps = system.maps()
+    assert [m["id"] for m in maps] == [0] and maps[0]["frames"] == 60
+    assert len(system.trajectory()[0]) == 60
+    stats = system.stats()
+    assert stats["vocabulary"] and stats["relocalisations"] == 1 and stats["times_lost"] == 1
+
+
+def test_run_report_has_the_atlas(tmp_path: Path):
+    out = tmp_path / "out"
+    result = runner.invoke(
+        app,
+        [
+            "run",
+            str(SAMPLE),
+            "--out",
+            str(out),
+            "--max-frames",
+            "30",
+            "--no-segment",
+            "--speak",
+            "none",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    atlas = json.loads((out / "report.json").read_text())["atlas"]
+    assert atlas["vocabulary"] is True
+    assert atlas["maps"][0] == {
+        "id": 0,
+        "keyframes": atlas["maps"][0]["keyframes"],
+        "frames": 30,
+        "trajectory": "trajectory.txt",
+    }
+    assert atlas["events"][0]["kind"] == "map_created"
+    assert not list(out.glob("trajectory_map*.txt"))
