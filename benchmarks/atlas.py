@@ -216,12 +216,13 @@ def write_table(
         f"{datetime.date.today()}, {cpu_model()}, Python {platform.python_version()}, "
         f"{seconds:.0f} s. Threaded system (tracking + local mapping with place recognition "
         "on its thread), segmentation off, 7scenes camera preset with the folder's depth units. "
-        "`places.vocabulary: none` is the previous behaviour (relocalisation against the 8 "
-        "most recent keyframes, never a new map). ATE: RMSE in cm after SE3 alignment of the "
-        "main map's frames (trajectory.txt) to the dataset's ground truth (gt) and to the SfM "
+        "`places.vocabulary: none` turns place recognition off: relocalisation tries the 8 most "
+        "recent keyframes only (as before this change) and maps are never merged; new maps still "
+        "start after 0.5 s and 5 lost frames. ATE: RMSE (and max) in cm after SE3 alignment of "
+        "the main map's frames (trajectory.txt) to the dataset's ground truth (gt) and to the SfM "
         "colour reference (sfm).",
         "",
-        "| sequence | vocabulary | frames | posed (any map) | lost | main map frames | maps made / merged / left | relocalisations | after the gap: frames to a pose, lost later, map | ATE gt | ATE sfm | track ms median / p95 |",
+        "| sequence | vocabulary | frames | posed (any map) | lost | main map frames | maps made / merged / left | relocalisations | after the gap: frames to a pose, lost later, map | ATE gt | ATE sfm (max) | track ms median / p95 |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for case, vocabulary, r in results:
@@ -234,7 +235,7 @@ def write_table(
             f"| {case.name} | {vocabulary} | {r['frames']} | {r['posed_any_map']} | {r['lost']} "
             f"| {r['main_map_frames']} ({100 * r['main_map_frames'] / r['frames']:.0f} %) "
             f"| {r['maps_created']} / {r['maps_merged']} / {r['maps_left']} | {r['relocalisations']} "
-            f"| {gap} | {cm(r.get('ate_groundtruth.txt'))} | {cm(r.get('ate_groundtruth_sfm.txt'))} "
+            f"| {gap} | {cm(r.get('ate_groundtruth.txt'))} | {cm(r.get('ate_groundtruth_sfm.txt'))} ({cm(r.get('ate_max_groundtruth_sfm.txt'))}) "
             f"| {stat(r['track_ms'], 50):.1f} / {stat(r['track_ms'], 95):.1f} |"
         )
     merges = [(c, v, r) for c, v, r in results if r["merge_ms"]]

@@ -29,6 +29,7 @@ tracking:
   seed: 42
 mapping:
   local_ba: true
+  final_global_ba: true
   ba_extra_keyframes: 10
   triangulation_neighbours: 10
   min_found_ratio: 0.25
@@ -66,4 +67,5 @@ guidance:
   walking_gap_s: 3.0
   object_repeat_s: 30.0
 local_mapping: true
+localization_only: false
 deterministic: false

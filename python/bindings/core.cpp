@@ -268,6 +268,7 @@ NB_MODULE(_core, m) {
     nb::class_<MappingConfig>(m, "MappingConfig")
         .def(nb::init<>())
         .def_rw("local_ba", &MappingConfig::local_ba)
+        .def_rw("final_global_ba", &MappingConfig::final_global_ba)
         .def_rw("ba_extra_keyframes", &MappingConfig::ba_extra_keyframes)
         .def_rw("triangulation_neighbours", &MappingConfig::triangulation_neighbours)
         .def_rw("min_found_ratio", &MappingConfig::min_found_ratio)

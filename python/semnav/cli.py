@@ -138,6 +138,15 @@ def run(
     guidance: Annotated[
         bool | None, typer.Option(help="Spoken guidance (default: config, on).")
     ] = None,
+    map_in: Annotated[
+        Path | None, typer.Option(help="Start from a map saved by an earlier run (--map-out).")
+    ] = None,
+    map_out: Annotated[
+        Path | None, typer.Option(help="Save the map at the end (also when interrupted).")
+    ] = None,
+    localize: Annotated[
+        bool, typer.Option(help="Track against --map-in without changing it (no new keyframes).")
+    ] = False,
 ) -> None:
     """Track a sequence, label its map, guide the wearer, and write trajectory, keyframes,
     semantic points, objects, guidance, config and report to OUT."""
@@ -151,6 +160,10 @@ def run(
     if not out.strip():
         raise ConfigError("--out is empty; name an output folder")
     cfg = load_system_config(config)
+    if localize:
+        if map_in is None:
+            raise ConfigError("--localize needs --map-in FILE: the map to localise in")
+        cfg.localization_only = True
     if segment is not None:
         cfg.semantics.segment = segment
     if scene is not None:
@@ -206,6 +219,8 @@ def run(
             segmentation=segmentation,
             segmentation_off=segmentation_off,
             viewer=viewer,
+            map_in=map_in,
+            map_out=map_out,
         )
     finally:
         if bar.live.is_started:
@@ -229,6 +244,15 @@ def run(
     if "track_total" in s["timings"]:
         t = s["timings"]["track_total"]
         typer.echo(f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame")
+    if s["map"]["loaded"]:
+        m = s["map"]["loaded"]
+        typer.echo(f"map {m['path']}: {m['keyframes']} keyframes loaded in {m['load_ms']:.0f} ms")
+    if s["map"]["saved"]:
+        m = s["map"]["saved"]
+        typer.echo(
+            f"map saved to {m['path']}: {m['keyframes']} keyframes, {m['points']} points, "
+            f"{m['bytes'] / 1e6:.1f} MB"
+        )
     atlas = s["atlas"]
     if atlas["maps_created"] > 1 or atlas["relocalisations"] or atlas["times_lost"]:
         others = [m for m in atlas["maps"][1:] if m["frames"]]

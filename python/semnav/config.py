@@ -169,6 +169,7 @@ class TrackingSettings(_Strict):
 
 class MappingSettings(_Strict):
     local_ba: bool = True
+    final_global_ba: bool = True  # bundle adjustment over the whole map at the end of a run
     ba_extra_keyframes: int = Field(default=10, ge=0)
     triangulation_neighbours: int = Field(default=10, ge=1)
     min_found_ratio: float = Field(default=0.25, ge=0, lt=1)
@@ -237,6 +238,8 @@ class SystemConfig(_Strict):
     semantics: SemanticsSettings = Field(default_factory=SemanticsSettings)
     guidance: GuidanceSettings = Field(default_factory=GuidanceSettings)
     local_mapping: bool = True
+    # Track against a loaded map (--map-in) without changing it: no keyframes, no new maps.
+    localization_only: bool = False
     deterministic: bool = False
     _source: str = PrivateAttr(default="the default config")
 
@@ -275,6 +278,7 @@ class SystemConfig(_Strict):
 
         core.vocabulary = resolve_vocabulary(self.places.vocabulary)
         core.local_mapping = self.local_mapping
+        core.localization_only = self.localization_only
         core.deterministic = self.deterministic
         try:
             core.validate()

@@ -51,6 +51,15 @@ def write_bytes_atomically(path: Path, *parts: bytes) -> None:
         raise OutputError(f"{path}: cannot write ({error.strerror or error})") from None
 
 
+def check_output_file(path: Path) -> None:
+    """A file semnav is about to write: not a folder, in a folder that exists."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder; name the file to write")
+    if not path.parent.is_dir():
+        raise OutputError(f"{path}: folder {path.parent} does not exist")
+
+
 def write_text_atomically(path: Path, text: str) -> None:
     write_bytes_atomically(path, text.encode())
 

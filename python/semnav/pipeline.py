@@ -18,7 +18,7 @@ import numpy as np
 
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
-from semnav.errors import Interrupted, SemnavError, describe
+from semnav.errors import ConfigError, Interrupted, SemnavError, describe
 from semnav.guidance.session import GuidanceFrame, GuidanceSession, open_guidance
 from semnav.navigation import (
     KeyframeClouds,
@@ -28,7 +28,7 @@ from semnav.navigation import (
     nav_palette,
 )
 from semnav.navigation import write_outputs as write_navigation
-from semnav.outputs import LiveTrajectory, prepare_run_folder, write_json
+from semnav.outputs import LiveTrajectory, check_output_file, prepare_run_folder, write_json
 from semnav.segmentation.keyframes import KeyframeSegmentation
 from semnav.semantic_map import Segmentation, semantic_summary, write_semantic_ply
 from semnav.sources.frame import FrameError, Source
@@ -132,6 +132,8 @@ def run_sequence(
     segmentation: Segmentation | None = None,
     segmentation_off: str | None = None,
     viewer: NullViewer | None = None,
+    map_in: Path | None = None,
+    map_out: Path | None = None,
 ) -> RunOutputs:
     """Tracks every frame of `source` and writes to `out`: trajectory.txt (streamed while
     tracking, then the mapped poses), keyframes.txt, config.yaml, report.json, and with
@@ -146,14 +148,23 @@ def run_sequence(
     With `segmentation`, each new keyframe's image is segmented on a worker thread and fused
     into its map points' labels; semantic_points.ply holds the labelled map. Without it (or
     when it cannot run: `segmentation_off` says why) the run is geometry only and the
-    report says so."""
+    report says so.
+
+    With `map_in`, a map saved by an earlier run is loaded first and tracking relocalises
+    against it (`config.localization_only`: without changing it). With `map_out`, the
+    atlas is saved there at the end, interrupted runs included, atomically."""
     config = config or SystemConfig()
+    if config.localization_only and map_in is None:
+        raise ConfigError("localisation-only tracking needs a saved map (--map-in FILE)")
+    if map_out is not None:
+        check_output_file(map_out)
     config.to_core(source.camera)  # validates config x camera, naming both files
     # Ground truth read and checked before an earlier run's files are removed.
     poses = _read_groundtruth(source) if evaluate else None
     folder = prepare_run_folder(Path(out), overwrite, source.root)
     groundtruth = _groundtruth_file(source, folder, poses) if evaluate else None
     system = System(source.camera, config)
+    loaded = system.load_map(map_in) if map_in is not None else None
     total = len(source) if max_frames is None else min(max_frames, len(source))
     paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
     dump_config(config, source.camera, paths["config.yaml"])
@@ -231,6 +242,7 @@ def run_sequence(
                 if labeller is not None:
                     labeller.close(wait=run.interrupted_by is None)
                 system.finish()
+                saved = system.save_map(map_out) if map_out is not None else None
                 wall = time.perf_counter() - run.start
                 system.save_trajectory(paths["trajectory.txt"])
                 _save_other_maps(system, folder)
@@ -241,6 +253,7 @@ def run_sequence(
                 )
                 summary["navigation"], navigation = _navigation(system, folder, clouds, scene)
                 summary["guidance"] = guided
+                summary["map"] = {"loaded": loaded, "saved": saved}
                 _final_view(viewer, system, segmentation, navigation)
                 report = folder / "report.json"
                 if groundtruth is not None:

@@ -8,6 +8,7 @@ for frame in source.frames(): system.track(frame)
 from __future__ import annotations
 
 import logging
+import time
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from semnav.config import CameraConfig, SystemConfig, resolve_camera
 from semnav.errors import ConfigError, OutputError, SourceError
+from semnav.outputs import check_output_file
 from semnav.sources.frame import FrameError, RGBDFrame
 
 core_log = logging.getLogger("semnav.core")
@@ -149,15 +151,43 @@ class System:
     def save_keyframe_trajectory(self, path: str | Path) -> None:
         self._save(self._core.save_keyframe_trajectory, path)
 
-    @staticmethod
-    def _save(write: Any, path: str | Path) -> None:
+    def save_map(self, path: str | Path) -> dict[str, Any]:
+        """Saves the atlas (keyframes, points, maps) atomically, after finishing mapping;
+        returns the file's header (keyframes, points, bytes) and the time taken."""
+        self.finish()
+        start = time.perf_counter()
+        info = self._save(self._core.save_map, path)
+        return {
+            **info,
+            "path": str(path),
+            "save_ms": round(1000 * (time.perf_counter() - start), 1),
+        }
+
+    def load_map(self, path: str | Path) -> dict[str, Any]:
+        """Loads a map saved with save_map before the first frame; tracking relocalises
+        against it. Refuses a damaged file or one made with another vocabulary or camera."""
         path = Path(path)
-        if path.is_dir():
-            raise OutputError(f"{path}: is a folder; name the file to write")
-        if not path.parent.is_dir():
-            raise OutputError(f"{path}: folder {path.parent} does not exist")
+        if not path.is_file():
+            raise SourceError(f"map {path}: no such file")
+        start = time.perf_counter()
         try:
-            write(str(path))
+            info = self._core.load_map(str(path))
+        except ValueError as error:
+            raise SourceError(str(error)) from None
+        finally:
+            forward_core_log()
+        return {
+            **info,
+            "path": str(path),
+            "load_ms": round(1000 * (time.perf_counter() - start), 1),
+        }
+
+    @staticmethod
+    def _save(write: Any, path: str | Path) -> Any:
+        path = Path(path)
+        check_output_file(path)
+        try:
+            return write(str(path))
         except RuntimeError as error:
             raise OutputError(f"{path}: cannot write ({error})") from None
 

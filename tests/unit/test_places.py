@@ -130,3 +130,121 @@ def test_run_report_has_the_atlas(tmp_path: Path):
     }
     assert atlas["events"][0]["kind"] == "map_created"
     assert not list(out.glob("trajectory_map*.txt"))
+
+
+def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
+    saved_map = tmp_path / "sample.map"
+    result = runner.invoke(
+        app,
+        [
+            "run",
+            str(SAMPLE),
+            "--out",
+            str(tmp_path / "a"),
+            "--max-frames",
+            "60",
+            "--no-segment",
+            "--speak",
+            "none",
+            "--map-out",
+            str(saved_map),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    assert "map saved to" in result.output
+    saved = json.loads((tmp_path / "a" / "report.json").read_text())["map"]["saved"]
+    assert saved["keyframes"] >= 3 and saved["bytes"] == saved_map.stat().st_size
+    result = runner.invoke(
+        app,
+        [
+            "run",
+            str(SAMPLE),
+            "--out",
+            str(tmp_path / "b"),
+            "--max-frames",
+            "60",
+            "--no-segment",
+            "--speak",
+            "none",
+            "--map-in",
+            str(saved_map),
+            "--localize",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "b" / "report.json").read_text())
+    assert report["tracked"] == 60
+    assert report["keyframes_created"] == 0 and report["keyframes"] == saved["keyframes"]
+    first = np.loadtxt(tmp_path / "a" / "trajectory.txt")
+    again = np.loadtxt(tmp_path / "b" / "trajectory.txt")
+    assert np.abs(first[:, 1:4] - again[:, 1:4]).max() < 0.03
+
+
+def test_bad_map_files_are_named(tmp_path: Path):
+    def run(*extra: str) -> str:
+        result = runner.invoke(
+            app,
+            [
+                "run",
+                str(SAMPLE),
+                "--out",
+                str(tmp_path / "o"),
+                "--overwrite",
+                "--max-frames",
+                "3",
+                "--no-segment",
+                "--speak",
+                "none",
+                *extra,
+            ],
+        )
+        assert result.exit_code == 2, result.output
+        return result.output
+
+    assert "no such file" in run("--map-in", str(tmp_path / "missing.map"))
+    (tmp_path / "junk.map").write_bytes(b"\x00" * 300)
+    assert "not a semnav map" in run("--map-in", str(tmp_path / "junk.map"))
+    assert "--localize needs --map-in" in run("--localize")
+    assert "does not exist" in run("--map-out", str(tmp_path / "nowhere" / "x.map"))
+
+
+def test_a_save_killed_midway_leaves_a_whole_map(tmp_path: Path):
+    """kill -9 at random moments of repeated saves: the file is always a whole map."""
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    saved_map = tmp_path / "map.bin"
+    result = runner.invoke(
+        app,
+        [
+            "run",
+            str(SAMPLE),
+            "--out",
+            str(tmp_path / "a"),
+            "--max-frames",
+            "40",
+            "--no-segment",
+            "--speak",
+            "none",
+            "--map-out",
+            str(saved_map),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    saver = (
+        "import sys\nfrom semnav.sources import open_source\nfrom semnav.system import System\n"
+        f"s = System(open_source({str(SAMPLE)!r}).camera)\ns.load_map({str(saved_map)!r})\n"
+        f"print('ready', flush=True)\nwhile True: s.save_map({str(saved_map)!r})\n"
+    )
+    rng = random.Random(3)
+    for _ in range(4):
+        child = subprocess.Popen([sys.executable, "-c", saver], stdout=subprocess.PIPE, text=True)
+        assert child.stdout is not None and child.stdout.readline().strip() == "ready"
+        time.sleep(rng.uniform(0.01, 0.2))
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+        system = System(open_source(SAMPLE).camera)
+        assert system.load_map(saved_map)["keyframes"] >= 3

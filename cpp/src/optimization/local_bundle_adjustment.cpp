@@ -1,5 +1,7 @@
 #include "semnav/optimization/local_bundle_adjustment.hpp"
 
+#include <functional>
+
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
@@ -82,9 +84,13 @@ bool is_outlier(ceres::Problem& problem, const Observation& o) {
 
 }  // namespace
 
-LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe, const PinholeCamera& camera,
-                                                    const ScalePyramid& pyramid, const std::atomic<bool>* abort,
-                                                    int extra_keyframes) {
+namespace {
+
+/// Fills the window (keyframes to optimise, each marked with the token); false: nothing to do.
+using WindowSelector = std::function<bool(std::vector<KeyFrame*>& window, uint64_t token)>;
+
+LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const PinholeCamera& camera,
+                                   const ScalePyramid& pyramid, const std::atomic<bool>* abort, int iterations) {
     static std::atomic<uint64_t> next_token{1};
     const uint64_t token = next_token++;
     LocalBundleAdjustmentResult result;
@@ -96,23 +102,7 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
     std::vector<Observation> observations;
     {
         std::shared_lock<std::shared_mutex> lock(map.update_mutex());
-        if (keyframe.is_bad()) return result;
-        window.push_back(&keyframe);
-        keyframe.ba_window = token;
-        for (const auto& [kf, weight] : keyframe.connections()) {
-            if (kf->is_bad()) continue;
-            kf->ba_window = token;
-            window.push_back(kf);
-        }
-        // Second-order neighbours widen the window a little, tying it to older parts of the map.
-        const size_t direct = window.size(), limit = direct + static_cast<size_t>(std::max(0, extra_keyframes));
-        for (size_t k = 1; k < direct && window.size() < limit; ++k) {
-            for (KeyFrame* n : window[k]->best_covisible(5)) {
-                if (n->is_bad() || n->ba_window == token || window.size() >= limit) continue;
-                n->ba_window = token;
-                window.push_back(n);
-            }
-        }
+        if (!select(window, token)) return result;
         for (KeyFrame* kf : window) {
             for (const auto& p : kf->points()) {
                 if (!p || p->is_bad() || p->is_dynamic() || p->ba_window == token) continue;
@@ -188,7 +178,7 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
             o.outlier = true;
             problem.RemoveResidualBlock(o.block);
         }
-        options.max_num_iterations = 10;
+        options.max_num_iterations = iterations;
         ceres::Solve(options, &problem, &summary);
         result.aborted = summary.termination_type == ceres::USER_FAILURE;
         for (Observation& o : observations)
@@ -212,6 +202,48 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
         points[k]->update_normal_and_depth(pyramid);
     }
     return result;
+}
+
+}  // namespace
+
+LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe, const PinholeCamera& camera,
+                                                    const ScalePyramid& pyramid, const std::atomic<bool>* abort,
+                                                    int extra_keyframes) {
+    const auto select = [&keyframe, extra_keyframes](std::vector<KeyFrame*>& window, uint64_t token) {
+        if (keyframe.is_bad()) return false;
+        window.push_back(&keyframe);
+        keyframe.ba_window = token;
+        for (const auto& [kf, weight] : keyframe.connections()) {
+            if (kf->is_bad()) continue;
+            kf->ba_window = token;
+            window.push_back(kf);
+        }
+        // Second-order neighbours widen the window a little, tying it to older parts of the map.
+        const size_t direct = window.size(), limit = direct + static_cast<size_t>(std::max(0, extra_keyframes));
+        for (size_t k = 1; k < direct && window.size() < limit; ++k) {
+            for (KeyFrame* n : window[k]->best_covisible(5)) {
+                if (n->is_bad() || n->ba_window == token || window.size() >= limit) continue;
+                n->ba_window = token;
+                window.push_back(n);
+            }
+        }
+        return true;
+    };
+    return adjust(map, select, camera, pyramid, abort, 10);
+}
+
+LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
+                                                     const ScalePyramid& pyramid, const std::atomic<bool>* abort,
+                                                     int iterations) {
+    const auto select = [&map, map_id](std::vector<KeyFrame*>& window, uint64_t token) {
+        for (const auto& kf : map.keyframes_of(map_id)) {
+            if (kf->is_bad()) continue;
+            kf->ba_window = token;
+            window.push_back(kf.get());
+        }
+        return window.size() >= 2;
+    };
+    return adjust(map, select, camera, pyramid, abort, iterations);
 }
 
 }  // namespace semnav

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <set>
 #include <shared_mutex>
 
 #include "semnav/core/error.hpp"
@@ -266,7 +267,19 @@ std::vector<PointSnapshot> System::map_points() const {
     return out;
 }
 
-void System::finish() { queue_.wait_idle(); }
+void System::finish() {
+    queue_.wait_idle();
+    if (!mapper_ || !config_.mapping.final_global_ba || keyframes_created_ == keyframes_at_global_ba_) return;
+    keyframes_at_global_ba_ = keyframes_created_;
+    // The map is complete: one bundle adjustment over each map's keyframes (the local BA saw
+    // only windows of it). Frames follow their reference keyframes.
+    std::set<uint32_t> maps;
+    for (const auto& kf : map_->keyframes()) maps.insert(kf->map_id());
+    for (uint32_t id : maps) {
+        ScopedTimer timer(timings_, "global_ba");
+        global_bundle_adjustment(*map_, id, config_.camera, pyramid_);
+    }
+}
 
 MapFileInfo System::save_map(const std::string& path) const {
     std::shared_lock<std::shared_mutex> lock(map_->update_mutex());

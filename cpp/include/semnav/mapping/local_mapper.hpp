@@ -14,6 +14,8 @@ namespace semnav {
 
 struct MappingConfig {
     bool local_ba = true;
+    /// Bundle adjustment over every keyframe of each map when the run finishes (finish()).
+    bool final_global_ba = true;
     /// Second-order covisible keyframes added to the local BA window (redkitchen: 4.95 -> 4.6 cm
     /// ATE in deterministic mode with 10).
     int ba_extra_keyframes = 10;

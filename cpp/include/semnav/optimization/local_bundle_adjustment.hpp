@@ -31,4 +31,10 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
                                                     const std::atomic<bool>* abort = nullptr,
                                                     int extra_keyframes = 0);
 
+/// The same over every keyframe of one map of the atlas (its origin holds the gauge): run
+/// once the map is complete (the end of a run), `iterations` in the second pass.
+LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
+                                                     const ScalePyramid& pyramid,
+                                                     const std::atomic<bool>* abort = nullptr, int iterations = 20);
+
 }  // namespace semnav

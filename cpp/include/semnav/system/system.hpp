@@ -173,6 +173,7 @@ private:
     std::array<bool, 256> dynamic_classes_{};
     double last_timestamp_ = -1e300;
     bool map_loaded_ = false;
+    size_t keyframes_at_global_ba_ = 0;
 };
 
 }  // namespace semnav
