@@ -67,14 +67,16 @@ asan tsan: system-packages $(VENV)/.deps
 # Mutation fuzzing: the C++ readers and settings under ASan/UBSan, then every input kind
 # through the CLI and the API; writes benchmarks/results/fuzz.md.
 FUZZ_CASES ?= 5500
+# C++ cases: a quarter each are vocabulary and map files, so both loaders see >= 2,000.
+FUZZ_CPP_CASES ?= 9000
 fuzz: setup
 	$(VENV)/bin/cmake -S . -B build/fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DSEMNAV_SANITIZE=address,undefined
 	$(VENV)/bin/cmake --build build/fuzz --target semnav_fuzz_inputs
 	ASAN_OPTIONS=halt_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-	  build/fuzz/cpp/semnav_fuzz_inputs data/sample $(FUZZ_CASES) 1 > build/fuzz/cpp.md
+	  build/fuzz/cpp/semnav_fuzz_inputs data/sample $(FUZZ_CPP_CASES) 1 > build/fuzz/cpp.md
 	$(PY) -m tests.fuzz.cli_fuzz --cases $(FUZZ_CASES) --table build/fuzz/cli.md
-	{ echo "# Fuzzing (make fuzz, $(FUZZ_CASES) cases each)"; echo; cat build/fuzz/cli.md; echo; \
+	{ echo "# Fuzzing (make fuzz, $(FUZZ_CASES) CLI / API cases, $(FUZZ_CPP_CASES) C++ cases)"; echo; cat build/fuzz/cli.md; echo; \
 	  echo "C++ readers and settings under ASan + UBSan (build/fuzz/cpp/semnav_fuzz_inputs, seed 1;"; \
 	  echo "a sanitizer report would have stopped the run):"; echo; cat build/fuzz/cpp.md; } \
 	  > benchmarks/results/fuzz.md

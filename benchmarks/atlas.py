@@ -169,6 +169,7 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
         "lost": sum(s != "ok" for s in states),
         "maps_created": stats["maps_created"],
         "maps_merged": stats["maps_merged"],
+        "loops_closed": stats["loops_closed"],
         "relocalisations": stats["relocalisations"],
         "maps_left": len([m for m in atlas_maps if m["frames"]]),
         "finish_s": finish_s,
@@ -222,8 +223,8 @@ def write_table(
         "the main map's frames (trajectory.txt) to the dataset's ground truth (gt) and to the SfM "
         "colour reference (sfm).",
         "",
-        "| sequence | vocabulary | frames | posed (any map) | lost | main map frames | maps made / merged / left | relocalisations | after the gap: frames to a pose, lost later, map | ATE gt | ATE sfm (max) | track ms median / p95 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| sequence | vocabulary | frames | posed (any map) | lost | main map frames | maps made / merged / left | loops closed | relocalisations | after the gap: frames to a pose, lost later, map | ATE gt | ATE sfm (max) | track ms median / p95 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for case, vocabulary, r in results:
         gap = (
@@ -234,7 +235,7 @@ def write_table(
         lines.append(
             f"| {case.name} | {vocabulary} | {r['frames']} | {r['posed_any_map']} | {r['lost']} "
             f"| {r['main_map_frames']} ({100 * r['main_map_frames'] / r['frames']:.0f} %) "
-            f"| {r['maps_created']} / {r['maps_merged']} / {r['maps_left']} | {r['relocalisations']} "
+            f"| {r['maps_created']} / {r['maps_merged']} / {r['maps_left']} | {r['loops_closed']} | {r['relocalisations']} "
             f"| {gap} | {cm(r.get('ate_groundtruth.txt'))} | {cm(r.get('ate_groundtruth_sfm.txt'))} ({cm(r.get('ate_max_groundtruth_sfm.txt'))}) "
             f"| {stat(r['track_ms'], 50):.1f} / {stat(r['track_ms'], 95):.1f} |"
         )
@@ -243,9 +244,10 @@ def write_table(
         lines += [
             "",
             "Place recognition on the mapping thread, per keyframe (detect) and per merge "
-            "(weld: move the map, fuse the seam; ba: bundle adjustment across it), ms:",
+            "(weld: move the map, fuse the seam; ba: bundle adjustment across it) and per loop "
+            "(correct: pose graph, points, seam; global BA), ms:",
             "",
-            "| sequence | detect median / p95 / max | merges | weld | ba |",
+            "| sequence | merge detect median / p95 / max | merges: weld, ba | loop detect median / p95 | loops: correct, global BA |",
             "|---|---|---|---|---|",
         ]
         for case, vocabulary, r in merges:
@@ -253,9 +255,16 @@ def write_table(
             d = m.get("merge_detect", [])
             weld = ", ".join(f"{x:.0f}" for x in m.get("merge_weld", [])) or "-"
             ba = ", ".join(f"{x:.0f}" for x in m.get("merge_ba", [])) or "-"
+            ld = m.get("loop_detect", [])
+            fix = ", ".join(
+                f"{a:.0f} + {b:.0f}"
+                for a, b in zip(
+                    m.get("loop_correct", []), m.get("loop_global_ba", []), strict=False
+                )
+            )
             lines.append(
                 f"| {case.name} | {stat(d, 50):.1f} / {stat(d, 95):.1f} / {max(d, default=0):.1f} "
-                f"| {len(m.get('merge_weld', []))} | {weld} | {ba} |"
+                f"| {weld}; {ba} | {stat(ld, 50):.1f} / {stat(ld, 95):.1f} | {fix or '-'} |"
             )
     notes = list(dict.fromkeys(f"- {c.name}: {c.note}" for c, _, _ in results if c.note))
     if notes:

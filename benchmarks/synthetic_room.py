@@ -16,6 +16,7 @@ import datetime
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -72,8 +73,27 @@ def render(textures, rays_c: np.ndarray, R_w_c: np.ndarray, t_w_c: np.ndarray):
     return colour, nearest, wall  # rays have z = 1 in the camera, so t is the depth
 
 
-def write_sequence(out: Path, frames: int, focal: float) -> list[np.ndarray]:
-    """Writes the rendered TUM folder; returns each frame's wall-index image (480, 640)."""
+def default_pose(s: float) -> tuple[Rotation, np.ndarray]:
+    """The bias check's camera at time s: yaw, pitch, roll and translation, all smooth."""
+    R_w_c = Rotation.from_euler(
+        "yxz", [0.35 * np.sin(0.5 * s), 0.15 * np.sin(0.8 * s + 1), 0.08 * np.sin(0.6 * s)]
+    )
+    t_w_c = np.array([0.4 * np.sin(0.3 * s), 0.15 * np.sin(0.7 * s), 0.3 * np.sin(0.4 * s)])
+    return R_w_c, t_w_c
+
+
+def write_sequence(
+    out: Path,
+    frames: int,
+    focal: float,
+    pose: Callable[[float], tuple[Rotation, np.ndarray]] = default_pose,
+    rate: float = 30.0,
+    exposure: float = 0.0,
+    blur_steps: int = 1,
+) -> list[np.ndarray]:
+    """Writes the rendered TUM folder; returns each frame's wall-index image (480, 640).
+    With `exposure` (seconds) each colour image averages `blur_steps` renders over the
+    exposure ending at the frame's time: motion blur."""
     photos = sorted((ROOT / "data" / "sample" / "rgb").glob("*.jpg"))
     textures = [
         np.asarray(Image.open(photos[i * (len(photos) // 6)]).convert("RGB")).astype(np.float32)
@@ -85,12 +105,13 @@ def write_sequence(out: Path, frames: int, focal: float) -> list[np.ndarray]:
     rays_c = np.stack([(u - 320) / focal, (v - 240) / focal, np.ones_like(u)], -1).reshape(-1, 3)
     gt, assoc, walls = [], [], []
     for i in range(frames):
-        s = i / 30.0
-        R_w_c = Rotation.from_euler(
-            "yxz", [0.35 * np.sin(0.5 * s), 0.15 * np.sin(0.8 * s + 1), 0.08 * np.sin(0.6 * s)]
-        )
-        t_w_c = np.array([0.4 * np.sin(0.3 * s), 0.15 * np.sin(0.7 * s), 0.3 * np.sin(0.4 * s)])
+        s = i / rate
+        R_w_c, t_w_c = pose(s)
         colour, depth, wall = render(textures, rays_c, R_w_c.as_matrix(), t_w_c)
+        for k in range(1, blur_steps):
+            R_k, t_k = pose(s - exposure * k / (blur_steps - 1))
+            colour += render(textures, rays_c, R_k.as_matrix(), t_k)[0]
+        colour /= blur_steps
         walls.append(wall.reshape(480, 640))
         stamp = f"{1000 + s:.6f}"
         Image.fromarray(np.clip(colour, 0, 255).astype(np.uint8).reshape(480, 640, 3)).save(

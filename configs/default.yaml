@@ -39,6 +39,7 @@ mapping:
 places:
   vocabulary: shipped
   merge: true
+  loop_closing: true
   merge_candidates: 5
   merge_min_inliers: 80
 semantics:

@@ -38,7 +38,8 @@ if(SEMNAV_BUILD_TESTS)
   target_link_libraries(semnav_tests PRIVATE semnav::system GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(semnav_tests DISCOVERY_TIMEOUT 60)
-  # A few hundred mutated inputs on every test run; `make fuzz` runs thousands under ASan/UBSan.
+  # A few hundred mutated inputs on every test run (150 vocabulary and 150 map files among
+  # them); `make fuzz` runs thousands under ASan/UBSan.
   add_test(NAME FuzzInputs.MutatedFilesAndSettings
-           COMMAND semnav_fuzz_inputs ${PROJECT_SOURCE_DIR}/data/sample 300 7)
+           COMMAND semnav_fuzz_inputs ${PROJECT_SOURCE_DIR}/data/sample 600 7)
 endif()

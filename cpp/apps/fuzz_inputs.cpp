@@ -1,6 +1,6 @@
 // Mutation fuzzing of the C++ input surface, meant to run under ASan/UBSan (`make fuzz`):
 // image files (colour JPEG and PNG, 16-bit depth PNG), TUM trajectory text, bag-of-words
-// vocabulary files (a third of the cases), and camera / tracking settings, each mutated and fed to the same functions semnav uses, then decoded
+// vocabulary and saved map files (a quarter of the cases each), and camera / tracking settings, each mutated and fed to the same functions semnav uses, then decoded
 // frames tracked. Any memory error or undefined behaviour aborts the run (the sanitizers'
 // halt_on_error); an InputError is the expected answer to bad input and is counted.
 //
@@ -141,10 +141,24 @@ int main(int argc, char** argv) {
     small.depth = 3;
     Vocabulary::train({descriptors}, small).save(tmp + ".vocab");
     const std::vector<uint8_t> vocabulary = file_bytes(tmp + ".vocab");
-    std::remove((tmp + ".vocab").c_str());
+    // A one-keyframe map of the sample frame, made with that vocabulary.
+    SystemConfig with_vocabulary = config;
+    with_vocabulary.vocabulary = tmp + ".vocab";
+    {
+        System system(with_vocabulary);
+        system.track(1.0, rgb0, depth0);
+        system.save_map(tmp + ".map");
+    }
+    const std::vector<uint8_t> map_file = file_bytes(tmp + ".map");
+    {
+        System check(with_vocabulary);  // the unmutated file loads, or the cases mean nothing
+        check.load_map(tmp + ".map");
+    }
+    std::remove((tmp + ".map").c_str());
 
-    const std::array<const char*, 9> kinds{"rgb_jpeg",   "rgb_png",      "depth_png",  "trajectory", "settings",
-                                           "depth_values", "vocabulary", "vocabulary", "vocabulary"};
+    const std::array<const char*, 12> kinds{"rgb_jpeg",   "rgb_png",    "depth_png",  "trajectory",
+                                            "settings",   "depth_values", "vocabulary", "vocabulary",
+                                            "vocabulary", "map",        "map",        "map"};
     std::map<std::string, std::array<long, 3>> counts;  // accepted, refused, tracked
     for (long i = 0; i < cases; ++i) {
         const int kind = static_cast<int>(i % long(kinds.size()));
@@ -168,6 +182,20 @@ int main(int argc, char** argv) {
                 } catch (const std::runtime_error&) {
                     ++c[1];  // the reader's own error, naming file and line
                 }
+            } else if (kind >= 9) {
+                std::vector<uint8_t> bytes = mutate(map_file, rng);
+                constexpr size_t kChecksumAt = 60, kPayloadAt = 68;  // see io/map_file.cpp
+                if (kind >= 10 && bytes.size() >= kPayloadAt) {
+                    uint64_t hash = 1469598103934665603ull;
+                    for (size_t k = kPayloadAt; k < bytes.size(); ++k) hash = (hash ^ bytes[k]) * 1099511628211ull;
+                    std::memcpy(bytes.data() + kChecksumAt, &hash, 8);
+                }
+                write_bytes(tmp, bytes);
+                System system(with_vocabulary);
+                system.load_map(tmp);
+                ++c[0];
+                system.track(2.0, rgb0, depth0);  // a loaded map must be trackable
+                ++c[2];
             } else if (kind >= 6) {
                 std::vector<uint8_t> bytes = mutate(vocabulary, rng);
                 // Two in three with the checksum made to match, so the tree checks behind it
@@ -212,6 +240,7 @@ int main(int argc, char** argv) {
         }
     }
     std::remove(tmp.c_str());
+    std::remove((tmp + ".vocab").c_str());
     std::cout << "| input kind | cases | accepted | refused (InputError) | of them used (tracked, or a vocabulary walked) |\n"
                  "|---|---|---|---|---|\n";
     long total = 0;

@@ -91,6 +91,7 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["maps_merged"] = s.maps_merged;
     d["relocalisations"] = s.relocalisations;
     d["times_lost"] = s.times_lost;
+    d["loops_closed"] = s.loops_closed;
     d["vocabulary"] = s.vocabulary;
     d["vocabulary_load_ms"] = s.vocabulary_load_ms;
     d["timings_ms"] = s.timings_ms;
@@ -286,6 +287,7 @@ NB_MODULE(_core, m) {
     nb::class_<PlaceConfig>(m, "PlaceConfig")
         .def(nb::init<>())
         .def_rw("merge", &PlaceConfig::merge)
+        .def_rw("loop_closing", &PlaceConfig::loop_closing)
         .def_rw("merge_candidates", &PlaceConfig::merge_candidates)
         .def_rw("merge_min_inliers", &PlaceConfig::merge_min_inliers);
 

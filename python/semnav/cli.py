@@ -254,11 +254,17 @@ def run(
             f"{m['bytes'] / 1e6:.1f} MB"
         )
     atlas = s["atlas"]
-    if atlas["maps_created"] > 1 or atlas["relocalisations"] or atlas["times_lost"]:
+    if (
+        atlas["maps_created"] > 1
+        or atlas["relocalisations"]
+        or atlas["times_lost"]
+        or atlas["loops_closed"]
+    ):
         others = [m for m in atlas["maps"][1:] if m["frames"]]
         typer.echo(
             f"atlas: lost {atlas['times_lost']} times, relocalised {atlas['relocalisations']} times, "
-            f"{atlas['maps_created']} maps started, {atlas['maps_merged']} merged"
+            f"{atlas['maps_created']} maps started, {atlas['maps_merged']} merged, "
+            f"{atlas['loops_closed']} loops closed"
             + (
                 "; unmerged: "
                 + ", ".join(f"{m['trajectory']} ({m['frames']} frames)" for m in others)

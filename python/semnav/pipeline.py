@@ -288,6 +288,7 @@ def _atlas(system: System, stats: dict[str, Any]) -> dict[str, Any]:
         ],
         "maps_created": stats["maps_created"],
         "maps_merged": stats["maps_merged"],
+        "loops_closed": stats["loops_closed"],
         "relocalisations": stats["relocalisations"],
         "times_lost": stats["times_lost"],
         "events": events[:500],

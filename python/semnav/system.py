@@ -138,7 +138,7 @@ class System:
 
     def events(self) -> list[dict[str, Any]]:
         """Tracking and atlas events in order: kind (tracking_lost, relocalised, map_created,
-        maps_merged), timestamp, frame, map (and merged_map, detail)."""
+        maps_merged, loop_closed), timestamp, frame, map (and merged_map, detail)."""
         return self._core.events()
 
     def frame_states(self) -> list[str]:

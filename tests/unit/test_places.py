@@ -21,6 +21,15 @@ from tests.conftest import SAMPLE
 runner = CliRunner()
 
 
+def run_sample(out: Path, frames: int, *extra: str):
+    """`semnav run` on the first frames of the sample, geometry only, no speech."""
+    return runner.invoke(
+        app,
+        ["run", str(SAMPLE), "--out", str(out), "--max-frames", str(frames), "--no-segment"]
+        + ["--speak", "none", *extra],
+    )
+
+
 def test_vocab_train_and_info_round_trip(tmp_path: Path):
     out = tmp_path / "v.bin"
     result = runner.invoke(
@@ -105,20 +114,7 @@ def test_lost_in_a_blackout_then_found_again_and_reported(tmp_path: Path):
 
 def test_run_report_has_the_atlas(tmp_path: Path):
     out = tmp_path / "out"
-    result = runner.invoke(
-        app,
-        [
-            "run",
-            str(SAMPLE),
-            "--out",
-            str(out),
-            "--max-frames",
-            "30",
-            "--no-segment",
-            "--speak",
-            "none",
-        ],
-    )
+    result = run_sample(out, 30)
     assert result.exit_code == 0, result.output
     atlas = json.loads((out / "report.json").read_text())["atlas"]
     assert atlas["vocabulary"] is True
@@ -134,43 +130,12 @@ def test_run_report_has_the_atlas(tmp_path: Path):
 
 def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     saved_map = tmp_path / "sample.map"
-    result = runner.invoke(
-        app,
-        [
-            "run",
-            str(SAMPLE),
-            "--out",
-            str(tmp_path / "a"),
-            "--max-frames",
-            "60",
-            "--no-segment",
-            "--speak",
-            "none",
-            "--map-out",
-            str(saved_map),
-        ],
-    )
+    result = run_sample(tmp_path / "a", 60, "--map-out", str(saved_map))
     assert result.exit_code == 0, result.output
     assert "map saved to" in result.output
     saved = json.loads((tmp_path / "a" / "report.json").read_text())["map"]["saved"]
     assert saved["keyframes"] >= 3 and saved["bytes"] == saved_map.stat().st_size
-    result = runner.invoke(
-        app,
-        [
-            "run",
-            str(SAMPLE),
-            "--out",
-            str(tmp_path / "b"),
-            "--max-frames",
-            "60",
-            "--no-segment",
-            "--speak",
-            "none",
-            "--map-in",
-            str(saved_map),
-            "--localize",
-        ],
-    )
+    result = run_sample(tmp_path / "b", 60, "--map-in", str(saved_map), "--localize")
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "b" / "report.json").read_text())
     assert report["tracked"] == 60
@@ -182,22 +147,7 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
 
 def test_bad_map_files_are_named(tmp_path: Path):
     def run(*extra: str) -> str:
-        result = runner.invoke(
-            app,
-            [
-                "run",
-                str(SAMPLE),
-                "--out",
-                str(tmp_path / "o"),
-                "--overwrite",
-                "--max-frames",
-                "3",
-                "--no-segment",
-                "--speak",
-                "none",
-                *extra,
-            ],
-        )
+        result = run_sample(tmp_path / "o", 3, "--overwrite", *extra)
         assert result.exit_code == 2, result.output
         return result.output
 
@@ -217,22 +167,7 @@ def test_a_save_killed_midway_leaves_a_whole_map(tmp_path: Path):
     import time
 
     saved_map = tmp_path / "map.bin"
-    result = runner.invoke(
-        app,
-        [
-            "run",
-            str(SAMPLE),
-            "--out",
-            str(tmp_path / "a"),
-            "--max-frames",
-            "40",
-            "--no-segment",
-            "--speak",
-            "none",
-            "--map-out",
-            str(saved_map),
-        ],
-    )
+    result = run_sample(tmp_path / "a", 40, "--map-out", str(saved_map))
     assert result.exit_code == 0, result.output
     saver = (
         "import sys\nfrom semnav.sources import open_source\nfrom semnav.system import System\n"

@@ -55,12 +55,15 @@ std::optional<MergeCandidate> MapMerger::detect(const std::shared_ptr<KeyFrame>&
                                  " candidates" +
                                  (candidates.empty() ? "" : ", best " + std::to_string(candidates.front().score)));
     for (const auto& c : candidates)
-        if (auto verified = verify(keyframe, c.keyframe, c.score)) return verified;
+        if (auto verified = verify_place(matcher_, camera_, pyramid_, keyframe, c.keyframe, c.score,
+                                         config_.merge_min_inliers))
+            return verified;
     return std::nullopt;
 }
 
-std::optional<MergeCandidate> MapMerger::verify(const std::shared_ptr<KeyFrame>& query,
-                                                const std::shared_ptr<KeyFrame>& match, double score) const {
+std::optional<MergeCandidate> verify_place(const Matcher& matcher_, const PinholeCamera& camera_,
+                                           const ScalePyramid& pyramid_, const std::shared_ptr<KeyFrame>& query,
+                                           const std::shared_ptr<KeyFrame>& match, double score, int min_inliers) {
     Frame frame(query->frame_id(), query->timestamp(), query->shared_features());
     frame.bow = query->bow();
     frame.feature_vector = query->feature_vector();
@@ -113,7 +116,7 @@ std::optional<MergeCandidate> MapMerger::verify(const std::shared_ptr<KeyFrame>&
                                  " (map " + std::to_string(match->map_id()) + "): " + std::to_string(pairs.size()) +
                                  " BoW matches, " + std::to_string(ransac.inliers.size()) + " RANSAC, " +
                                  std::to_string(inliers) + " inliers");
-    if (inliers < config_.merge_min_inliers) return std::nullopt;
+    if (inliers < min_inliers) return std::nullopt;
     MergeCandidate out;
     out.query = query;
     out.match = match;

@@ -40,7 +40,8 @@ const char* to_string(SystemEvent::Kind kind) {
         case SystemEvent::Kind::TrackingLost: return "tracking_lost";
         case SystemEvent::Kind::Relocalised: return "relocalised";
         case SystemEvent::Kind::MapCreated: return "map_created";
-        default: return "maps_merged";
+        case SystemEvent::Kind::MapsMerged: return "maps_merged";
+        default: return "loop_closed";
     }
 }
 
@@ -58,6 +59,8 @@ System::System(const SystemConfig& config)
     if (config_.local_mapping && !config_.localization_only) mapper_ = std::make_unique<LocalMapper>(map_, config_.camera, pyramid_, config_.mapping);
     if (vocabulary_ && mapper_ && config_.places.merge)
         merger_ = std::make_unique<MapMerger>(map_, config_.camera, pyramid_, config_.places);
+    if (vocabulary_ && mapper_ && config_.places.loop_closing)
+        loop_closer_ = std::make_unique<LoopCloser>(map_, config_.camera, pyramid_, config_.places);
     if (config_.deterministic) cv::setNumThreads(1);
     if (mapper_ && !config_.deterministic) mapping_thread_ = std::thread([this] { mapping_loop(); });
 }
@@ -81,7 +84,7 @@ void System::mapping_loop() {
 
 void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort) {
     mapper_->process(keyframe, abort);
-    if (!merger_) return;
+    if (!merger_ && !loop_closer_) return;
     StageTimings timings;
     struct Publish {  // stage times reach stats() on every way out
         System& system;
@@ -93,11 +96,14 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
         }
     } publish{*this, timings};
     std::optional<MergeCandidate> candidate;
-    {
+    if (merger_) {
         ScopedTimer timer(timings, "merge_detect");
         candidate = merger_->detect(keyframe);
     }
-    if (!candidate) return;
+    if (!candidate) {
+        if (loop_closer_) close_loop(keyframe, timings);
+        return;
+    }
     MergeResult merged;
     {
         ScopedTimer timer(timings, "merge_weld");
@@ -116,10 +122,39 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
                    std::to_string(merged.match_keyframe) + " (" + std::to_string(merged.inliers) + " inliers)"});
 }
 
+void System::close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings& timings) {
+    std::optional<MergeCandidate> loop;
+    {
+        ScopedTimer timer(timings, "loop_detect");
+        loop = loop_closer_->detect(keyframe);
+    }
+    if (!loop) return;
+    LoopCorrection closed;
+    {
+        ScopedTimer timer(timings, "loop_correct");
+        closed = loop_closer_->close(*loop, [this](const LoopCorrection& c) {
+            std::lock_guard<std::mutex> lock(merges_mutex_);
+            pending_loops_.push_back(std::make_shared<const LoopCorrection>(c));
+        });
+    }
+    {
+        // The pose graph spread the correction over the keyframes; a full bundle adjustment
+        // of the map then settles points and poses together.
+        ScopedTimer timer(timings, "loop_global_ba");
+        global_bundle_adjustment(*map_, closed.map_id, config_.camera, pyramid_, nullptr, 10);
+    }
+    add_event({SystemEvent::Kind::LoopClosed, keyframe->timestamp(), keyframe->frame_id(), closed.map_id, 0,
+               "keyframe " + std::to_string(closed.query_keyframe) + " recognised keyframe " +
+                   std::to_string(closed.match_keyframe) + ", corrected " +
+                   std::to_string(static_cast<int>(std::round(closed.correction_m * 1000))) + " mm"});
+}
+
 void System::follow_merges() {
     std::lock_guard<std::mutex> lock(merges_mutex_);
     for (const MergeResult& r : pending_merges_) tracker_->reanchor(r.moved, r.anchor, r.T_anchor_moved);
     pending_merges_.clear();
+    for (const auto& c : pending_loops_) tracker_->follow_correction(c->old_T_c_w);
+    pending_loops_.clear();
 }
 
 void System::add_event(SystemEvent event) {
@@ -382,6 +417,7 @@ RunStats System::stats() const {
             if (e.kind == SystemEvent::Kind::MapCreated) ++s.maps_created;
             else if (e.kind == SystemEvent::Kind::MapsMerged) ++s.maps_merged;
             else if (e.kind == SystemEvent::Kind::Relocalised) ++s.relocalisations;
+            else if (e.kind == SystemEvent::Kind::LoopClosed) ++s.loops_closed;
             else ++s.times_lost;
         }
     }

@@ -46,6 +46,14 @@ void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_move
     map_id_ = anchor;
 }
 
+void Tracker::follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w) {
+    if (!reference_) return;
+    const auto it = old_T_c_w.find(reference_.get());
+    if (it == old_T_c_w.end()) return;
+    const SE3 T_c_r = last_.T_c_w * it->second.inverse();
+    last_.T_c_w = T_c_r * reference_->T_c_w();
+}
+
 TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper, bool may_create_map) {
     TrackResult result;
     last_.refresh_points();  // mapping may have fused or culled points since

@@ -13,6 +13,7 @@ namespace semnav {
 /// Place recognition between the maps of the atlas.
 struct PlaceConfig {
     bool merge = true;           ///< merge maps when a keyframe recognises another map
+    bool loop_closing = true;    ///< correct a map's drift when a keyframe recognises an older part
     int merge_candidates = 5;    ///< places (BoW groups) verified per keyframe
     /// Inliers of the verified pose against the other map's local points: a merge that is
     /// wrong would put the wearer in the wrong room, so the bar is high (ORB-SLAM's loop
@@ -57,15 +58,21 @@ public:
     MergeResult merge(const MergeCandidate& candidate, const std::function<void(const MergeResult&)>& on_moved);
 
 private:
-    std::optional<MergeCandidate> verify(const std::shared_ptr<KeyFrame>& query, const std::shared_ptr<KeyFrame>& match,
-                                         double score) const;
-
     std::shared_ptr<Map> map_;
     const PinholeCamera& camera_;
     const ScalePyramid& pyramid_;
     PlaceConfig config_;
     Matcher matcher_;
 };
+
+/// Geometric check that `query` sees the place of `match`: BoW-guided (else exhaustive)
+/// matching, 3D-3D RANSAC with the query's depth, then a pose refined against the match's
+/// covisible neighbourhood; accepted with at least `min_inliers`. The candidate's
+/// T_match_query maps the query's map into the match's (the same map for a loop: the
+/// correction). Caller holds the map lock shared.
+std::optional<MergeCandidate> verify_place(const Matcher& matcher, const PinholeCamera& camera,
+                                           const ScalePyramid& pyramid, const std::shared_ptr<KeyFrame>& query,
+                                           const std::shared_ptr<KeyFrame>& match, double score, int min_inliers);
 
 /// A keyframe's covisible neighbourhood (itself and its `n` best neighbours) and their
 /// good points, each once.

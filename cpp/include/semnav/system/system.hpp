@@ -12,6 +12,7 @@
 #include "semnav/features/orb_extractor.hpp"
 #include "semnav/io/map_file.hpp"
 #include "semnav/io/trajectory.hpp"
+#include "semnav/loop/loop_closer.hpp"
 #include "semnav/loop/map_merger.hpp"
 #include "semnav/map/map.hpp"
 #include "semnav/mapping/label_fusion.hpp"
@@ -56,7 +57,7 @@ struct FrameRecord {
 
 /// Something that happened to tracking or the atlas, for the outside to count and log.
 struct SystemEvent {
-    enum class Kind { TrackingLost, Relocalised, MapCreated, MapsMerged };
+    enum class Kind { TrackingLost, Relocalised, MapCreated, MapsMerged, LoopClosed };
     Kind kind;
     double timestamp;   ///< of the frame at which it happened
     uint64_t frame_id;
@@ -88,7 +89,7 @@ struct RunStats {
     MappingStats mapping;
     size_t max_queue = 0;
     size_t keyframes_labelled = 0, label_votes = 0, labelled_points = 0;
-    size_t maps_created = 0, maps_merged = 0, relocalisations = 0, times_lost = 0;
+    size_t maps_created = 0, maps_merged = 0, relocalisations = 0, times_lost = 0, loops_closed = 0;
     bool vocabulary = false;
     double vocabulary_load_ms = 0;
     std::map<std::string, std::vector<double>> timings_ms;
@@ -143,6 +144,7 @@ private:
     void process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort);
     /// Moves the tracker with maps merged since it last looked. Caller holds the map lock.
     void follow_merges();
+    void close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings& timings);
     void add_event(SystemEvent event);
     std::map<uint32_t, size_t> frames_per_map() const;  ///< caller holds the lock shared
 
@@ -155,6 +157,8 @@ private:
     std::shared_ptr<const Vocabulary> vocabulary_;
     double vocabulary_load_ms_ = 0;
     std::unique_ptr<MapMerger> merger_;
+    std::unique_ptr<LoopCloser> loop_closer_;
+    std::vector<std::shared_ptr<const LoopCorrection>> pending_loops_;  // under merges_mutex_
     mutable std::mutex merges_mutex_;
     std::vector<MergeResult> pending_merges_;  // moved maps the tracker has not followed yet
     StageTimings merge_timings_;               // mapping thread; read under merges_mutex_

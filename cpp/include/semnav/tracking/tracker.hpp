@@ -59,6 +59,9 @@ public:
     /// Map `moved` was re-expressed in map `anchor` (a merge): moves the last frame with it.
     /// Caller holds the map lock (either kind).
     void reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_moved);
+    /// Keyframes moved by a loop correction (their poses before): the last frame keeps its
+    /// pose relative to its reference keyframe. Caller holds the map lock.
+    void follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w);
     uint32_t map_id() const { return map_id_; }
     /// A map was loaded: track by relocalising against it (the state becomes Lost).
     void start_in_loaded_map(uint32_t map_id);

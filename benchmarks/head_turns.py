@@ -1,0 +1,119 @@
+"""Head turns: a head-worn camera at 10 Hz turning at 50-150 deg/s, 5, 10 and 15 degrees between
+frames, with motion blur (each image averages renders over a 30 ms exposure). Rendered with
+`synthetic_room` (the sample's photographs on a box room's walls, exact depth); the head also
+nods and sways a little. Reports frames with a pose, lost frames, maps, and the error of the
+poses reported OK (after aligning the main map's trajectory; a pose more than 10 cm off would
+mislead the wearer). Writes benchmarks/results/head_turns.md.
+
+    .venv/bin/python benchmarks/head_turns.py [--turns 1.5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from slam import cpu_model  # noqa: E402
+from synthetic_room import write_sequence  # noqa: E402
+
+from semnav.config import SystemConfig  # noqa: E402
+from semnav.eval import evaluate_trajectory  # noqa: E402
+from semnav.sources import open_source  # noqa: E402
+from semnav.system import System  # noqa: E402
+
+RATE = 10.0  # Hz, a wearable's low-power frame rate
+EXPOSURE = 0.03  # seconds of blur
+
+
+def head(step_deg: float):
+    """Turning on the spot at `step_deg` per frame, with a slight nod and sway."""
+    rate = np.radians(step_deg) * RATE  # rad/s
+
+    def pose(s: float) -> tuple[Rotation, np.ndarray]:
+        R = Rotation.from_euler("yxz", [rate * s, 0.08 * np.sin(1.3 * s), 0.03 * np.sin(0.9 * s)])
+        t = np.array([0.05 * np.sin(0.7 * s), 0.02 * np.sin(2.0 * s), 0.05 * np.cos(0.5 * s)])
+        return R, t
+
+    return pose
+
+
+def run(folder: Path, step_deg: float, loop_closing: bool, work: Path) -> dict:
+    source = open_source(folder)
+    config = SystemConfig()
+    config.semantics.segment = False
+    config.places.loop_closing = loop_closing
+    system = System(source.camera, config)
+    states = [system.track(frame).state for frame in source.frames()]
+    system.finish()
+    stats = system.stats()
+    system.save_trajectory(work / "estimate.txt")
+    out = {
+        "step": step_deg,
+        "loop_closing": loop_closing,
+        "loops": stats["loops_closed"],
+        "frames": len(states),
+        "posed": sum(s == "ok" for s in states),
+        "lost": sum(s != "ok" for s in states),
+        "main": len(system.trajectory()[0]),
+        "maps": stats["maps_created"],
+        "merged": stats["maps_merged"],
+        "relocalisations": stats["relocalisations"],
+    }
+    if out["main"] >= 3:
+        metrics = evaluate_trajectory(folder / "groundtruth.txt", work / "estimate.txt")
+        out["ate_cm"] = 100 * metrics.ate_rmse
+        out["max_cm"] = 100 * metrics.ate_max
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--turns", type=float, default=1.5, help="Full turns per sequence.")
+    parser.add_argument("--steps", default="5,10,15")
+    args = parser.parse_args()
+    start = time.perf_counter()
+    rows = []
+    for step in [float(s) for s in args.steps.split(",")]:
+        with tempfile.TemporaryDirectory() as work:
+            folder = Path(work) / "turn"
+            frames = int(round(360 * args.turns / step)) + 1
+            write_sequence(folder, frames, 520.0, head(step), RATE, EXPOSURE, 3)
+            for loop_closing in (True, False):
+                r = run(folder, step, loop_closing, Path(work))
+                print(r, flush=True)
+                rows.append(r)
+    lines = [
+        "# Head turns at 10 Hz with motion blur (benchmarks/head_turns.py)",
+        "",
+        f"{datetime.date.today()}, {cpu_model()}, Python {platform.python_version()}, "
+        f"{time.perf_counter() - start:.0f} s. {args.turns} turns on the spot in a rendered room, "
+        f"{EXPOSURE * 1000:.0f} ms exposure blur, threaded system with the shipped vocabulary, "
+        "segmentation off. ATE over the main map's frames after SE3 alignment.",
+        "",
+        "| degrees per frame | deg/s | loop closing | frames | posed (any map) | lost | main map frames | maps made / merged | loops closed | relocalisations | ATE cm | max error cm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ate = f"{r['ate_cm']:.2f} | {r['max_cm']:.2f}" if "ate_cm" in r else "- | -"
+        lines.append(
+            f"| {r['step']:g} | {r['step'] * RATE:.0f} | {'on' if r['loop_closing'] else 'off'} | {r['frames']} | {r['posed']} | {r['lost']} "
+            f"| {r['main']} | {r['maps']} / {r['merged']} | {r['loops']} | {r['relocalisations']} | {ate} |"
+        )
+    out = ROOT / "benchmarks" / "results" / "head_turns.md"
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,50 @@
+#pragma once
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "semnav/loop/map_merger.hpp"
+
+namespace semnav {
+
+/// What a loop correction did: every keyframe's pose before it (so whoever tracks against
+/// one can follow), and the loop's two keyframes.
+struct LoopCorrection {
+    uint32_t map_id = 0;
+    uint64_t query_keyframe = 0, match_keyframe = 0;
+    int inliers = 0, points_fused = 0, keyframes_moved = 0;
+    double correction_m = 0, correction_deg = 0;  ///< how far the query keyframe moved
+    std::map<const KeyFrame*, SE3> old_T_c_w;
+};
+
+/// Loop closing within one map: a new keyframe that recognises an older keyframe of its own
+/// map that it is not covisible with (drift kept them apart) is verified like a merge, then
+/// the map is corrected by a pose graph over the spanning tree, the strong covisibility edges
+/// (>= 100 shared points) and the loop edges, points move with their first observer, the seam
+/// is fused. Runs on the mapping thread between keyframes; the pose graph is solved under
+/// the exclusive lock (a few milliseconds for a room's keyframes).
+class LoopCloser {
+public:
+    LoopCloser(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
+               const PlaceConfig& config);
+
+    std::optional<MergeCandidate> detect(const std::shared_ptr<KeyFrame>& keyframe) const;
+    /// `on_moved` runs under the lock right after the poses moved (the tracker follows).
+    LoopCorrection close(const MergeCandidate& loop, const std::function<void(const LoopCorrection&)>& on_moved);
+
+private:
+    struct LoopEdge {
+        std::weak_ptr<KeyFrame> a, b;
+        SE3 T_a_b;
+    };
+    std::shared_ptr<Map> map_;
+    const PinholeCamera& camera_;
+    const ScalePyramid& pyramid_;
+    PlaceConfig config_;
+    Matcher matcher_;
+    std::vector<LoopEdge> loops_;
+};
+
+}  // namespace semnav

@@ -1,0 +1,127 @@
+#include "semnav/loop/loop_closer.hpp"
+
+#include <cmath>
+#include <mutex>
+#include <set>
+#include <shared_mutex>
+#include <unordered_map>
+
+#include "semnav/core/log.hpp"
+#include "semnav/optimization/pose_graph.hpp"
+
+namespace semnav {
+namespace {
+
+// Corrections smaller than this are drift the local BA handles; not worth a loop.
+constexpr double kMinCorrectionM = 0.01, kMinCorrectionDeg = 0.5;
+constexpr int kStrongCovisibility = 100;
+constexpr uint64_t kMinKeyframeGap = 10;  // a loop spans at least this many keyframes
+
+}  // namespace
+
+LoopCloser::LoopCloser(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
+                       const PlaceConfig& config)
+    : map_(std::move(map)), camera_(camera), pyramid_(pyramid), config_(config), matcher_(camera, pyramid) {
+    config_.validate();
+}
+
+std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>& keyframe) const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    if (keyframe->is_bad() || keyframe->bow().empty()) return std::nullopt;
+    const uint32_t own = keyframe->map_id();
+    std::set<const KeyFrame*> near;
+    for (KeyFrame* kf : neighbourhood(*keyframe, 1000)) near.insert(kf);
+    const uint64_t newest_allowed = keyframe->id() > kMinKeyframeGap ? keyframe->id() - kMinKeyframeGap : 0;
+    const auto older_and_apart = [&](const KeyFrame& kf) {
+        return kf.map_id() == own && kf.id() < newest_allowed && !near.count(&kf);
+    };
+    for (const auto& c : map_->places().query(keyframe->bow(), older_and_apart, 0.0, config_.merge_candidates)) {
+        std::optional<MergeCandidate> verified =
+            verify_place(matcher_, camera_, pyramid_, keyframe, c.keyframe, c.score, config_.merge_min_inliers);
+        if (!verified) continue;
+        const SE3 corrected = keyframe->T_c_w() * verified->T_match_query.inverse();
+        const double moved = (corrected.inverse().translation() - keyframe->camera_center()).norm();
+        const double turned = so3_log(verified->T_match_query.linear()).norm() * 180 / M_PI;
+        if (moved < kMinCorrectionM && turned < kMinCorrectionDeg) return std::nullopt;  // no drift to close
+        return verified;
+    }
+    return std::nullopt;
+}
+
+LoopCorrection LoopCloser::close(const MergeCandidate& loop,
+                                 const std::function<void(const LoopCorrection&)>& on_moved) {
+    std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+    LoopCorrection result;
+    result.map_id = loop.query->map_id();
+    result.query_keyframe = loop.query->id();
+    result.match_keyframe = loop.match->id();
+    result.inliers = loop.inliers;
+
+    std::vector<std::shared_ptr<KeyFrame>> nodes;
+    for (const auto& kf : map_->keyframes_of(result.map_id))
+        if (!kf->is_bad()) nodes.push_back(kf);
+    std::unordered_map<const KeyFrame*, size_t> index;
+    std::vector<SE3> poses;
+    std::vector<bool> fixed;
+    for (const auto& kf : nodes) {
+        index[kf.get()] = poses.size();
+        poses.push_back(kf->T_c_w());
+        fixed.push_back(kf->is_origin() || kf == loop.match);
+    }
+    std::vector<PoseGraphEdge> edges;
+    const auto relative = [](const KeyFrame& a, const KeyFrame& b) { return a.T_c_w() * b.T_c_w().inverse(); };
+    for (const auto& kf : nodes) {
+        const size_t i = index[kf.get()];
+        if (KeyFrame* parent = kf->parent(); parent && index.count(parent))
+            edges.push_back({i, index[parent], relative(*kf, *parent)});
+        for (const auto& [other, weight] : kf->connections())
+            if (weight >= kStrongCovisibility && other->id() < kf->id() && index.count(other) &&
+                other != kf->parent())
+                edges.push_back({i, index[other], relative(*kf, *other)});
+    }
+    for (const LoopEdge& e : loops_) {
+        auto a = e.a.lock(), b = e.b.lock();
+        if (a && b && index.count(a.get()) && index.count(b.get()))
+            edges.push_back({index[a.get()], index[b.get()], e.T_a_b});
+    }
+    // The loop: where the match says the query is. T_match_query maps the query's (drifted)
+    // coordinates to the match's, so the query's corrected pose is T_q_w * T_match_query^-1.
+    const SE3 query_corrected = loop.query->T_c_w() * loop.T_match_query.inverse();
+    const SE3 T_q_m = query_corrected * loop.match->T_c_w().inverse();
+    result.correction_m = (query_corrected.inverse().translation() - loop.query->camera_center()).norm();
+    result.correction_deg = so3_log(loop.T_match_query.linear()).norm() * 180 / M_PI;
+    edges.push_back({index[loop.query.get()], index[loop.match.get()], T_q_m, 10.0});
+    loops_.push_back({loop.query, loop.match, T_q_m});
+
+    const std::vector<SE3> corrected = optimize_pose_graph(poses, edges, fixed);
+    for (size_t k = 0; k < nodes.size(); ++k) {
+        result.old_T_c_w[nodes[k].get()] = poses[k];
+        nodes[k]->set_pose(corrected[k]);
+        if (!poses[k].isApprox(corrected[k], 1e-9)) ++result.keyframes_moved;
+    }
+    // Each point moves with its oldest observer (its pose before and after).
+    for (const auto& p : map_->points()) {
+        if (p->is_bad() || p->map_id() != result.map_id || p->observations().empty()) continue;
+        const KeyFrame* first = p->observations().begin()->first;  // ordered by id
+        const auto it = result.old_T_c_w.find(first);
+        if (it == result.old_T_c_w.end()) continue;
+        p->set_position(first->T_w_c() * (it->second * p->position()));
+        p->update_normal_and_depth(pyramid_);
+    }
+    if (on_moved) on_moved(result);
+    const std::vector<KeyFrame*> query_side = neighbourhood(*loop.query, 10);
+    const std::vector<KeyFrame*> match_side = neighbourhood(*loop.match, 10);
+    const std::vector<std::shared_ptr<MapPoint>> match_points = neighbourhood_points(match_side);
+    for (KeyFrame* kf : query_side) result.points_fused += matcher_.fuse(*kf, match_points, 3.0, *map_);
+    for (KeyFrame* kf : query_side) kf->update_connections();
+    for (KeyFrame* kf : match_side) kf->update_connections();
+    log(LogLevel::Info, "loop closed in map " + std::to_string(result.map_id) + ": keyframe " +
+                            std::to_string(result.query_keyframe) + " recognised keyframe " +
+                            std::to_string(result.match_keyframe) + " (" + std::to_string(loop.inliers) +
+                            " inliers), correction " + std::to_string(result.correction_m * 100) + " cm / " +
+                            std::to_string(result.correction_deg) + " deg, " + std::to_string(result.keyframes_moved) +
+                            " keyframes moved");
+    return result;
+}
+
+}  // namespace semnav
