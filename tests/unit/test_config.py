@@ -118,3 +118,10 @@ def test_core_struct_defaults_match_the_model_defaults():
     fusion = _core.LabelFusionConfig()
     for key in ("min_votes", "min_ratio", "min_confidence", "confidence_weighted"):
         assert getattr(fusion, key) == pytest.approx(getattr(model.semantics, key)), key
+
+
+def test_a_list_as_a_key_is_refused_by_name(tmp_path: Path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("? [tracking]\n: 1\n")
+    with pytest.raises(ConfigError, match="a key must be a plain value"):
+        load_system_config(bad)

@@ -375,3 +375,12 @@ def test_a_failing_speech_engine_keeps_the_sentence_and_goes_on(tmp_path):
     summary = session.close()
     assert summary["speech_errors"] == 2 and summary["sentences"] == 2
     assert summary["frames_failed"] == 0
+
+
+def test_wav_of_an_absurd_timeline_is_bounded(tmp_path: Path, monkeypatch):
+    """Timestamps of 1e308 s (a corrupt list file) must not ask for an infinite WAV."""
+    from semnav.guidance import speech
+
+    monkeypatch.setattr(speech, "MAX_WAV_S", 2.0)
+    assert speech.write_wav(tmp_path / "a.wav", [], float("inf")) == 0.0
+    assert speech.write_wav(tmp_path / "b.wav", [], 1e308) == 2.0

@@ -253,9 +253,17 @@ class Voice:
         return self.clips[-1].end_s if self.clips else 0.0
 
 
+# guidance.wav holds at most this much of the timeline (an hour of stereo PCM is 318 MB; a
+# recording with absurd timestamps must not ask for more memory than the machine has).
+MAX_WAV_S = 3600.0
+
+
 def write_wav(path: Path, clips: list[Clip], duration_s: float) -> float:
-    """The clips on one stereo 16-bit timeline of at least `duration_s`; returns its length."""
-    end = max([duration_s] + [c.end_s for c in clips])
+    """The clips on one stereo 16-bit timeline of at least `duration_s` (at most MAX_WAV_S;
+    clips beyond it are left out); returns its length."""
+    clips = [c for c in clips if np.isfinite(c.start_s) and 0 <= c.start_s and c.end_s <= MAX_WAV_S]
+    duration_s = duration_s if np.isfinite(duration_s) else 0.0
+    end = min(MAX_WAV_S, max([max(duration_s, 0.0)] + [c.end_s for c in clips]))
     total = int(np.ceil(end * SAMPLE_RATE))
     samples = np.zeros((total, 2), np.float32)
     for c in clips:
