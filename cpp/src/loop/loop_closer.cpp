@@ -16,6 +16,8 @@ namespace {
 constexpr double kMinCorrectionM = 0.01, kMinCorrectionDeg = 0.5;
 constexpr int kStrongCovisibility = 100;
 constexpr uint64_t kMinKeyframeGap = 10;  // a loop spans at least this many keyframes
+constexpr double kMaxCorrectionDeg = 20.0;
+constexpr double kConsistentM = 0.10, kConsistentDeg = 3.0;
 
 }  // namespace
 
@@ -25,7 +27,9 @@ LoopCloser::LoopCloser(std::shared_ptr<Map> map, const PinholeCamera& camera, co
     config_.validate();
 }
 
-std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>& keyframe) const {
+std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>& keyframe) {
+    std::optional<MergeCandidate> previous = std::move(pending_);
+    pending_.reset();
     std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
     if (keyframe->is_bad() || keyframe->bow().empty()) return std::nullopt;
     const uint32_t own = keyframe->map_id();
@@ -43,7 +47,15 @@ std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>
         const double moved = (corrected.inverse().translation() - keyframe->camera_center()).norm();
         const double turned = so3_log(verified->T_match_query.linear()).norm() * 180 / M_PI;
         if (moved < kMinCorrectionM && turned < kMinCorrectionDeg) return std::nullopt;  // no drift to close
-        return verified;
+        if (turned > kMaxCorrectionDeg) continue;  // not drift: a look-alike place
+        if (previous) {
+            const SE3 difference = previous->T_match_query.inverse() * verified->T_match_query;
+            if (difference.translation().norm() < kConsistentM &&
+                so3_log(difference.linear()).norm() * 180 / M_PI < kConsistentDeg)
+                return verified;
+        }
+        pending_ = verified;  // wait for the next keyframe to agree
+        return std::nullopt;
     }
     return std::nullopt;
 }

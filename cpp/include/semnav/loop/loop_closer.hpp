@@ -30,7 +30,11 @@ public:
     LoopCloser(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
                const PlaceConfig& config);
 
-    std::optional<MergeCandidate> detect(const std::shared_ptr<KeyFrame>& keyframe) const;
+    /// A loop is accepted only when two consecutive keyframes find it with the same
+    /// correction (within 10 cm and 3 deg) and it turns the map by at most 20 deg: repeated
+    /// structure (tiles, identical doors) can pass one geometric check at a wrong place, and
+    /// a wrong loop would bend the whole map.
+    std::optional<MergeCandidate> detect(const std::shared_ptr<KeyFrame>& keyframe);
     /// `on_moved` runs under the lock right after the poses moved (the tracker follows).
     LoopCorrection close(const MergeCandidate& loop, const std::function<void(const LoopCorrection&)>& on_moved);
 
@@ -45,6 +49,7 @@ private:
     PlaceConfig config_;
     Matcher matcher_;
     std::vector<LoopEdge> loops_;
+    std::optional<MergeCandidate> pending_;  ///< found by the previous keyframe, not yet confirmed
 };
 
 }  // namespace semnav
