@@ -74,7 +74,7 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher_, const Pinhol
         // pairs (about a millisecond on this thread), RANSAC and the inlier bar still decide.
         frame.clear_matches();
         pairs.clear();
-        matches = matcher_.search_by_descriptors(*match, frame, 0.8f, kMatchThresholdHigh - 20, &pairs);
+        matches = matcher_.search_by_descriptors(*match, frame, 0.9f, kMatchThresholdHigh - 20, &pairs);
     }
     if (matches < 20) {
         if (log_enabled(LogLevel::Debug))
@@ -103,12 +103,12 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher_, const Pinhol
     frame.points = std::move(consistent);
     frame.T_c_w = ransac.T_dst_src;  // query camera from the match's map
     // Verified against the match's whole neighbourhood, not one keyframe.
-    const std::vector<std::shared_ptr<MapPoint>> local = neighbourhood_points(neighbourhood(*match, 10));
+    const std::vector<std::shared_ptr<MapPoint>> local = neighbourhood_points(neighbourhood(*match, 20));
     optimize_pose(frame, camera_, pyramid_);
     for (size_t i = 0; i < frame.size(); ++i)
         if (frame.outlier[i]) frame.points[i] = nullptr;
     frame.outlier.assign(frame.size(), false);
-    matcher_.search_points_by_projection(frame, local, 3.0);
+    matcher_.search_points_by_projection(frame, local, 5.0);
     const int inliers = optimize_pose(frame, camera_, pyramid_);
     if (log_enabled(LogLevel::Debug))
         log(LogLevel::Debug, "merge check: keyframe " + std::to_string(query->id()) + " (map " +

@@ -18,7 +18,7 @@ struct PlaceConfig {
     /// Inliers of the verified pose against the other map's local points: a merge that is
     /// wrong would put the wearer in the wrong room, so the bar is high (ORB-SLAM's loop
     /// check needs 40 monocular matches; RGB-D gives far more where the place is right).
-    int merge_min_inliers = 80;
+    int merge_min_inliers = 60;
 
     void validate() const;
 };
