@@ -17,8 +17,12 @@ BUILD_DIR = $(firstword $(wildcard build/cp3*))
 .PHONY: demo test setup system-packages ctest pytest lint clean tsan asan fuzz
 
 demo: setup
-	$(VENV)/bin/semnav run data/sample --out outputs/demo --overwrite
+	$(VENV)/bin/semnav run data/sample --out outputs/demo --overwrite --map-out outputs/demo/map.bin
 	@echo "demo outputs: $(CURDIR)/outputs/demo"
+	@echo "-- the same walk again, localised in the saved map (no new keyframes):"
+	$(VENV)/bin/semnav run data/sample --out outputs/demo-localize --overwrite --no-segment \
+	  --speak none --map-in outputs/demo/map.bin --localize
+	@echo "demo outputs: $(CURDIR)/outputs/demo-localize"
 
 test: setup lint ctest pytest
 

@@ -101,7 +101,7 @@ def cases() -> dict[str, Case]:
             kitchen + list(range(150)),
             jump_at=1000,
             restamp=True,
-            note="timestamps continued at 30 Hz; loop closing is not built, so the return is a relocalisation",
+            note="timestamps continued at 30 Hz; the return is tracked on against the first keyframes, so there is no drift left for loop closing to close",
             references=both,
         ),
     }

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import time
 import wave
 from pathlib import Path
 
@@ -269,7 +270,8 @@ def test_guidance_wav_has_speech_where_the_transcript_says_and_silence_elsewhere
     )
     for i in range(int(scene.duration_s * 30)):
         T = scene.pose(i / 30)
-        session.submit(GuidanceFrame(i, i / 30, 0.0, T, guidance_scenes.depth_frame(scene, T)))
+        arrival = time.perf_counter()  # as the pipeline stamps frames
+        session.submit(GuidanceFrame(i, i / 30, arrival, T, guidance_scenes.depth_frame(scene, T)))
     summary = session.close()
     assert summary["outputs"] == ["guidance.jsonl", "guidance.wav"]
     records = [json.loads(x) for x in (tmp_path / "guidance.jsonl").read_text().splitlines()]
@@ -371,7 +373,8 @@ def test_a_failing_speech_engine_keeps_the_sentence_and_goes_on(tmp_path):
     session = GuidanceSession(guidance_scenes.camera(), load_phrases("en"), speech=Broken())
     for i in range(int(scene.duration_s * 30)):
         T = scene.pose(i / 30)
-        session.submit(GuidanceFrame(i, i / 30, 0.0, T, guidance_scenes.depth_frame(scene, T)))
+        arrival = time.perf_counter()  # as the pipeline stamps frames
+        session.submit(GuidanceFrame(i, i / 30, arrival, T, guidance_scenes.depth_frame(scene, T)))
     summary = session.close()
     assert summary["speech_errors"] == 2 and summary["sentences"] == 2
     assert summary["frames_failed"] == 0

@@ -96,7 +96,25 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
         }
     } publish{*this, timings};
     std::optional<MergeCandidate> candidate;
-    if (merger_) {
+    {
+        // A recognition tracking made (the frame posed in two maps) comes first. Taken out
+        // under the small lock, checked under the map lock: the tracking thread takes them
+        // in the other order (map, then merges_mutex_).
+        std::vector<MergeCandidate> requests;
+        {
+            std::lock_guard<std::mutex> lock(merges_mutex_);
+            requests.swap(merge_requests_);
+        }
+        std::shared_lock<std::shared_mutex> map_lock(map_->update_mutex());
+        for (const MergeCandidate& request : requests)
+            if (!request.query->is_bad() && !request.match->is_bad() &&
+                request.query->map_id() == request.query_map && request.match->map_id() == request.match_map &&
+                request.query_map != request.match_map) {
+                candidate = request;
+                break;
+            }
+    }
+    if (merger_ && !candidate) {
         ScopedTimer timer(timings, "merge_detect");
         candidate = merger_->detect(keyframe);
     }
@@ -216,6 +234,17 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         result = tracker_->track(std::move(frame), timings_, mapper, false);
     }
     const uint64_t frame_id = next_frame_id_ - 1;
+    if (std::optional<MapRecognition> seen = tracker_->take_recognition(); seen && merger_) {
+        MergeCandidate request;
+        request.query = seen->current;
+        request.match = seen->other;
+        request.query_map = seen->current->map_id();
+        request.match_map = seen->other->map_id();
+        request.T_match_query = seen->T_other_current;
+        request.inliers = seen->inliers;
+        std::lock_guard<std::mutex> lock(merges_mutex_);
+        merge_requests_.push_back(request);
+    }
     if (result.lost_now)
         add_event({SystemEvent::Kind::TrackingLost, timestamp, frame_id, tracker_->map_id(), 0, result.reason});
     if (result.relocalized)

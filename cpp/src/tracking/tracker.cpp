@@ -41,6 +41,7 @@ bool Tracker::may_create_map(double timestamp) const {
 }
 
 void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_moved) {
+    if (map_id_ == moved || map_id_ == anchor) frames_in_young_map_ = 0;  // joined again
     if (map_id_ != moved) return;
     last_.T_c_w = last_.T_c_w * T_anchor_moved.inverse();
     map_id_ = anchor;
@@ -104,6 +105,11 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         result.new_keyframe = !localization_only_ && need_keyframe(frame, mapper);
         frame.reference_keyframe = reference_;
         map_id_ = reference_->map_id();
+        // Tracking on in a map started after being lost: every 10th frame, look for the
+        // older maps too (a merge found here needs no keyframe to be made at the right place).
+        if (frames_in_young_map_ > 0 && map_id_ != young_map_) frames_in_young_map_ = 0;  // back in an old map
+        if (frames_in_young_map_ > 0 && vocabulary_ && ++frames_in_young_map_ % 10 == 0)
+            recognise_other_maps(frame);
     } else {
         if (state_ == TrackingState::Ok) {
             log(LogLevel::Warning, "frame " + std::to_string(frame.id) + ": tracking lost (" + reason + ")");
@@ -122,6 +128,8 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
             const int lost = lost_frames_;
             if (initialize(frame, map_->new_map_id())) {
                 ok = true;
+                frames_in_young_map_ = 1;
+                young_map_ = map_id_;
                 state_ = TrackingState::Ok;
                 result.initialized = result.new_map = true;
                 log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": new map " + std::to_string(map_id_) +
@@ -146,15 +154,46 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     return result;
 }
 
-bool Tracker::relocalize(Frame& frame, std::string& reason) {
+void Tracker::recognise_other_maps(const Frame& frame) {
+    // A copy is relocalised against the other maps; the tracker's own state (reference,
+    // local map, counters) is put back afterwards, so tracking in this map is untouched.
+    const auto saved_reference = reference_;
+    const auto saved_keyframes = local_keyframes_;
+    const auto saved_points = local_points_;
+    const int saved_inliers = inliers_;
+    const uint64_t saved_relocalization = last_relocalization_frame_;
+    Frame copy = frame;
+    copy.clear_matches();
+    std::string reason;
+    if (relocalize(copy, reason, true) && inliers_ >= config_.min_inliers_after_relocal && reference_ &&
+        reference_->map_id() != map_id_ && saved_reference)
+        recognition_ = MapRecognition{saved_reference, reference_, copy.T_c_w.inverse() * frame.T_c_w, inliers_};
+    reference_ = saved_reference;
+    local_keyframes_ = saved_keyframes;
+    local_points_ = saved_points;
+    inliers_ = saved_inliers;
+    last_relocalization_frame_ = saved_relocalization;
+}
+
+bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only) {
     // Candidates: keyframes that look like this frame in any map (place recognition over the
     // whole atlas), then the most recent keyframes (a brief blackout, or no vocabulary).
     std::vector<std::pair<std::shared_ptr<KeyFrame>, bool>> candidates;  // (keyframe, by BoW)
     if (vocabulary_ && config_.relocalization_candidates > 0) {
         frame.compute_bow(*vocabulary_);
-        const auto any = [](const KeyFrame&) { return true; };
-        for (const auto& c : map_->places().query(frame.bow, any, 0.0, config_.relocalization_candidates))
+        const uint32_t own = map_id_;
+        const auto accept = [own, other_maps_only](const KeyFrame& kf) { return !other_maps_only || kf.map_id() != own; };
+        for (const auto& c : map_->places().query(frame.bow, accept, 0.0, config_.relocalization_candidates))
             candidates.emplace_back(c.keyframe, true);
+    }
+    if (other_maps_only) {
+        for (const auto& [kf, by_bow] : candidates) {
+            if (kf->is_bad()) continue;
+            const bool posed = track_reference_keyframe(frame, kf.get(), true, true) ||
+                               track_reference_keyframe(frame, kf.get(), true, false);
+            if (posed && track_local_map(frame, config_.min_inliers_after_relocal)) return true;
+        }
+        return false;
     }
     const size_t by_place = candidates.size();
     std::vector<std::shared_ptr<KeyFrame>> recent = map_->keyframes();

@@ -161,6 +161,7 @@ private:
     std::vector<std::shared_ptr<const LoopCorrection>> pending_loops_;  // under merges_mutex_
     mutable std::mutex merges_mutex_;
     std::vector<MergeResult> pending_merges_;  // moved maps the tracker has not followed yet
+    std::vector<MergeCandidate> merge_requests_;  // found by tracking, merged by the mapping thread
     StageTimings merge_timings_;               // mapping thread; read under merges_mutex_
     mutable std::mutex events_mutex_;
     std::vector<SystemEvent> events_;

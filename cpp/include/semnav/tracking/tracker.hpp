@@ -36,6 +36,14 @@ struct TrackResult {
     bool lost_now = false;     ///< tracked before, lost at this frame
 };
 
+/// The current frame posed in the current map and in another map of the atlas at once: the
+/// two maps' relation, for merging them (tracking finds it; the mapping thread merges).
+struct MapRecognition {
+    std::shared_ptr<KeyFrame> current, other;  ///< reference keyframes in the two maps
+    SE3 T_other_current = SE3::Identity();     ///< the other map's coordinates from the current's
+    int inliers = 0;
+};
+
 /// Frame-to-map RGB-D tracking: constant-velocity prediction and projection search, a
 /// reference-keyframe descriptor search as fallback, local-map tracking, the keyframe
 /// decision and new map points from depth at each keyframe, relocalisation against recent
@@ -63,6 +71,12 @@ public:
     /// pose relative to its reference keyframe. Caller holds the map lock.
     void follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w);
     uint32_t map_id() const { return map_id_; }
+    /// A recognition of another map found by the last track() call (taken once).
+    std::optional<MapRecognition> take_recognition() {
+        std::optional<MapRecognition> r = std::move(recognition_);
+        recognition_.reset();
+        return r;
+    }
     /// A map was loaded: track by relocalising against it (the state becomes Lost).
     void start_in_loaded_map(uint32_t map_id);
     /// Track against the map without changing it: no keyframes, no new maps.
@@ -77,7 +91,9 @@ public:
 
 private:
     bool initialize(Frame& frame, uint32_t map_id);
-    bool relocalize(Frame& frame, std::string& reason);
+    bool relocalize(Frame& frame, std::string& reason, bool other_maps_only = false);
+    /// In a map started after being lost, every few frames: is this frame also in an older map?
+    void recognise_other_maps(const Frame& frame);
     std::string initialization_failure(const Frame& frame) const;
     bool track_with_motion_model(Frame& frame);
     bool track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool relocalizing, bool by_bow = false);
@@ -101,6 +117,9 @@ private:
     uint64_t last_relocalization_frame_ = 0;
     uint32_t map_id_ = 0;
     bool localization_only_ = false;
+    std::optional<MapRecognition> recognition_;
+    uint64_t frames_in_young_map_ = 0;  ///< frames tracked since a new map started (0: none)
+    uint32_t young_map_ = 0;
     double last_tracked_timestamp_ = 0;
     int lost_frames_ = 0;
     int inliers_ = 0;
