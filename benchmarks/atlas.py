@@ -174,7 +174,11 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
         "maps_left": len([m for m in atlas_maps if m["frames"]]),
         "finish_s": finish_s,
         "track_ms": stats["timings_ms"].get("track_total", []),
-        "merge_ms": {k: v for k, v in stats["timings_ms"].items() if k.startswith("merge_") and v},
+        "merge_ms": {
+            k: v
+            for k, v in stats["timings_ms"].items()
+            if (k.startswith("merge_") or k.startswith("loop_")) and v
+        },
     }
     # trajectory.txt holds the main map's frames.
     estimate = work / "trajectory.txt"

@@ -121,12 +121,7 @@ LoopCorrection LoopCloser::close(const MergeCandidate& loop,
         p->update_normal_and_depth(pyramid_);
     }
     if (on_moved) on_moved(result);
-    const std::vector<KeyFrame*> query_side = neighbourhood(*loop.query, 10);
-    const std::vector<KeyFrame*> match_side = neighbourhood(*loop.match, 10);
-    const std::vector<std::shared_ptr<MapPoint>> match_points = neighbourhood_points(match_side);
-    for (KeyFrame* kf : query_side) result.points_fused += matcher_.fuse(*kf, match_points, 3.0, *map_);
-    for (KeyFrame* kf : query_side) kf->update_connections();
-    for (KeyFrame* kf : match_side) kf->update_connections();
+    result.points_fused = weld(*map_, matcher_, *loop.query, *loop.match);
     log(LogLevel::Info, "loop closed in map " + std::to_string(result.map_id) + ": keyframe " +
                             std::to_string(result.query_keyframe) + " recognised keyframe " +
                             std::to_string(result.match_keyframe) + " (" + std::to_string(loop.inliers) +

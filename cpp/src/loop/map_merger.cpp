@@ -18,6 +18,17 @@ void PlaceConfig::validate() const {
     if (merge_min_inliers < 20) throw InputError("places.merge_min_inliers must be >= 20");
 }
 
+int weld(Map& map, const Matcher& matcher, KeyFrame& query, KeyFrame& match) {
+    const std::vector<KeyFrame*> query_side = neighbourhood(query, 10);
+    const std::vector<KeyFrame*> match_side = neighbourhood(match, 10);
+    const std::vector<std::shared_ptr<MapPoint>> match_points = neighbourhood_points(match_side);
+    int fused = 0;
+    for (KeyFrame* kf : query_side) fused += matcher.fuse(*kf, match_points, 3.0, map);
+    for (KeyFrame* kf : query_side) kf->update_connections();
+    for (KeyFrame* kf : match_side) kf->update_connections();
+    return fused;
+}
+
 std::vector<KeyFrame*> neighbourhood(KeyFrame& keyframe, size_t n) {
     std::vector<KeyFrame*> out{&keyframe};
     for (KeyFrame* kf : keyframe.best_covisible(n))
@@ -142,14 +153,7 @@ MergeResult MapMerger::merge(const MergeCandidate& c, const std::function<void(c
     result.inliers = c.inliers;
     map_->transform_map(result.moved, result.anchor, result.T_anchor_moved);
     if (on_moved) on_moved(result);
-    // Weld the seam: points of the match's neighbourhood fused into the query's
-    // neighbourhood, so both sides share points and covisibility edges from now on.
-    const std::vector<KeyFrame*> query_side = neighbourhood(*c.query, 10);
-    const std::vector<KeyFrame*> match_side = neighbourhood(*c.match, 10);
-    const std::vector<std::shared_ptr<MapPoint>> match_points = neighbourhood_points(match_side);
-    for (KeyFrame* kf : query_side) result.points_fused += matcher_.fuse(*kf, match_points, 3.0, *map_);
-    for (KeyFrame* kf : query_side) kf->update_connections();
-    for (KeyFrame* kf : match_side) kf->update_connections();
+    result.points_fused = weld(*map_, matcher_, *c.query, *c.match);
     log(LogLevel::Info, "maps merged: map " + std::to_string(result.moved) + " into map " +
                             std::to_string(result.anchor) + " (keyframe " + std::to_string(c.query->id()) +
                             " recognised keyframe " + std::to_string(c.match->id()) + ", " +

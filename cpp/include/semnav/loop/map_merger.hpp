@@ -74,6 +74,11 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
                                            const ScalePyramid& pyramid, const std::shared_ptr<KeyFrame>& query,
                                            const std::shared_ptr<KeyFrame>& match, double score, int min_inliers);
 
+/// Welds a seam (merge or loop): the match neighbourhood's points fused into the query's
+/// neighbourhood, covisibility of both sides recomputed, so they share points and edges from
+/// now on. Exclusive lock. Returns the points fused.
+int weld(Map& map, const Matcher& matcher, KeyFrame& query, KeyFrame& match);
+
 /// A keyframe's covisible neighbourhood (itself and its `n` best neighbours) and their
 /// good points, each once.
 std::vector<KeyFrame*> neighbourhood(KeyFrame& keyframe, size_t n);
