@@ -41,7 +41,7 @@ places:
   merge: true
   loop_closing: true
   merge_candidates: 5
-  merge_min_inliers: 60
+  merge_min_inliers: 80
 semantics:
   segment: true
   navigation: true

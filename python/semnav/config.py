@@ -187,7 +187,7 @@ class PlaceSettings(_Strict):
     merge: bool = True  # merge maps when a keyframe recognises another map's place
     loop_closing: bool = True  # correct drift when a keyframe recognises an older part of its map
     merge_candidates: int = Field(default=5, ge=1)
-    merge_min_inliers: int = Field(default=60, ge=20)
+    merge_min_inliers: int = Field(default=80, ge=20)
 
 
 class SemanticsSettings(_Strict):

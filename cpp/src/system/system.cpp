@@ -106,13 +106,23 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
             requests.swap(merge_requests_);
         }
         std::shared_lock<std::shared_mutex> map_lock(map_->update_mutex());
-        for (const MergeCandidate& request : requests)
-            if (!request.query->is_bad() && !request.match->is_bad() &&
-                request.query->map_id() == request.query_map && request.match->map_id() == request.match_map &&
-                request.query_map != request.match_map) {
-                candidate = request;
+        for (const MergeCandidate& request : requests) {
+            if (request.query->is_bad() || request.match->is_bad() || request.query->map_id() != request.query_map ||
+                request.match->map_id() != request.match_map || request.query_map == request.match_map)
+                continue;
+            // Confirmed by a second, independent estimate: the two keyframes' own check must
+            // find the same transform (a frame relocalised at 50 inliers alone is not enough
+            // to put the wearer into another map).
+            const Matcher matcher(config_.camera, pyramid_);
+            const auto confirmed = verify_place(matcher, config_.camera, pyramid_, request.query, request.match, 0,
+                                                config_.places.merge_min_inliers * 3 / 4);
+            if (!confirmed) continue;
+            const SE3 difference = confirmed->T_match_query.inverse() * request.T_match_query;
+            if (difference.translation().norm() < 0.10 && so3_log(difference.linear()).norm() < 3.0 * M_PI / 180) {
+                candidate = confirmed;
                 break;
             }
+        }
     }
     if (merger_ && !candidate) {
         ScopedTimer timer(timings, "merge_detect");

@@ -18,7 +18,7 @@ struct PlaceConfig {
     /// Inliers of the verified pose against the other map's local points: a merge that is
     /// wrong would put the wearer in the wrong room, so the bar is high (ORB-SLAM's loop
     /// check needs 40 monocular matches; RGB-D gives far more where the place is right).
-    int merge_min_inliers = 60;
+    int merge_min_inliers = 80;  ///< 3/4 of it when tracking has found the same transform
 
     void validate() const;
 };
