@@ -54,6 +54,7 @@ class Case:
 def cases() -> dict[str, Case]:
     kitchen = list(range(1000))
     both = ["groundtruth.txt", "groundtruth_sfm.txt"]
+    revisit = list(range(200)) + list(range(350, 550)) + list(range(150))
     return {
         "full": Case("redkitchen, all 1000 frames", KITCHEN, kitchen, references=both),
         "blackout": Case(
@@ -75,7 +76,7 @@ def cases() -> dict[str, Case]:
         "revisit": Case(
             "revisit: frames 0-199, 350-549, then 0-149 again",
             KITCHEN,
-            list(range(200)) + list(range(350, 550)) + list(range(150)),
+            revisit,
             jump_at=400,
             restamp=True,
             note="timestamps continued at 30 Hz; 350-549 never see what 0-199 saw",
@@ -84,7 +85,7 @@ def cases() -> dict[str, Case]:
         "revisit-merge": Case(
             "revisit, relocalisation off: new maps are forced, merged by place recognition",
             KITCHEN,
-            list(range(200)) + list(range(350, 550)) + list(range(150)),
+            revisit,
             jump_at=400,
             restamp=True,
             tracking={"relocalization_candidates": 0, "relocalization_keyframes": 1},

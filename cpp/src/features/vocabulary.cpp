@@ -21,14 +21,6 @@ constexpr char kMagic[8] = {'S', 'N', 'V', 'O', 'C', 'A', 'B', '\0'};
 constexpr size_t kHeaderBytes = 8 + 5 * 4 + 2 * 8;
 constexpr size_t kNodeBytes = 32 + 4 + 2 + 1 + 1 + 4 + 4 + 4;
 
-template <typename T>
-T get(const char*& in) {
-    T value;
-    std::memcpy(&value, in, sizeof(T));
-    in += sizeof(T);
-    return value;
-}
-
 /// Bitwise majority of the descriptors: the binary "mean" of a cluster (k-majority).
 void majority(const std::vector<const uint8_t*>& members, uint8_t* out) {
     int ones[256] = {};
@@ -163,7 +155,6 @@ Vocabulary Vocabulary::train(const std::vector<cv::Mat>& images, const TrainOpti
         for (auto& members : clusters) {
             Node child;
             majority(members, child.descriptor);
-            if (members.size() == 1) std::memcpy(child.descriptor, members[0], kDescriptorBytes);
             child.level = static_cast<uint8_t>(level + 1);
             child.parent = task.node;
             nodes.push_back(child);
@@ -241,14 +232,14 @@ Vocabulary Vocabulary::load(const std::string& path) {
     auto fail = [&path](const std::string& why) { return InputError("vocabulary " + path + ": " + why); };
     if (data.size() < kHeaderBytes || std::memcmp(data.data(), kMagic, 8) != 0)
         throw fail("not a semnav vocabulary (no SNVOCAB header)");
-    const char* cursor = data.data() + 8;
-    const uint32_t version = get<uint32_t>(cursor);
+    ByteReader cursor(data.data() + 8, data.size() - 8, "vocabulary " + path);
+    const uint32_t version = cursor.get<uint32_t>();
     if (version != kFormatVersion)
         throw fail("format version " + std::to_string(version) + ", this build reads version " +
                    std::to_string(kFormatVersion));
-    const uint32_t branching = get<uint32_t>(cursor), depth = get<uint32_t>(cursor);
-    const uint32_t num_nodes = get<uint32_t>(cursor), num_words = get<uint32_t>(cursor);
-    const uint64_t payload_size = get<uint64_t>(cursor), checksum = get<uint64_t>(cursor);
+    const uint32_t branching = cursor.get<uint32_t>(), depth = cursor.get<uint32_t>();
+    const uint32_t num_nodes = cursor.get<uint32_t>(), num_words = cursor.get<uint32_t>();
+    const uint64_t payload_size = cursor.get<uint64_t>(), checksum = cursor.get<uint64_t>();
     if (branching < 2 || branching > 64 || depth < 1 || depth > 8 || num_nodes < 2 || num_words < 1 ||
         num_words >= num_nodes)
         throw fail("implausible header (branching " + std::to_string(branching) + ", depth " + std::to_string(depth) +
@@ -269,15 +260,14 @@ Vocabulary Vocabulary::load(const std::string& path) {
     vocabulary.nodes_.resize(num_nodes);
     for (uint32_t i = 0; i < num_nodes; ++i) {
         Node& node = vocabulary.nodes_[i];
-        std::memcpy(node.descriptor, cursor, 32);
-        cursor += 32;
-        node.first_child = get<uint32_t>(cursor);
-        node.num_children = get<uint16_t>(cursor);
-        node.level = get<uint8_t>(cursor);
-        cursor += 1;
-        node.word = get<int32_t>(cursor);
-        node.parent = get<uint32_t>(cursor);
-        node.weight = get<float>(cursor);
+        cursor.bytes(node.descriptor, 32);
+        node.first_child = cursor.get<uint32_t>();
+        node.num_children = cursor.get<uint16_t>();
+        node.level = cursor.get<uint8_t>();
+        cursor.get<uint8_t>();  // padding
+        node.word = cursor.get<int32_t>();
+        node.parent = cursor.get<uint32_t>();
+        node.weight = cursor.get<float>();
     }
     // Structure: children contiguous after their parent, each node one parent, leaves are
     // exactly the words, levels within depth. A checksum-valid file can still be foreign.

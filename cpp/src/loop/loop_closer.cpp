@@ -17,7 +17,18 @@ constexpr double kMinCorrectionM = 0.01, kMinCorrectionDeg = 0.5;
 constexpr int kStrongCovisibility = 100;
 constexpr uint64_t kMinKeyframeGap = 10;  // a loop spans at least this many keyframes
 constexpr double kMaxCorrectionDeg = 20.0;
-constexpr double kConsistentM = 0.10, kConsistentDeg = 3.0;
+
+/// Where a verified loop puts the query keyframe, and how far that moves it.
+struct Correction {
+    SE3 query_T_c_w;  ///< corrected pose: the drifted one re-expressed through T_match_query
+    double moved_m, turned_deg;
+};
+
+Correction correction_of(const KeyFrame& query, const SE3& T_match_query) {
+    const SE3 corrected = query.T_c_w() * T_match_query.inverse();
+    return {corrected, (corrected.inverse().translation() - query.camera_center()).norm(),
+            so3_log(T_match_query.linear()).norm() * 180 / M_PI};
+}
 
 }  // namespace
 
@@ -43,17 +54,11 @@ std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>
         std::optional<MergeCandidate> verified =
             verify_place(matcher_, camera_, pyramid_, keyframe, c.keyframe, c.score, config_.merge_min_inliers);
         if (!verified) continue;
-        const SE3 corrected = keyframe->T_c_w() * verified->T_match_query.inverse();
-        const double moved = (corrected.inverse().translation() - keyframe->camera_center()).norm();
-        const double turned = so3_log(verified->T_match_query.linear()).norm() * 180 / M_PI;
-        if (moved < kMinCorrectionM && turned < kMinCorrectionDeg) return std::nullopt;  // no drift to close
-        if (turned > kMaxCorrectionDeg) continue;  // not drift: a look-alike place
-        if (previous) {
-            const SE3 difference = previous->T_match_query.inverse() * verified->T_match_query;
-            if (difference.translation().norm() < kConsistentM &&
-                so3_log(difference.linear()).norm() * 180 / M_PI < kConsistentDeg)
-                return verified;
-        }
+        const Correction correction = correction_of(*keyframe, verified->T_match_query);
+        if (correction.moved_m < kMinCorrectionM && correction.turned_deg < kMinCorrectionDeg)
+            return std::nullopt;  // no drift to close
+        if (correction.turned_deg > kMaxCorrectionDeg) continue;  // not drift: a look-alike place
+        if (previous && same_transform(previous->T_match_query, verified->T_match_query)) return verified;
         pending_ = verified;  // wait for the next keyframe to agree
         return std::nullopt;
     }
@@ -98,10 +103,10 @@ LoopCorrection LoopCloser::close(const MergeCandidate& loop,
     }
     // The loop: where the match says the query is. T_match_query maps the query's (drifted)
     // coordinates to the match's, so the query's corrected pose is T_q_w * T_match_query^-1.
-    const SE3 query_corrected = loop.query->T_c_w() * loop.T_match_query.inverse();
-    const SE3 T_q_m = query_corrected * loop.match->T_c_w().inverse();
-    result.correction_m = (query_corrected.inverse().translation() - loop.query->camera_center()).norm();
-    result.correction_deg = so3_log(loop.T_match_query.linear()).norm() * 180 / M_PI;
+    const Correction correction = correction_of(*loop.query, loop.T_match_query);
+    const SE3 T_q_m = correction.query_T_c_w * loop.match->T_c_w().inverse();
+    result.correction_m = correction.moved_m;
+    result.correction_deg = correction.turned_deg;
     edges.push_back({index[loop.query.get()], index[loop.match.get()], T_q_m, 10.0});
     loops_.push_back({loop.query, loop.match, T_q_m});
 

@@ -18,6 +18,11 @@ void PlaceConfig::validate() const {
     if (merge_min_inliers < 20) throw InputError("places.merge_min_inliers must be >= 20");
 }
 
+bool same_transform(const SE3& a, const SE3& b) {
+    const SE3 difference = a.inverse() * b;
+    return difference.translation().norm() < 0.10 && so3_log(difference.linear()).norm() * 180 / M_PI < 3.0;
+}
+
 int weld(Map& map, const Matcher& matcher, KeyFrame& query, KeyFrame& match) {
     const std::vector<KeyFrame*> query_side = neighbourhood(query, 10);
     const std::vector<KeyFrame*> match_side = neighbourhood(match, 10);
@@ -72,20 +77,20 @@ std::optional<MergeCandidate> MapMerger::detect(const std::shared_ptr<KeyFrame>&
     return std::nullopt;
 }
 
-std::optional<MergeCandidate> verify_place(const Matcher& matcher_, const PinholeCamera& camera_,
-                                           const ScalePyramid& pyramid_, const std::shared_ptr<KeyFrame>& query,
+std::optional<MergeCandidate> verify_place(const Matcher& matcher, const PinholeCamera& camera,
+                                           const ScalePyramid& pyramid, const std::shared_ptr<KeyFrame>& query,
                                            const std::shared_ptr<KeyFrame>& match, double score, int min_inliers) {
     Frame frame(query->frame_id(), query->timestamp(), query->shared_features());
     frame.bow = query->bow();
     frame.feature_vector = query->feature_vector();
     std::vector<std::pair<int, int>> pairs;
-    int matches = matcher_.search_by_bow(*match, frame, 0.75f, kMatchThresholdHigh - 20, &pairs);
+    int matches = matcher.search_by_bow(*match, frame, 0.75f, kMatchThresholdHigh - 20, &pairs);
     if (matches < 20) {
         // BoW-guided matching misses matches under strong viewpoint change; compare all
         // pairs (about a millisecond on this thread), RANSAC and the inlier bar still decide.
         frame.clear_matches();
         pairs.clear();
-        matches = matcher_.search_by_descriptors(*match, frame, 0.9f, kMatchThresholdHigh - 20, &pairs);
+        matches = matcher.search_by_descriptors(*match, frame, 0.9f, kMatchThresholdHigh - 20, &pairs);
     }
     if (matches < 20) {
         if (log_enabled(LogLevel::Debug))
@@ -103,7 +108,7 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher_, const Pinhol
         if (z <= 0) continue;
         const cv::Point2f& pt = f.keypoints[query_index].pt;
         in_match.push_back(match->point(match_index)->position());
-        in_query.push_back(camera_.unproject(pt.x, pt.y, z));
+        in_query.push_back(camera.unproject(pt.x, pt.y, z));
         tolerance.push_back(0.03 + 0.02 * z);
         index.push_back(query_index);
     }
@@ -115,12 +120,12 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher_, const Pinhol
     frame.T_c_w = ransac.T_dst_src;  // query camera from the match's map
     // Verified against the match's whole neighbourhood, not one keyframe.
     const std::vector<std::shared_ptr<MapPoint>> local = neighbourhood_points(neighbourhood(*match, 20));
-    optimize_pose(frame, camera_, pyramid_);
+    optimize_pose(frame, camera, pyramid);
     for (size_t i = 0; i < frame.size(); ++i)
         if (frame.outlier[i]) frame.points[i] = nullptr;
     frame.outlier.assign(frame.size(), false);
-    matcher_.search_points_by_projection(frame, local, 5.0);
-    const int inliers = optimize_pose(frame, camera_, pyramid_);
+    matcher.search_points_by_projection(frame, local, 5.0);
+    const int inliers = optimize_pose(frame, camera, pyramid);
     if (log_enabled(LogLevel::Debug))
         log(LogLevel::Debug, "merge check: keyframe " + std::to_string(query->id()) + " (map " +
                                  std::to_string(query->map_id()) + ") against keyframe " + std::to_string(match->id()) +

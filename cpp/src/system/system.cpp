@@ -116,9 +116,7 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
             const Matcher matcher(config_.camera, pyramid_);
             const auto confirmed = verify_place(matcher, config_.camera, pyramid_, request.query, request.match, 0,
                                                 config_.places.merge_min_inliers * 3 / 4);
-            if (!confirmed) continue;
-            const SE3 difference = confirmed->T_match_query.inverse() * request.T_match_query;
-            if (difference.translation().norm() < 0.10 && so3_log(difference.linear()).norm() < 3.0 * M_PI / 180) {
+            if (confirmed && same_transform(confirmed->T_match_query, request.T_match_query)) {
                 candidate = confirmed;
                 break;
             }

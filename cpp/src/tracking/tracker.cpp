@@ -165,8 +165,7 @@ void Tracker::recognise_other_maps(const Frame& frame) {
     Frame copy = frame;
     copy.clear_matches();
     std::string reason;
-    if (relocalize(copy, reason, true) && inliers_ >= config_.min_inliers_after_relocal && reference_ &&
-        reference_->map_id() != map_id_ && saved_reference)
+    if (relocalize(copy, reason, true) && reference_ && reference_->map_id() != map_id_ && saved_reference)
         recognition_ = MapRecognition{saved_reference, reference_, copy.T_c_w.inverse() * frame.T_c_w, inliers_};
     reference_ = saved_reference;
     local_keyframes_ = saved_keyframes;
@@ -186,17 +185,9 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
         for (const auto& c : map_->places().query(frame.bow, accept, 0.0, config_.relocalization_candidates))
             candidates.emplace_back(c.keyframe, true);
     }
-    if (other_maps_only) {
-        for (const auto& [kf, by_bow] : candidates) {
-            if (kf->is_bad()) continue;
-            const bool posed = track_reference_keyframe(frame, kf.get(), true, true) ||
-                               track_reference_keyframe(frame, kf.get(), true, false);
-            if (posed && track_local_map(frame, config_.min_inliers_after_relocal)) return true;
-        }
-        return false;
-    }
     const size_t by_place = candidates.size();
-    std::vector<std::shared_ptr<KeyFrame>> recent = map_->keyframes();
+    std::vector<std::shared_ptr<KeyFrame>> recent = other_maps_only ? std::vector<std::shared_ptr<KeyFrame>>{}
+                                                                    : map_->keyframes();
     std::reverse(recent.begin(), recent.end());
     int added = 0;
     for (const auto& kf : recent) {

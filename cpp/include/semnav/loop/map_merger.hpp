@@ -74,6 +74,10 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
                                            const ScalePyramid& pyramid, const std::shared_ptr<KeyFrame>& query,
                                            const std::shared_ptr<KeyFrame>& match, double score, int min_inliers);
 
+/// Whether two estimates of one transform agree (within 10 cm and 3 deg): a recognition is
+/// trusted only when a second, independent check finds the same.
+bool same_transform(const SE3& a, const SE3& b);
+
 /// Welds a seam (merge or loop): the match neighbourhood's points fused into the query's
 /// neighbourhood, covisibility of both sides recomputed, so they share points and edges from
 /// now on. Exclusive lock. Returns the points fused.
