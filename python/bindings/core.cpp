@@ -110,7 +110,7 @@ nb::dict map_info_to_dict(const MapFileInfo& info) {
 }
 
 std::vector<cv::Mat> orb_descriptors(const std::vector<std::string>& paths, const OrbConfig& config) {
-    const OrbExtractor extractor(config);
+    OrbExtractor extractor(config);
     std::vector<cv::Mat> out;
     for (const std::string& path : paths) {
         const cv::Mat gray = cv::imread(path, cv::IMREAD_GRAYSCALE);

@@ -65,7 +65,7 @@ bool FrameFeatures::reprojection_consistent(size_t i, const Vec2& uv, double pre
 
 std::shared_ptr<const FrameFeatures> FrameFeatures::build(const cv::Mat& gray, const cv::Mat& depth_m,
                                                           const PinholeCamera& camera,
-                                                          const OrbExtractor& extractor,
+                                                          OrbExtractor& extractor,
                                                           const DepthConfig& depth_config) {
     if (gray.cols != camera.width || gray.rows != camera.height)
         throw InputError("image is " + std::to_string(gray.cols) + "x" + std::to_string(gray.rows) +

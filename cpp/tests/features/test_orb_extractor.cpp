@@ -5,8 +5,11 @@
 #include "../synthetic.hpp"
 #include "semnav/core/error.hpp"
 #include "semnav/features/descriptor.hpp"
+#include "semnav/features/fast_grid.hpp"
 #include "semnav/features/keypoint_distribution.hpp"
+#include "semnav/features/orb_descriptor.hpp"
 #include "semnav/features/orb_extractor.hpp"
+#include <opencv2/imgproc.hpp>
 
 using namespace semnav;
 
@@ -106,4 +109,148 @@ TEST(Hamming, CountsDifferingBits) {
     b[31] = 0x01;
     EXPECT_EQ(hamming_distance(a, b), 9);
     EXPECT_EQ(hamming_distance(a, a), 0);
+}
+
+namespace {
+
+cv::Ptr<cv::ORB> opencv_orb() {
+    return cv::ORB::create(1000, 1.2f, 8, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20);
+}
+
+double mean_bits_apart(const cv::Mat& a, const cv::Mat& b) {
+    double bits = 0;
+    for (int i = 0; i < a.rows; ++i) bits += hamming_distance(a.ptr<uint8_t>(i), b.ptr<uint8_t>(i));
+    return bits / a.rows;
+}
+
+}  // namespace
+
+TEST(FastGrid, StrongCornersAreTheFallbackCornersWithAHighEnoughScore) {
+    // The identity the one-pass grid detector rests on: FAST with non-maximum suppression at
+    // 20 gives exactly the corners it gives at 7 whose score is >= 20, scores included.
+    const cv::Mat image = test::make_texture(320, 240, 5);
+    std::vector<cv::KeyPoint> strong, fallback;
+    cv::FAST(image, strong, 20, true);
+    cv::FAST(image, fallback, 7, true);
+    std::vector<cv::KeyPoint> filtered;
+    for (const cv::KeyPoint& kp : fallback)
+        if (kp.response >= 20) filtered.push_back(kp);
+    ASSERT_GT(strong.size(), 100u);
+    ASSERT_EQ(filtered.size(), strong.size());
+    for (size_t i = 0; i < strong.size(); ++i) {
+        EXPECT_EQ(filtered[i].pt, strong[i].pt);
+        EXPECT_EQ(filtered[i].response, strong[i].response);
+    }
+}
+
+TEST(FastGrid, WeakCellsFallBackAndStrongCellsKeepOnlyStrongCorners) {
+    // Left half textured at full contrast, right half at 1/8 of it: the right cells have no
+    // corner at 20, so they keep their weaker ones; the left cells keep only corners >= 20.
+    cv::Mat image = test::make_texture(320, 240, 6);
+    cv::Mat right = image(cv::Rect(160, 0, 160, 240));
+    right.convertTo(right, CV_8U, 1.0 / 8, 100);
+    FastGridDetector fast;
+    std::vector<cv::KeyPoint> corners;
+    fast.detect(image, 20, 7, corners);
+    // The grid as the detector lays it: 30 px cells over [16, size - 16), corners 3 px inside.
+    const cv::Rect area = FastGridDetector::area(image.size());
+    const int cols = area.width / 30, rows = area.height / 30;
+    const int cell_w = (area.width + cols - 1) / cols, cell_h = (area.height + rows - 1) / rows;
+    std::vector<int> strong(cols * rows, 0), weak(cols * rows, 0);
+    int weak_right = 0, right_total = 0;
+    for (const cv::KeyPoint& kp : corners) {
+        EXPECT_GE(kp.pt.x, 19);
+        EXPECT_GE(kp.pt.y, 19);
+        EXPECT_LT(kp.pt.x, 320 - 19);
+        EXPECT_LT(kp.pt.y, 240 - 19);
+        const int c = std::min(cols - 1, (int(kp.pt.x) - 19) / cell_w);
+        const int r = std::min(rows - 1, (int(kp.pt.y) - 19) / cell_h);
+        ++(kp.response >= 20 ? strong : weak)[r * cols + c];
+        if (kp.pt.x > 180) {
+            ++right_total;
+            if (kp.response < 20) ++weak_right;
+        }
+    }
+    EXPECT_GT(right_total, 50);
+    EXPECT_EQ(weak_right, right_total);
+    for (int cell = 0; cell < cols * rows; ++cell) EXPECT_TRUE(strong[cell] == 0 || weak[cell] == 0) << cell;
+}
+
+TEST(OrbDescriptor, PatternReadFromOpenCvGivesOpenCvsDescriptorsAtEveryAngle) {
+    const cv::Mat image = test::make_texture(320, 240, 7);
+    std::vector<cv::KeyPoint> keypoints;
+    std::vector<cv::Point> pixels;
+    std::vector<float> angles;
+    for (int i = 0; i < 300; ++i) {
+        pixels.emplace_back(40 + (i * 37) % 240, 40 + (i * 17) % 160);
+        angles.push_back(i * 1.2f);
+        keypoints.emplace_back(cv::Point2f(pixels.back()), 31.0f, angles.back(), 0.0f, 0);
+    }
+    cv::Mat expected;
+    cv::ORB::create(300, 1.2f, 1, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20)->compute(image, keypoints, expected);
+    ASSERT_EQ(expected.rows, 300);
+    // OpenCV blurs a region of its padded pyramid, which takes its floating-point Gaussian.
+    cv::Mat padded, blurred;
+    cv::copyMakeBorder(image, padded, 8, 8, 8, 8, cv::BORDER_REFLECT_101);
+    cv::GaussianBlur(padded(cv::Rect(8, 8, image.cols, image.rows)), blurred, cv::Size(7, 7), 2, 2,
+                     cv::BORDER_REFLECT_101);
+    cv::Mat ours(300, kDescriptorBytes, CV_8U);
+    compute_orb_descriptors(blurred, pixels, angles, OrbPattern::opencv(), ours, 0);
+    EXPECT_EQ(cv::norm(expected, ours, cv::NORM_HAMMING), 0);
+}
+
+TEST(OrbDescriptor, IntensityCentroidIsTheMomentAngleOverTheCircularPatch) {
+    const cv::Mat image = test::make_texture(200, 200, 8);
+    for (int i = 0; i < 200; ++i) {
+        const int x = 20 + (i * 31) % 160, y = 20 + (i * 7) % 160;
+        double m10 = 0, m01 = 0;
+        for (int v = -15; v <= 15; ++v)
+            for (int u = -15; u <= 15; ++u) {
+                if (u * u + v * v > 15 * 15 + 15) continue;  // the symmetric ORB circle
+                m10 += u * image.at<uchar>(y + v, x + u);
+                m01 += v * image.at<uchar>(y + v, x + u);
+            }
+        double expected = std::atan2(m01, m10) * 180 / CV_PI;
+        if (expected < 0) expected += 360;
+        double diff = std::abs(intensity_centroid_angle(image, x, y) - expected);
+        EXPECT_LT(std::min(diff, 360 - diff), 2.0) << x << "," << y;
+    }
+}
+
+TEST(OrbExtractor, DescriptorsAgreeWithOpenCvOnTheSameKeypoints) {
+    // The one difference to OpenCV's compute, on its own pyramid: it blurs with the
+    // floating-point Gaussian, we with the faster fixed-point one, which rounds ~2 % of pixels
+    // one grey level apart; a bit differs only where a test compares such near-equal pixels.
+    const cv::Mat image = test::make_texture(640, 480, 9);
+    OrbExtractor extractor;
+    std::vector<cv::KeyPoint> keypoints;
+    cv::Mat ours;
+    extractor.extract(image, keypoints, ours);
+    std::vector<cv::KeyPoint> theirs_kp = keypoints;
+    cv::Mat theirs;
+    opencv_orb()->compute(image, theirs_kp, theirs);
+    ASSERT_EQ(theirs.rows, ours.rows);
+    int level0 = 0;
+    while (level0 < ours.rows && keypoints[level0].octave == 0) ++level0;
+    ASSERT_GT(level0, 100);
+    EXPECT_LT(mean_bits_apart(ours.rowRange(0, level0), theirs.rowRange(0, level0)), 1.0);
+    EXPECT_LT(mean_bits_apart(ours, theirs), 1.0);
+}
+
+TEST(OrbExtractor, SameImageSameFeaturesWhateverCameBefore) {
+    // Buffers are reused between frames: a frame of another size in between changes nothing.
+    const cv::Mat image = test::make_texture(640, 480, 10);
+    OrbExtractor extractor;
+    std::vector<cv::KeyPoint> first, again, small;
+    cv::Mat first_d, again_d, small_d;
+    extractor.extract(image, first, first_d);
+    extractor.extract(test::make_texture(320, 240, 11), small, small_d);
+    extractor.extract(image, again, again_d);
+    ASSERT_EQ(first.size(), again.size());
+    for (size_t i = 0; i < first.size(); ++i) {
+        EXPECT_EQ(first[i].pt, again[i].pt);
+        EXPECT_EQ(first[i].angle, again[i].angle);
+    }
+    EXPECT_EQ(cv::norm(first_d, again_d, cv::NORM_HAMMING), 0);
+    EXPECT_NE(first_d.data, again_d.data);
 }

@@ -59,7 +59,7 @@ struct FrameFeatures {
     /// Extracts ORB from `gray`, undistorts, samples `depth_m` (CV_32F metres, same size).
     static std::shared_ptr<const FrameFeatures> build(const cv::Mat& gray, const cv::Mat& depth_m,
                                                       const PinholeCamera& camera,
-                                                      const OrbExtractor& extractor,
+                                                      OrbExtractor& extractor,
                                                       const DepthConfig& depth_config);
 };
 
