@@ -17,13 +17,20 @@ if(SEMNAV_SANITIZE)
   add_link_options(-fsanitize=${SEMNAV_SANITIZE})
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
-# Descriptor matching is Hamming distances: without -mpopcnt, x86-64 GCC turns every
-# __builtin_popcountll into a libgcc call (__popcountdi2, 4.7 % of a redkitchen run's samples).
-# Every x86-64 CPU since 2008 has POPCNT; other architectures have their own instruction.
+# Portable by default: x86-64 builds target x86-64-v2 (SSE4.2 and POPCNT, every x86-64 CPU
+# since 2009), which the ORB extractor's SIMD (OpenCV's universal intrinsics) and the Hamming
+# distances need to be fast; without POPCNT GCC turns every __builtin_popcountll into a libgcc
+# call (4.7 % of a redkitchen run's samples). ARMv8 (Jetson, Raspberry Pi) has NEON and its own
+# popcount in the baseline. SEMNAV_NATIVE tunes the feature module for the building machine
+# only: elsewhere -march=native could enable AVX, which changes Eigen's alignment against the
+# system's Ceres.
+option(SEMNAV_NATIVE "Build the feature module for this machine's CPU (-march=native)" OFF)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   include(CheckCXXCompilerFlag)
-  check_cxx_compiler_flag(-mpopcnt SEMNAV_HAS_MPOPCNT)
-  if(SEMNAV_HAS_MPOPCNT)
+  check_cxx_compiler_flag(-march=x86-64-v2 SEMNAV_HAS_X86_64_V2)
+  if(SEMNAV_HAS_X86_64_V2)
+    add_compile_options(-march=x86-64-v2)
+  else()
     add_compile_options(-mpopcnt)
   endif()
 endif()
