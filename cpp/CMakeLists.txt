@@ -12,6 +12,9 @@ endfunction()
 semnav_module(core DEPS Eigen3::Eigen Threads::Threads)
 semnav_module(camera DEPS semnav::core opencv_core opencv_calib3d)
 semnav_module(features DEPS semnav::core semnav::camera opencv_core opencv_imgproc opencv_features2d)
+if(SEMNAV_NATIVE)
+  target_compile_options(semnav_features PRIVATE -march=native)
+endif()
 semnav_module(geometry DEPS semnav::core)
 semnav_module(semantics DEPS semnav::core semnav::camera opencv_core)
 semnav_module(map DEPS semnav::core semnav::camera semnav::features semnav::semantics)
@@ -42,4 +45,17 @@ if(SEMNAV_BUILD_TESTS)
   # them); `make fuzz` runs thousands under ASan/UBSan.
   add_test(NAME FuzzInputs.MutatedFilesAndSettings
            COMMAND semnav_fuzz_inputs ${PROJECT_SOURCE_DIR}/data/sample 600 7)
+endif()
+
+# Google Benchmark micro-benchmarks of the ORB extractor's stages (benchmarks/orb_extractor.py
+# runs them and writes the table).
+option(SEMNAV_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" ON)
+if(SEMNAV_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_executable(semnav_bench_orb bench/bench_orb_extractor.cpp)
+  target_link_libraries(semnav_bench_orb PRIVATE semnav::features opencv_imgcodecs benchmark::benchmark)
+  target_compile_definitions(semnav_bench_orb PRIVATE SEMNAV_SAMPLE_DIR="${PROJECT_SOURCE_DIR}/data/sample")
+  if(SEMNAV_BUILD_TESTS)  # keeps the benchmark working; times nothing
+    add_test(NAME Bench.OrbExtractorProfileMode COMMAND semnav_bench_orb ${PROJECT_SOURCE_DIR}/data/sample --profile 3)
+  endif()
 endif()

@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <vector>
 
 #include "semnav/system/system.hpp"
 
@@ -55,6 +56,15 @@ int main(int argc, char** argv) {
         const semnav::RunStats stats = system.stats();
         std::cout << "frames " << stats.frames << " tracked " << stats.tracked << " lost " << stats.lost
                   << " keyframes " << stats.keyframes << " points " << stats.map_points << '\n';
+        // Per-frame stage times, for comparing builds on the same frames.
+        for (const char* stage : {"orb", "track_total"}) {
+            const auto found = stats.timings_ms.find(stage);
+            if (found == stats.timings_ms.end() || found->second.empty()) continue;
+            std::vector<double> ms = found->second;
+            std::sort(ms.begin(), ms.end());
+            std::cout << "ms " << stage << " median " << ms[ms.size() / 2] << " p95 "
+                      << ms[std::min(ms.size() - 1, ms.size() * 95 / 100)] << '\n';
+        }
         semnav::write_tum_trajectory("trajectory_cpp.txt", system.trajectory());
     } catch (const std::exception& e) {
         std::cerr << "error: " << e.what() << '\n';
