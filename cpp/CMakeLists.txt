@@ -39,6 +39,7 @@ if(SEMNAV_BUILD_TESTS)
   file(GLOB_RECURSE test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_*.cpp)
   add_executable(semnav_tests ${test_sources})
   target_link_libraries(semnav_tests PRIVATE semnav::system GTest::gtest_main)
+  target_compile_definitions(semnav_tests PRIVATE SEMNAV_SAMPLE_DIR="${PROJECT_SOURCE_DIR}/data/sample")
   include(GoogleTest)
   gtest_discover_tests(semnav_tests DISCOVERY_TIMEOUT 60)
   # A few hundred mutated inputs on every test run (150 vocabulary and 150 map files among

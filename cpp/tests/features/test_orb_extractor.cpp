@@ -9,6 +9,7 @@
 #include "semnav/features/keypoint_distribution.hpp"
 #include "semnav/features/orb_descriptor.hpp"
 #include "semnav/features/orb_extractor.hpp"
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 using namespace semnav;
@@ -141,6 +142,41 @@ TEST(FastGrid, StrongCornersAreTheFallbackCornersWithAHighEnoughScore) {
         EXPECT_EQ(filtered[i].pt, strong[i].pt);
         EXPECT_EQ(filtered[i].response, strong[i].response);
     }
+}
+
+TEST(FastGrid, OwnFast9IsOpenCvsFastCornerForCorner) {
+    // Same corners, responses and order as cv::FAST (TYPE_9_16, non-maximum suppression) on
+    // real frames and every pyramid level size, at both thresholds, and on narrow images
+    // (the scalar path) and flat ones (no corner).
+    std::vector<cv::Mat> images;
+    for (const char* frame : {"/rgb/1000.000000.jpg", "/rgb/1002.000000.jpg"}) {
+        const cv::Mat gray = cv::imread(std::string(SEMNAV_SAMPLE_DIR) + frame, cv::IMREAD_GRAYSCALE);
+        ASSERT_FALSE(gray.empty()) << frame;
+        for (double s = 1.0; s < 4.0; s *= 1.2) {
+            cv::Mat level;
+            cv::resize(gray, level, cv::Size(), 1 / s, 1 / s, cv::INTER_LINEAR_EXACT);
+            images.push_back(level);
+        }
+    }
+    images.push_back(test::make_texture(21, 40, 12));
+    images.push_back(test::make_texture(7, 7, 13));
+    images.push_back(test::make_texture(640, 480, 14)(cv::Rect(16, 16, 300, 200)));  // a region
+    images.push_back(cv::Mat(50, 60, CV_8U, cv::Scalar(128)));
+    FastGridDetector detector;
+    size_t total = 0;
+    for (const cv::Mat& image : images)
+        for (int threshold : {7, 20}) {
+            std::vector<cv::KeyPoint> expected, ours;
+            cv::FAST(image, expected, threshold, true);
+            detector.fast9(image, threshold, ours);
+            ASSERT_EQ(ours.size(), expected.size()) << image.size() << " t " << threshold;
+            for (size_t i = 0; i < ours.size(); ++i) {
+                ASSERT_EQ(ours[i].pt, expected[i].pt) << i;
+                ASSERT_EQ(ours[i].response, expected[i].response) << ours[i].pt;
+            }
+            total += ours.size();
+        }
+    EXPECT_GT(total, 10000u);
 }
 
 TEST(FastGrid, WeakCellsFallBackAndStrongCellsKeepOnlyStrongCorners) {

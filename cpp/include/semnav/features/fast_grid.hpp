@@ -21,8 +21,13 @@ public:
     /// The area whose corners detect() returns (what the quadtree spreads them over).
     static cv::Rect area(const cv::Size& level);
 
+    /// FAST-9 corners of the whole image with non-maximum suppression, as cv::FAST with
+    /// TYPE_9_16 gives them (same corners, responses and order), appended to `out`.
+    void fast9(const cv::Mat& image, int threshold, std::vector<cv::KeyPoint>& out);
+
 private:
     std::vector<cv::KeyPoint> corners_;
+    std::vector<uchar> response_rows_;
     std::vector<int> cell_of_, strong_, start_;
 };
 
