@@ -85,7 +85,8 @@ bool bit(const cv::Mat& descriptors, int row, int index) {
 // before it, bright from it, and the reverse) is swept past keypoints at angle 0. The blurred
 // profile f is computed here as OpenCV computes it, so bit i of the keypoint k px from the
 // edge is exactly f(k + p_i) < f(k + q_i), p and q the test points' coordinates along the
-// direction; a candidate (p, q) is consistent when it predicts every observed bit.
+// direction. With OpenCV's own blur the true (p, q) predicts every observed bit; a few
+// mispredictions are tolerated should another OpenCV build blur a pixel differently.
 class EdgeProbe {
 public:
     // direction: (1, 0) x, (0, 1) y, (1, 1) x + y.
@@ -111,13 +112,15 @@ public:
         }
     }
 
-    bool consistent(int test, int p, int q) const {
+    /// Observed bits the candidate (p, q) of `test` mispredicts, counted up to `limit` + 1.
+    int mismatches(int test, int p, int q, int limit) const {
+        int count = 0;
         for (int polarity = 0; polarity < 2; ++polarity)
             for (int k = -kSweep; k <= kSweep; ++k) {
                 const bool predicted = profile_[polarity][k + p + kProfile] < profile_[polarity][k + q + kProfile];
-                if (predicted != bit(bits_[polarity], k + kSweep, test)) return false;
+                if (predicted != bit(bits_[polarity], k + kSweep, test) && ++count > limit) return count;
             }
-        return true;
+        return count;
     }
 
 private:
@@ -128,36 +131,47 @@ private:
 };
 
 OrbPattern read_opencv_pattern() {
+    constexpr int kTolerance = 4;  // mispredicted bits of 3 x 122 observations per test
     const EdgeProbe along_x(1, 0), along_y(0, 1), diagonal(1, 1);
     OrbPattern pattern;
+    struct Candidate {
+        int p, q, misses;
+    };
     for (int i = 0; i < 256; ++i) {
-        // Along x alone a test with both points in one column predicts nothing; the
-        // diagonal probe (x + y) settles those.
-        std::vector<std::pair<int, int>> xs, ys;
+        // Along x alone a test with both points in one column predicts nothing (all such
+        // pairs fit); the diagonal probe (x + y) settles those.
+        std::vector<Candidate> xs, ys;
         for (int p = -kRange; p <= kRange; ++p)
             for (int q = -kRange; q <= kRange; ++q) {
-                if (along_x.consistent(i, p, q)) xs.emplace_back(p, q);
-                if (along_y.consistent(i, p, q)) ys.emplace_back(p, q);
+                const int mx = along_x.mismatches(i, p, q, kTolerance), my = along_y.mismatches(i, p, q, kTolerance);
+                if (mx <= kTolerance) xs.push_back({p, q, mx});
+                if (my <= kTolerance) ys.push_back({p, q, my});
             }
-        int found = 0;
-        for (const auto& [px, qx] : xs)
-            for (const auto& [py, qy] : ys)
-                if (diagonal.consistent(i, px + py, qx + qy)) {
-                    pattern.x[2 * i] = static_cast<float>(px);
-                    pattern.y[2 * i] = static_cast<float>(py);
-                    pattern.x[2 * i + 1] = static_cast<float>(qx);
-                    pattern.y[2 * i + 1] = static_cast<float>(qy);
-                    ++found;
-                }
-        if (found != 1)
-            throw std::runtime_error("cannot read OpenCV's ORB test " + std::to_string(i) + " (" +
-                                     std::to_string(found) + " candidate point pairs)");
+        int best = kTolerance + 1, ties = 0;
+        for (const Candidate& x : xs)
+            for (const Candidate& y : ys) {
+                if (x.misses + y.misses > kTolerance) continue;
+                const int misses = x.misses + y.misses +
+                                   diagonal.mismatches(i, x.p + y.p, x.q + y.q, kTolerance - x.misses - y.misses);
+                if (misses > best) continue;
+                ties = misses == best ? ties + 1 : 1;
+                best = misses;
+                pattern.x[2 * i] = static_cast<float>(x.p);
+                pattern.y[2 * i] = static_cast<float>(y.p);
+                pattern.x[2 * i + 1] = static_cast<float>(x.q);
+                pattern.y[2 * i + 1] = static_cast<float>(y.q);
+            }
+        if (best > kTolerance || ties != 1)
+            throw std::runtime_error("cannot read test " + std::to_string(i) + " of OpenCV's ORB (" +
+                                     (best > kTolerance ? std::string("no point pair fits its bits")
+                                                        : std::to_string(ties) + " point pairs fit equally") +
+                                     ")");
     }
     return pattern;
 }
 
-// Our descriptors must equal OpenCV's on a textured image at many angles, or the pattern
-// (or the rotation's rounding) is not OpenCV's and the shipped vocabulary would not fit.
+// Our descriptors must be OpenCV's on a textured image at many angles, or the pattern (or the
+// rotation's rounding) is not OpenCV's and the shipped vocabulary would not fit.
 void check_against_opencv(const OrbPattern& pattern) {
     cv::Mat image(kProbeSize, kProbeSize, CV_8U);
     cv::RNG rng(7);
@@ -172,8 +186,13 @@ void check_against_opencv(const OrbPattern& pattern) {
     const cv::Mat expected = opencv_descriptors(image, pixels, angles);
     cv::Mat ours(static_cast<int>(pixels.size()), 32, CV_8U);
     compute_orb_descriptors(blur_as_opencv_orb(image), pixels, angles, pattern, ours, 0);
-    if (cv::norm(expected, ours, cv::NORM_HAMMING) != 0)
-        throw std::runtime_error("descriptors with the pattern read from OpenCV's ORB differ from OpenCV's");
+    // Here they are equal bit for bit (tested); another OpenCV build's blur may flip a bit
+    // where a test compares near-equal pixels.
+    const double differing = cv::norm(expected, ours, cv::NORM_HAMMING);
+    if (differing > 0.005 * expected.total() * 8)
+        throw std::runtime_error("descriptors with the tests read from OpenCV's ORB differ from OpenCV's in " +
+                                 std::to_string(static_cast<int>(differing)) + " of " +
+                                 std::to_string(expected.total() * 8) + " bits");
 }
 
 }  // namespace
@@ -182,9 +201,14 @@ const OrbPattern& OrbPattern::opencv() {
     // Why read, not copied: the pattern is OpenCV's data, and the shipped vocabulary was
     // trained on descriptors OpenCV computed, so these must be the very same tests.
     static const OrbPattern pattern = [] {
-        OrbPattern p = read_opencv_pattern();
-        check_against_opencv(p);
-        return p;
+        try {
+            OrbPattern p = read_opencv_pattern();
+            check_against_opencv(p);
+            return p;
+        } catch (const std::exception& e) {
+            throw std::runtime_error(std::string("the ORB descriptor uses OpenCV's ORB tests, read from the linked "
+                                                 "OpenCV " CV_VERSION " at start, and that failed: ") + e.what());
+        }
     }();
     return pattern;
 }

@@ -12,9 +12,11 @@ struct OrbPattern {
     /// set when the first is darker. Floats, because the rotation is computed in float.
     std::array<float, 512> x{}, y{};
 
-    /// The pattern of the OpenCV we link, read from it once per process (see the .cpp) and
-    /// checked: descriptors computed with it equal cv::ORB's bit for bit on a test image, at
-    /// every angle. Throws std::runtime_error when that fails. Thread-safe.
+    /// The pattern of the OpenCV we link, read from it once per process (~20 ms, see the .cpp)
+    /// and checked: descriptors computed with it equal cv::ORB's on a test image at every
+    /// angle (bit for bit with Debian's OpenCV; up to 0.5 % of bits may differ elsewhere,
+    /// where a build blurs a pixel differently). Throws std::runtime_error naming what failed.
+    /// Thread-safe.
     static const OrbPattern& opencv();
 };
 
