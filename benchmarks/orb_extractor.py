@@ -61,7 +61,7 @@ BASELINE_STAGES = [  # the baseline's extractor (904004e): per-cell FAST, OpenCV
 
 
 def build_dir() -> Path:
-    found = sorted(ROOT.glob("build/*/cpp/semnav_bench_orb"))
+    found = sorted(ROOT.glob("build/cp3*/cpp/semnav_bench_orb"))  # not the sanitizer builds
     if not found:
         sys.exit("semnav_bench_orb not built: run `make setup` first")
     return found[0].parent
@@ -97,6 +97,9 @@ def instruction_counts(bench: Path, folder: Path, work: Path) -> dict[str, float
             "valgrind",
             "--tool=callgrind",
             f"--callgrind-out-file={out}",
+            # inside the two extractors only (not the start-up check of the ORB tests)
+            "--toggle-collect=*OrbExtractor::extract*",
+            "--toggle-collect=*opencv_orb_frame*",
             str(bench),
             str(folder),
             "--profile",
@@ -166,6 +169,7 @@ def baseline_instruction_counts(package: Path, folder: Path, work: Path) -> dict
             "valgrind",
             "--tool=callgrind",
             f"--callgrind-out-file={out}",
+            "--toggle-collect=*OrbExtractor::extract*",
             sys.executable,
             "-c",
             importing(package, code),
@@ -174,6 +178,7 @@ def baseline_instruction_counts(package: Path, folder: Path, work: Path) -> dict
         ],
         check=True,
         capture_output=True,
+        env=dict(os.environ, OPENCV_FOR_THREADS_NUM="1"),  # one thread, as the bench
     )
     return inclusive_counts(out, [function for _, function, _ in BASELINE_STAGES], CALLGRIND_FRAMES)
 
@@ -331,9 +336,10 @@ def write_table(
         "",
         "## Extractor, stage by stage",
         "",
-        "Wall time: Google Benchmark (`semnav_bench_orb`), each stage's mean per frame, median of "
-        "5 repetitions; every stage gets the input it gets inside the extractor. Instructions: "
-        f"callgrind, inclusive, per frame over {CALLGRIND_FRAMES} frames (repeatable where wall "
+        "Wall time: Google Benchmark (`semnav_bench_orb`, OpenCV limited to one thread), each "
+        "stage's mean per frame, median of 5 repetitions; every stage gets the input it gets "
+        "inside the extractor. Instructions: callgrind, inclusive, per frame over "
+        f"{CALLGRIND_FRAMES} frames, collected inside the extractors only (repeatable where wall "
         "times on a shared machine are not).",
         "",
         "| stage | ms per frame | instructions per frame (M) |",

@@ -15,6 +15,10 @@ semnav_module(features DEPS semnav::core semnav::camera opencv_core opencv_imgpr
 if(SEMNAV_NATIVE)
   target_compile_options(semnav_features PRIVATE -march=native)
 endif()
+# OpenCV rounds the rotated test points' two products separately; a fused multiply-add (GCC
+# contracts by default where the CPU has FMA: native builds, aarch64) would move points that
+# land on a half pixel, and the descriptors would no longer be OpenCV's.
+set_source_files_properties(src/features/orb_descriptor.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 semnav_module(geometry DEPS semnav::core)
 semnav_module(semantics DEPS semnav::core semnav::camera opencv_core)
 semnav_module(map DEPS semnav::core semnav::camera semnav::features semnav::semantics)

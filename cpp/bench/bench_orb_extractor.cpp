@@ -12,6 +12,7 @@
 #include <cstring>
 #include <fstream>
 #include <iostream>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
@@ -243,6 +244,7 @@ int main(int argc, char** argv) {
         ++argv;
         argv[0] = argv[-1];
     }
+    cv::setNumThreads(1);  // one thread: OpenCV would split resize and blur rows over its pool
     try {
         load_frames(folder);
         if (argc == 3 && std::strcmp(argv[1], "--profile") == 0) {

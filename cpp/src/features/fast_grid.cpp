@@ -49,14 +49,15 @@ void FastGridDetector::fast9(const cv::Mat& image, int threshold, std::vector<cv
     // cv::FAST tests candidates and scores only those; at the fallback threshold (7) most
     // pixels are candidates, so scoring every pixel 16 at a time is faster.
     const int rows = image.rows, cols = image.cols;
-    if (rows < 7 || cols < 7) return;
+    threshold = std::clamp(threshold, 0, 255);  // as cv::FAST; no score exceeds 255
+    if (rows < 7 || cols < 7 || threshold == 255) return;
     const int step = static_cast<int>(image.step1());
     int offsets[16];
     for (int k = 0; k < 16; ++k) offsets[k] = kCircle[k][0] + kCircle[k][1] * step;
     // Three rows of responses (0: not a corner), one pixel of zeros on each side.
     response_rows_.assign(3 * (cols + 2), 0);
     auto row_of = [&](int y) { return response_rows_.data() + (y % 3) * (cols + 2) + 1; };
-    const cv::v_uint8x16 v_t = cv::v_setall_u8(static_cast<uchar>(std::min(threshold, 254)));
+    const cv::v_uint8x16 v_t = cv::v_setall_u8(static_cast<uchar>(threshold));
     const cv::v_uint8x16 one = cv::v_setall_u8(1);
 
     for (int y = 3; y <= rows - 3; ++y) {

@@ -16,6 +16,8 @@ void OrbConfig::validate() const {
         throw InputError("orb.scale_factor must be in (1, 2)");
     if (fast_threshold < 1 || fast_min_threshold < 1 || fast_min_threshold > fast_threshold)
         throw InputError("orb.fast thresholds must satisfy 1 <= min <= initial");
+    if (fast_threshold > 254)  // grey-level differences: no pixel passes 255
+        throw InputError("orb.fast_threshold must be at most 254 (a grey-level difference)");
 }
 
 void OrbConfig::validate_for_image(int width, int height) const {

@@ -165,7 +165,7 @@ TEST(FastGrid, OwnFast9IsOpenCvsFastCornerForCorner) {
     FastGridDetector detector;
     size_t total = 0;
     for (const cv::Mat& image : images)
-        for (int threshold : {7, 20}) {
+        for (int threshold : {0, 7, 20, 254, 255}) {
             std::vector<cv::KeyPoint> expected, ours;
             cv::FAST(image, expected, threshold, true);
             detector.fast9(image, threshold, ours);
@@ -177,6 +177,14 @@ TEST(FastGrid, OwnFast9IsOpenCvsFastCornerForCorner) {
             total += ours.size();
         }
     EXPECT_GT(total, 10000u);
+}
+
+TEST(OrbConfig, RefusesFastThresholdsNoPixelCanPass) {
+    OrbConfig config;
+    config.fast_threshold = 255;
+    EXPECT_THROW(config.validate(), InputError);
+    config.fast_threshold = 254;
+    EXPECT_NO_THROW(config.validate());
 }
 
 TEST(FastGrid, WeakCellsFallBackAndStrongCellsKeepOnlyStrongCorners) {
