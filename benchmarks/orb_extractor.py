@@ -91,29 +91,31 @@ def micro_benchmarks(bench: Path, folder: Path) -> dict[str, float]:
 
 def instruction_counts(bench: Path, folder: Path, work: Path) -> dict[str, float]:
     """Inclusive instructions per frame of each stage (callgrind, CALLGRIND_FRAMES frames)."""
-    out = work / "callgrind.out"
+    # inside the two extractors only (not the start-up check of the ORB tests)
+    return callgrind_counts(
+        [str(bench), str(folder), "--profile", str(CALLGRIND_FRAMES)],
+        ["OrbExtractor::extract", "opencv_orb_frame"],
+        [f for _, f, _ in STAGES + [WHOLE, OPENCV] if f],
+        work / "callgrind.out",
+    )
+
+
+def callgrind_counts(
+    command: list[str],
+    collect_in: list[str],
+    functions: list[str],
+    out: Path,
+    env: dict[str, str] | None = None,
+) -> dict[str, float]:
+    """Runs `command` under callgrind, collecting only inside the functions `collect_in`,
+    and returns the inclusive instructions per frame (CALLGRIND_FRAMES) of `functions`."""
+    toggles = [f"--toggle-collect=*{name}*" for name in collect_in]
     subprocess.run(
-        [
-            "valgrind",
-            "--tool=callgrind",
-            f"--callgrind-out-file={out}",
-            # inside the two extractors only (not the start-up check of the ORB tests)
-            "--toggle-collect=*OrbExtractor::extract*",
-            "--toggle-collect=*opencv_orb_frame*",
-            str(bench),
-            str(folder),
-            "--profile",
-            str(CALLGRIND_FRAMES),
-        ],
+        ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", *toggles, *command],
         check=True,
         capture_output=True,
+        env=env,
     )
-    functions = [f for _, f, _ in STAGES + [WHOLE, OPENCV] if f]
-    return inclusive_counts(out, functions, CALLGRIND_FRAMES)
-
-
-def inclusive_counts(out: Path, functions: list[str], frames: int) -> dict[str, float]:
-    """Inclusive instructions per frame of the named functions in a callgrind profile."""
     text = subprocess.run(
         ["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)],
         check=True,
@@ -130,7 +132,7 @@ def inclusive_counts(out: Path, functions: list[str], frames: int) -> dict[str, 
             if function not in counts and re.search(
                 rf"(^|[\s:]){re.escape(function)}\(", name + "("
             ):
-                counts[function] = int(m.group(1).replace(",", "")) / frames
+                counts[function] = int(m.group(1).replace(",", "")) / CALLGRIND_FRAMES
     return counts
 
 
@@ -162,25 +164,14 @@ def baseline_instruction_counts(package: Path, folder: Path, work: Path) -> dict
         "for path in sys.argv[2:]:\n"
         "    v.image_bow(path, _core.OrbConfig())\n"
     )
-    out = work / "callgrind.baseline.out"
     vocabulary = package / "semnav" / "models" / "orb_vocabulary.bin"
-    subprocess.run(
-        [
-            "valgrind",
-            "--tool=callgrind",
-            f"--callgrind-out-file={out}",
-            "--toggle-collect=*OrbExtractor::extract*",
-            sys.executable,
-            "-c",
-            importing(package, code),
-            str(vocabulary),
-            *paths,
-        ],
-        check=True,
-        capture_output=True,
+    return callgrind_counts(
+        [sys.executable, "-c", importing(package, code), str(vocabulary), *paths],
+        ["OrbExtractor::extract"],
+        [function for _, function, _ in BASELINE_STAGES],
+        work / "callgrind.baseline.out",
         env=dict(os.environ, OPENCV_FOR_THREADS_NUM="1"),  # one thread, as the bench
     )
-    return inclusive_counts(out, [function for _, function, _ in BASELINE_STAGES], CALLGRIND_FRAMES)
 
 
 def build_baseline(rev: str, work: Path) -> Path:

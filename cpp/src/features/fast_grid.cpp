@@ -169,17 +169,16 @@ void FastGridDetector::detect(const cv::Mat& level, int threshold, int fallback_
         cell_of_[i] = r * cols + c;
         if (corners_[i].response >= threshold) ++strong_[cell_of_[i]];
     }
-    // Counting sort by cell keeps FAST's row-major order inside each cell.
-    for (size_t i = 0; i < corners_.size(); ++i) {
-        const int cell = cell_of_[i];
-        if (strong_[cell] == 0 || corners_[i].response >= threshold) ++start_[cell + 1];
-    }
+    // A cell keeps its strong corners, or all when it has none; a counting sort by cell keeps
+    // FAST's row-major order inside each cell.
+    auto kept = [&](size_t i) { return strong_[cell_of_[i]] == 0 || corners_[i].response >= threshold; };
+    for (size_t i = 0; i < corners_.size(); ++i)
+        if (kept(i)) ++start_[cell_of_[i] + 1];
     for (int cell = 0; cell < cells; ++cell) start_[cell + 1] += start_[cell];
     out.resize(start_[cells]);
     for (size_t i = 0; i < corners_.size(); ++i) {
-        const int cell = cell_of_[i];
-        if (strong_[cell] != 0 && corners_[i].response < threshold) continue;
-        cv::KeyPoint& kp = out[start_[cell]++];
+        if (!kept(i)) continue;
+        cv::KeyPoint& kp = out[start_[cell_of_[i]]++];
         kp = corners_[i];
         kp.pt.x += roi.x;
         kp.pt.y += roi.y;

@@ -1,5 +1,7 @@
 #include "semnav/features/orb_descriptor.hpp"
 
+#include "semnav/features/descriptor.hpp"
+
 #include <cmath>
 #include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/features2d.hpp>
@@ -63,18 +65,6 @@ cv::Mat opencv_descriptors(const cv::Mat& image, const std::vector<cv::Point>& p
     for (size_t i = 0; i < pixels.size(); ++i)
         if (cv::Point(keypoints[i].pt) != pixels[i]) throw std::runtime_error("OpenCV's ORB reordered probe keypoints");
     return descriptors;
-}
-
-// OpenCV's ORB blurs each level as a region of its bordered pyramid image, and OpenCV takes
-// its floating-point Gaussian for a region (its fixed-point one only for a whole image); the
-// two differ by 1 in ~2 % of pixels. The pattern is read and checked with OpenCV's own.
-cv::Mat blur_as_opencv_orb(const cv::Mat& image) {
-    constexpr int border = 8;
-    cv::Mat padded, blurred;
-    cv::copyMakeBorder(image, padded, border, border, border, border, cv::BORDER_REFLECT_101);
-    cv::GaussianBlur(padded(cv::Rect(border, border, image.cols, image.rows)), blurred, cv::Size(7, 7), 2, 2,
-                     cv::BORDER_REFLECT_101);
-    return blurred;
 }
 
 bool bit(const cv::Mat& descriptors, int row, int index) {
@@ -184,7 +174,7 @@ void check_against_opencv(const OrbPattern& pattern) {
         angles.push_back(static_cast<float>(i) * 0.9f);  // 0 .. 359.1 degrees
     }
     const cv::Mat expected = opencv_descriptors(image, pixels, angles);
-    cv::Mat ours(static_cast<int>(pixels.size()), 32, CV_8U);
+    cv::Mat ours(static_cast<int>(pixels.size()), kDescriptorBytes, CV_8U);
     compute_orb_descriptors(blur_as_opencv_orb(image), pixels, angles, pattern, ours, 0);
     // Here they are equal bit for bit (tested); another OpenCV build's blur may flip a bit
     // where a test compares near-equal pixels.
@@ -196,6 +186,17 @@ void check_against_opencv(const OrbPattern& pattern) {
 }
 
 }  // namespace
+
+cv::Mat blur_as_opencv_orb(const cv::Mat& image) {
+    // OpenCV's ORB blurs each level as a region of its bordered pyramid image; the pattern is
+    // read and checked with that blur.
+    constexpr int border = 8;
+    cv::Mat padded, blurred;
+    cv::copyMakeBorder(image, padded, border, border, border, border, cv::BORDER_REFLECT_101);
+    cv::GaussianBlur(padded(cv::Rect(border, border, image.cols, image.rows)), blurred, cv::Size(7, 7), 2, 2,
+                     cv::BORDER_REFLECT_101);
+    return blurred;
+}
 
 const OrbPattern& OrbPattern::opencv() {
     // Why read, not copied: the pattern is OpenCV's data, and the shipped vocabulary was

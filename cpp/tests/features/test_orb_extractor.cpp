@@ -233,13 +233,8 @@ TEST(OrbDescriptor, PatternReadFromOpenCvGivesOpenCvsDescriptorsAtEveryAngle) {
     cv::Mat expected;
     cv::ORB::create(300, 1.2f, 1, 19, 0, 2, cv::ORB::HARRIS_SCORE, 31, 20)->compute(image, keypoints, expected);
     ASSERT_EQ(expected.rows, 300);
-    // OpenCV blurs a region of its padded pyramid, which takes its floating-point Gaussian.
-    cv::Mat padded, blurred;
-    cv::copyMakeBorder(image, padded, 8, 8, 8, 8, cv::BORDER_REFLECT_101);
-    cv::GaussianBlur(padded(cv::Rect(8, 8, image.cols, image.rows)), blurred, cv::Size(7, 7), 2, 2,
-                     cv::BORDER_REFLECT_101);
     cv::Mat ours(300, kDescriptorBytes, CV_8U);
-    compute_orb_descriptors(blurred, pixels, angles, OrbPattern::opencv(), ours, 0);
+    compute_orb_descriptors(blur_as_opencv_orb(image), pixels, angles, OrbPattern::opencv(), ours, 0);
     EXPECT_EQ(cv::norm(expected, ours, cv::NORM_HAMMING), 0);
 }
 

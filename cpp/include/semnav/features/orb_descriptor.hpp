@@ -25,6 +25,11 @@ struct OrbPattern {
 /// (x, y). The patch must lie inside the image (16 px margin). Bit-identical to OpenCV's.
 float intensity_centroid_angle(const cv::Mat& image, int x, int y);
 
+/// A level blurred exactly as OpenCV's ORB blurs it (7x7 Gaussian, sigma 2, reflected border,
+/// computed as a region of a padded image, for which OpenCV takes its floating-point Gaussian;
+/// its fixed-point one, which blur_levels uses, differs by 1 in ~2 % of pixels).
+cv::Mat blur_as_opencv_orb(const cv::Mat& image);
+
 /// rBRIEF descriptors on a blurred pyramid level: for each keypoint (integer level
 /// pixel, angle in degrees) the pattern is rotated by the angle, rounded to pixels, and the
 /// 256 pairs compared. Writes 32 bytes per keypoint into consecutive rows of `out` from `row`.
