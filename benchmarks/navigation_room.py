@@ -65,6 +65,37 @@ OBJECTS = {  # kind: expected centroid (surfaces: top middle; others: box middle
 }
 NAV_GT = ("floor", "wall", "obstacle", "overhang", "drop-off")
 
+RISE, TREAD = 0.17, 0.28  # a common stair (17 cm risers, 28 cm treads)
+
+
+def flight(x0: float, y0: float, y1: float, steps: int, sign: int, landing: float) -> list[Box]:
+    """Steps along +x from x0 (between y0 and y1), rising (sign +1) or falling (-1) by RISE;
+    the last one is a landing `landing` metres deep."""
+    boxes = []
+    for i in range(steps):
+        lo_x, hi_x = x0 + i * TREAD, x0 + (i + 1) * TREAD + (landing if i == steps - 1 else 0)
+        top = sign * (i + 1) * RISE
+        nav = "obstacle" if sign > 0 else "drop-off"
+        boxes.append(Box((lo_x, y0, min(top, 0.0) - 0.1), (hi_x, y1, top), nav))
+    return boxes
+
+
+# A stairwell: a floor with a flight of four steps up (left) and one of four down (right),
+# both along +x from x = 3.2, walled at the sides; the camera walks up to 0.2 m before them.
+STAIRS_X = 3.2
+STAIRWELL = [
+    Box((-1.0, -2.0, -0.1), (STAIRS_X, 2.0, 0.0), "floor"),
+    Box((STAIRS_X, -0.2, -0.1), (7.0, 0.2, 0.0), "floor"),  # between the flights
+    *flight(STAIRS_X, 0.2, 1.4, 4, +1, 1.5),
+    *flight(STAIRS_X, -1.4, -0.2, 4, -1, 1.5),
+    Box((-1.0, 1.4, 0.0), (7.0, 1.5, 2.6), "wall"),
+    Box((-1.0, -1.5, -0.8), (7.0, -1.4, 2.6), "wall"),
+]
+STAIRS = {  # kind: (centre of its treads (x, y), risers)
+    "stairs up": ((STAIRS_X + 1.5 * TREAD, 0.8), 4),  # three treads; the landing is not a step
+    "stairs down": ((STAIRS_X + 1.5 * TREAD, -0.8), 4),
+}
+
 
 def render(
     R_w_c: np.ndarray, t_w_c: np.ndarray, step: int = 1, boxes: list[Box] | None = None
@@ -101,22 +132,104 @@ def camera_pose(i: int, frames: int) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([right, down, f], axis=1), np.array([-0.5 + 3.5 * s, 0.1 * np.sin(7 * s), 1.3])
 
 
-def scene_points(frames: int, step: int = 4):
-    """World points of every frame (every `step`th pixel), their true classes, and the first
-    camera's up axis and position (the only prior the floor fit gets)."""
-    points, classes = [], []
+def scans(frames: int, step: int = 4, boxes: list[Box] | None = None):
+    """(camera position, world points, their true classes) of every frame, every `step`th
+    pixel, for the room or `boxes`."""
+    boxes = SCENE if boxes is None else boxes
+    out = []
     for i in range(frames):
         R, t = camera_pose(i, frames)
-        depth, which = render(R, t, step)
+        depth, which = render(R, t, step, boxes)
         u, v = np.meshgrid(np.arange(0, WIDTH, step) + 0.5, np.arange(0, HEIGHT, step) + 0.5)
         ok = np.isfinite(depth) & (which >= 0) & (depth < 6.0)
         p_c = np.stack(
             [(u - WIDTH / 2) / FOCAL * depth, (v - HEIGHT / 2) / FOCAL * depth, depth], -1
         )
-        points.append(p_c[ok] @ R.T + t)
-        classes.append(np.array([SCENE[k].nav for k in which[ok]]))
+        out.append((t, p_c[ok] @ R.T + t, np.array([boxes[k].nav for k in which[ok]])))
+    return out
+
+
+def scene_points(frames: int, step: int = 4, boxes: list[Box] | None = None):
+    """World points of every frame (every `step`th pixel), their true classes, and the first
+    camera's up axis and position (the only prior the floor fit gets)."""
+    frames_seen = scans(frames, step, boxes)
     R0, t0 = camera_pose(0, frames)
-    return np.concatenate(points), np.concatenate(classes), -R0[:, 1], t0
+    points = np.concatenate([p for _, p, _ in frames_seen])
+    classes = np.concatenate([c for _, _, c in frames_seen])
+    return points, classes, -R0[:, 1], t0
+
+
+def octree_accuracy(frames: int, step: int, nav) -> dict:
+    """The dense octree built from the scans (free space ray-cast from each camera, each
+    occupied voxel voting for its points' navigation class), scored on its own: each occupied
+    voxel's class against the class most of the true points in it have, and how many voxels
+    that hold true points are occupied (per class)."""
+    from semnav import _core
+
+    # The room's faces lie on multiples of 5 cm, where a point's voxel depends on its last bit
+    # and rays to one side clear the other: the tree is built 1-2 cm off that grid (real
+    # surfaces are not aligned with it). Without the offset, 77 % of wall points were occupied.
+    offset = np.array([0.0123, 0.0171, 0.0137])
+    frames_seen = [(o + offset, p + offset, c) for o, p, c in scans(frames, step)]
+    tree = _core.SemanticOctree(0.05, 6.0)
+    for origin, points, _ in frames_seen:
+        points = np.ascontiguousarray(points)
+        tree.insert(list(origin), points, nav.classify_points(points - offset))
+    points = np.concatenate([p for _, p, _ in frames_seen])
+    truth = np.concatenate([c for _, _, c in frames_seen])
+    keys = np.floor(points / 0.05).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    codes = np.array([NAV_GT.index(c) for c in truth])
+    counts = np.zeros((len(first), len(NAV_GT)), np.int32)
+    np.add.at(counts, (inverse, codes), 1)
+    voxel_truth = counts.argmax(1)
+    names = list(_core.NAV_CLASSES)
+    per_class: dict[str, list[int]] = {c: [0, 0, 0] for c in NAV_GT}  # voxels, occupied, right
+    for k, index in enumerate(first):
+        centre = points[index]
+        name = NAV_GT[voxel_truth[k]]
+        per_class[name][0] += 1
+        if not tree.occupied_at(list(centre)):
+            continue
+        label = tree.label_at(list(centre))
+        per_class[name][1] += 1
+        per_class[name][2] += int(label < len(names) and names[label] == name)
+    stats = tree.stats()
+    return {
+        "voxels_with_points": len(first),
+        "occupied": sum(o for _, o, _ in per_class.values()),
+        "occupied_leaves": stats["occupied_leaves"],
+        "memory_mb": stats["memory_bytes"] / 1e6,
+        "per_class": {
+            c: (n, o / n if n else float("nan"), r / o if o else float("nan"))
+            for c, (n, o, r) in per_class.items()
+        },
+    }
+
+
+def evaluate_stairs(frames: int = 40, step: int = 4) -> dict:
+    """The stairwell: which stairs were found, their risers and centre errors, and any object
+    that is not stairs (a flight must not read as a step, a seat and a table)."""
+    from semnav import _core
+
+    points, _, up, camera = scene_points(frames, step, STAIRWELL)
+    floor = _core.fit_floor(points, up, camera)
+    assert floor is not None, "no floor found in the stairwell"
+    nav = _core.NavigationMap(*floor)
+    nav.integrate(points)
+    objects = nav.objects()
+    found = {}
+    for kind, (centre, risers) in STAIRS.items():
+        candidates = [o for o in objects if o["kind"] == kind]
+        if not candidates:
+            found[kind] = None
+            continue
+        o = min(candidates, key=lambda o: np.linalg.norm(np.array(o["centroid"][:2]) - centre))
+        error = float(np.linalg.norm(np.array(o["centroid"][:2]) - centre))
+        found[kind] = {"error": error, "steps": o["steps"], "expected_steps": risers}
+    others = [o["kind"] for o in objects if not o["kind"].startswith("stairs")]
+    return {"stairs": found, "other_objects": others, "all_objects": objects}
 
 
 def evaluate(frames: int = 80, step: int = 4) -> dict:
@@ -184,7 +297,15 @@ def evaluate(frames: int = 80, step: int = 4) -> dict:
         "objects": found,
         "drop_edge_x": edge,
         "all_objects": objects,
+        "octree": octree_accuracy(frames, step, nav),
     }
+
+
+def _listing(objects: list[dict]) -> str:
+    return "; ".join(
+        f"{o['kind']} at ({o['centroid'][0]:.2f}, {o['centroid'][1]:.2f}, {o['centroid'][2]:.2f})"
+        for o in objects
+    )
 
 
 def main() -> None:
@@ -197,6 +318,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     r = evaluate(args.frames)
+    stairs = evaluate_stairs(args.frames // 2)
+    tree = r["octree"]
     lines = [
         "# Navigation classes and objects on a rendered room",
         "",
@@ -222,11 +345,33 @@ def main() -> None:
         + ("not found" if r["drop_edge_x"] is None else f"edge at x = {r['drop_edge_x']:.2f} m")
         + " |",
         "",
-        "Every object the map reported: "
-        + "; ".join(
-            f"{o['kind']} at ({o['centroid'][0]:.2f}, {o['centroid'][1]:.2f}, {o['centroid'][2]:.2f})"
-            for o in r["all_objects"]
-        ),
+        "Every object the map reported: " + _listing(r["all_objects"]),
+        "",
+        "## The dense octree (OctoMap, 5 cm, free space ray-cast), scored on its own",
+        "",
+        f"{tree['occupied']} of the {tree['voxels_with_points']} voxels that hold true surface "
+        f"points are occupied ({tree['occupied'] / tree['voxels_with_points']:.1%}); the tree "
+        f"has {tree['occupied_leaves']} occupied leaves, {tree['memory_mb']:.1f} MB.",
+        "",
+        "| class (truth) | voxels with its points | occupied | occupied and labelled right |",
+        "|---|---|---|---|",
+        *[f"| {c} | {n} | {o:.1%} | {a:.1%} |" for c, (n, o, a) in tree["per_class"].items()],
+        "",
+        f"## Stairs: a rendered stairwell ({args.frames // 2} frames)",
+        "",
+        f"Four steps up and four down (rise {RISE * 100:.0f} cm, tread {TREAD * 100:.0f} cm), "
+        "side by side along the walk.",
+        "",
+        "| staircase | found | risers (true) | centre error cm |",
+        "|---|---|---|---|",
+        *[
+            f"| {k} | no | - | - |"
+            if f is None
+            else f"| {k} | yes | {f['steps']} ({f['expected_steps']}) | {100 * f['error']:.1f} |"
+            for k, f in stairs["stairs"].items()
+        ],
+        "",
+        "Other objects there: " + (", ".join(stairs["other_objects"]) or "none"),
         "",
     ]
     args.out.write_text("\n".join(lines))

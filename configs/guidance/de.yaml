@@ -39,6 +39,8 @@ names:
     asks: [tisch, theke, schreibtisch, arbeitsplatte]
   seat: {say: Sitz, plural: Sitze, asks: [sitz, stuhl, bank, sofa, hocker]}
   doorway: {say: Durchgang, plural: Durchgänge, asks: [tür, durchgang, eingang, ausgang]}
+  stairs up: {say: Treppe aufwärts, plural: Treppen aufwärts, asks: [treppe, treppenhaus, hoch]}
+  stairs down: {say: Treppe abwärts, plural: Treppen abwärts, asks: [treppe, treppenhaus, runter]}
   steps down: {say: Stufen abwärts, plural: Stufen abwärts, asks: [treppe, stufen]}
   step up: {say: Stufe aufwärts, plural: Stufen aufwärts, asks: [stufe, bordstein]}
   car: {say: Auto, plural: Autos, asks: [auto, wagen]}

@@ -43,6 +43,8 @@ names:
     asks: [table, counter, desk, worktop, surface]
   seat: {say: seat, plural: seats, asks: [seat, chair, bench, sofa, couch, stool]}
   doorway: {say: doorway, plural: doorways, asks: [door, doorway, entrance, exit, opening]}
+  stairs up: {say: stairs up, plural: stairs up, asks: [stairs, staircase, upstairs]}
+  stairs down: {say: stairs down, plural: stairs down, asks: [stairs, staircase, downstairs]}
   steps down: {say: steps down, plural: steps down, asks: [stairs, steps, staircase]}
   step up: {say: step up, plural: steps up, asks: [step, kerb, curb]}
   # Learned classes (CamVid's table); said only where the class table lets them be believed.

@@ -18,6 +18,7 @@
 #include "semnav/io/image_io.hpp"
 #include "semnav/dense/semantic_octree.hpp"
 #include "semnav/semantics/floor_plane.hpp"
+#include "semnav/semantics/labelled_objects.hpp"
 #include "semnav/semantics/navigation_map.hpp"
 #include "semnav/system/system.hpp"
 
@@ -141,12 +142,14 @@ nb::dict points_to_dict(const std::vector<PointSnapshot>& points) {
     auto* xyz = new double[n * 3];
     auto* labels = new uint8_t[n];
     auto* votes = new float[n];
+    auto* share = new float[n];
     auto* ids = new uint64_t[n];
     auto* observations = new int32_t[n];
     for (size_t i = 0; i < n; ++i) {
         for (int k = 0; k < 3; ++k) xyz[i * 3 + k] = points[i].p_w[k];
         labels[i] = points[i].label;
         votes[i] = points[i].votes;
+        share[i] = points[i].share;
         ids[i] = points[i].id;
         observations[i] = points[i].observations;
     }
@@ -159,6 +162,7 @@ nb::dict points_to_dict(const std::vector<PointSnapshot>& points) {
     d["xyz"] = nb::ndarray<nb::numpy, double>(xyz, {n, 3}, own(xyz));
     d["label"] = nb::ndarray<nb::numpy, uint8_t>(labels, {n}, own(labels));
     d["votes"] = nb::ndarray<nb::numpy, float>(votes, {n}, own(votes));
+    d["share"] = nb::ndarray<nb::numpy, float>(share, {n}, own(share));
     d["observations"] = nb::ndarray<nb::numpy, int32_t>(observations, {n}, own(observations));
     return d;
 }
@@ -392,7 +396,7 @@ NB_MODULE(_core, m) {
                 points = s.map_points();
             }
             return points_to_dict(points);
-        }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, observations.")
+        }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, share (the label's share of them), observations.")
         .def("skip_frame", &System::skip_frame, "timestamp"_a,
              "Counts a frame the source could not deliver.")
         .def("trajectory", [](const System& s, std::optional<uint32_t> map_id) { return poses_to_numpy(s.trajectory(map_id)); },
@@ -499,6 +503,12 @@ NB_MODULE(_core, m) {
         .def_rw("door_min", &NavigationConfig::door_min)
         .def_rw("door_max", &NavigationConfig::door_max)
         .def_rw("min_hits", &NavigationConfig::min_hits)
+        .def_rw("riser_min", &NavigationConfig::riser_min)
+        .def_rw("riser_max", &NavigationConfig::riser_max)
+        .def_rw("tread_min", &NavigationConfig::tread_min)
+        .def_rw("tread_max", &NavigationConfig::tread_max)
+        .def_rw("stair_min_risers", &NavigationConfig::stair_min_risers)
+        .def_rw("stair_gap", &NavigationConfig::stair_gap)
         .def("validate", &NavigationConfig::validate);
     m.attr("NAV_CLASSES") = std::vector<std::string>{"unknown", "floor", "wall", "obstacle", "overhang",
                                                      "drop-off", "step up", "above"};
@@ -512,6 +522,12 @@ NB_MODULE(_core, m) {
             nb::gil_scoped_release release;
             map.integrate(p);
         }, "points"_a, "Adds world points (N, 3) to the voxel grid.")
+        .def("remove", [](NavigationMap& map, Points points) {
+            const std::vector<Vec3> p = to_points(points);
+            nb::gil_scoped_release release;
+            map.remove(p);
+        }, "points"_a, "Takes back world points (N, 3) integrated before, at the same coordinates.")
+        .def_prop_ro("occupied", &NavigationMap::occupied, "Occupied voxels (any hits).")
         .def("voxels", [](const NavigationMap& map) {
             std::vector<NavVoxel> voxels;
             {
@@ -550,10 +566,11 @@ NB_MODULE(_core, m) {
                 d["top"] = o.top;
                 d["bottom"] = o.bottom;
                 d["cells"] = o.cells;
+                d["steps"] = o.steps;
                 out.append(d);
             }
             return out;
-        }, "Objects from the geometry: dicts of id, kind, centroid, extent, axis, top, bottom, cells.")
+        }, "Objects from the geometry: dicts of id, kind, centroid, extent, axis, top, bottom, cells, steps (stairs: risers).")
         .def("classify_points", [](const NavigationMap& map, Points points) {
             const std::vector<Vec3> p = to_points(points);
             std::vector<NavClass> classes;
@@ -574,6 +591,43 @@ NB_MODULE(_core, m) {
             }
             return nb::ndarray<nb::numpy, double>(out, {n, 3}, nb::capsule(out, [](void* q) noexcept { delete[] static_cast<double*>(q); }));
         }, "points"_a, "Floor-frame coordinates (x, y along the floor, height above it) of world points (N, 3).");
+
+    m.def("cluster_labelled_points", [](Points xyz, nb::ndarray<const uint8_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> labels,
+                                        nb::ndarray<const float, nb::ndim<1>, nb::c_contig, nb::device::cpu> share,
+                                        nb::ndarray<const int32_t, nb::ndim<1>, nb::c_contig, nb::device::cpu> observations,
+                                        const std::vector<int>& object_classes, std::array<double, 3> up, double link, int min_points) {
+        const size_t n = xyz.shape(0);
+        if (labels.shape(0) != n || share.shape(0) != n || observations.shape(0) != n)
+            throw InputError("cluster_labelled_points: xyz, label, share and observations differ in length");
+        std::vector<LabelledPoint> points(n);
+        for (size_t i = 0; i < n; ++i)
+            points[i] = {Vec3(xyz(i, 0), xyz(i, 1), xyz(i, 2)), labels(i), share(i), observations(i)};
+        std::array<bool, 256> is_object{};
+        for (int c : object_classes)
+            if (c >= 0 && c < 255) is_object[c] = true;
+        LabelledObjectConfig config;
+        config.link = link, config.min_points = min_points;
+        std::vector<LabelledObject> objects;
+        {
+            nb::gil_scoped_release release;
+            objects = cluster_labelled_points(points, is_object, Vec3(up[0], up[1], up[2]), config);
+        }
+        nb::list out;
+        for (const LabelledObject& o : objects) {
+            nb::dict d;
+            d["label"] = o.label;
+            d["centroid"] = std::array<double, 3>{o.centroid_w.x(), o.centroid_w.y(), o.centroid_w.z()};
+            d["extent"] = std::array<double, 3>{o.extent.x(), o.extent.y(), o.extent.z()};
+            d["axis"] = std::array<double, 3>{o.axis_w.x(), o.axis_w.y(), o.axis_w.z()};
+            d["points"] = o.points;
+            d["observations"] = o.observations;
+            d["confidence"] = o.confidence;
+            out.append(d);
+        }
+        return out;
+    }, "xyz"_a, "label"_a, "share"_a, "observations"_a, "object_classes"_a, "up"_a, "link"_a = 0.3, "min_points"_a = 5,
+       "Objects from labelled map points: same-class points of the object classes lying together (dicts of "
+       "label, centroid, extent, axis, points, observations, confidence).");
 
     nb::class_<SemanticOctree>(m, "SemanticOctree")
         .def(nb::init<double, double>(), "resolution"_a = 0.05, "max_range"_a = 6.0)

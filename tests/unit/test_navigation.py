@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-from navigation_room import OBJECTS, evaluate  # noqa: E402
+from navigation_room import OBJECTS, STAIRS, evaluate, evaluate_stairs  # noqa: E402
 
 from tests.unit.test_bad_input import cli, sample_copy  # noqa: E402
 
@@ -40,6 +40,24 @@ def test_every_object_is_found_near_its_true_centre(room, kind):
 def test_the_step_down_is_found_beyond_its_edge(room):
     # The lower floor right behind the edge is hidden from a camera above it.
     assert room["drop_edge_x"] is not None and 3.95 < room["drop_edge_x"] < 4.5
+
+
+@pytest.mark.parametrize("name", ["floor", "wall", "obstacle", "overhang", "drop-off"])
+def test_octree_voxels_are_occupied_and_labelled(room, name):
+    # A 10 cm shelf seen from below at grazing angles loses some voxels to rays passing its
+    # edges (86 % occupied with these 40 frames, 92 % with the benchmark's 80).
+    voxels, occupied, right = room["octree"]["per_class"][name]
+    assert voxels > 50 and occupied >= 0.85 and right >= 0.9, (name, occupied, right)
+    assert room["octree"]["occupied_leaves"] == room["octree"]["occupied"]  # nothing made up
+
+
+def test_stairs_are_stairs_with_their_risers_not_seats_and_tables():
+    stairs = evaluate_stairs(frames=40)
+    for kind, (_, risers) in STAIRS.items():
+        found = stairs["stairs"][kind]
+        assert found is not None, kind
+        assert found["steps"] == risers and found["error"] < 0.10, (kind, found)
+    assert not {"seat", "table-height surface", "step up"} & set(stairs["other_objects"])
 
 
 def test_no_floor_no_navigation_map():

@@ -39,6 +39,12 @@ void LabelVotes::merge(const LabelVotes& other) {
     for (const auto& [cls, count] : other.counts_) add(cls, count);
 }
 
+float LabelVotes::weight(uint8_t label) const {
+    for (const auto& [cls, count] : counts_)
+        if (cls == label) return count;
+    return 0;
+}
+
 uint8_t LabelVotes::label(const LabelFusionConfig& config) const {
     uint8_t best = kUnclassified;
     float best_count = 0;

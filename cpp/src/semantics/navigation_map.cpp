@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <climits>
 #include <map>
 
 #include "semnav/core/error.hpp"
@@ -47,6 +48,8 @@ void NavigationConfig::validate() const {
         throw InputError("navigation heights must satisfy 0 < floor_tolerance < step_max < overhang_min < body_height");
     if (!(table_min < table_max && seat_min < seat_max)) throw InputError("navigation surface ranges must be ordered");
     if (min_hits < 1) throw InputError("navigation.min_hits must be >= 1");
+    if (!(riser_min > 0 && riser_min < riser_max && tread_min > 0 && tread_min < tread_max && stair_min_risers >= 2))
+        throw InputError("navigation stair ranges must be ordered and positive, with at least 2 risers");
 }
 
 NavigationMap::NavigationMap(const Plane& floor, const NavigationConfig& config) : floor_(floor), config_(config) {
@@ -80,6 +83,17 @@ void NavigationMap::integrate(const std::vector<Vec3>& points_w) {
     for (const Vec3& p : points_w) {
         const int64_t key = voxel_key(p);
         if (key >= 0) ++hits_[key];
+    }
+    columns_.reset();
+}
+
+void NavigationMap::remove(const std::vector<Vec3>& points_w) {
+    for (const Vec3& p : points_w) {
+        const int64_t key = voxel_key(p);
+        if (key < 0) continue;
+        const auto it = hits_.find(key);
+        if (it == hits_.end()) continue;  // never integrated: nothing to take back
+        if (--it->second <= 0) hits_.erase(it);
     }
     columns_.reset();
 }
@@ -171,13 +185,16 @@ std::vector<NavVoxel> NavigationMap::voxels() const {
 
 std::vector<NavObject> NavigationMap::objects() const {
     const double v = config_.voxel;
+    std::vector<NavObject> out;
+    std::map<Cell, bool> taken;  // columns that are part of a staircase
+    add_stairs(out, taken);
     // Each column gets one kind (or none), from its voxels' classes and its top surface.
     struct ColumnKind {
         std::string kind;
         double top = 0, bottom = 0;
     };
-    std::map<std::pair<int, int>, ColumnKind> kinds;
-    std::vector<std::pair<int, int>> wall_cells;
+    std::map<Cell, ColumnKind> kinds;
+    std::vector<Cell> wall_cells;
     for (const auto& [key, column] : columns()) {
         int x, y, z0;
         unpack(key, x, y, z0);
@@ -186,6 +203,7 @@ std::vector<NavObject> NavigationMap::objects() const {
             wall_cells.emplace_back(x, y);
             continue;
         }
+        if (taken.count({x, y})) continue;
         bool overhang = false, drop = false, obstacle = false, step = false;
         double top = -1e9, bottom = 1e9, lowest = 1e9;
         for (const auto& [iz, hits] : column.cells) {
@@ -213,11 +231,10 @@ std::vector<NavObject> NavigationMap::objects() const {
         kinds[{x, y}] = k;
     }
     // Connected columns of the same kind (8-neighbours) are one object.
-    std::vector<NavObject> out;
-    std::map<std::pair<int, int>, bool> seen;
+    std::map<Cell, bool> seen;
     for (const auto& [cell, kind] : kinds) {
         if (seen[cell]) continue;
-        std::vector<std::pair<int, int>> members, stack{cell};
+        std::vector<Cell> members, stack{cell};
         seen[cell] = true;
         while (!stack.empty()) {
             const auto c = stack.back();
@@ -225,7 +242,7 @@ std::vector<NavObject> NavigationMap::objects() const {
             members.push_back(c);
             for (int dx = -1; dx <= 1; ++dx)
                 for (int dy = -1; dy <= 1; ++dy) {
-                    const std::pair<int, int> n{c.first + dx, c.second + dy};
+                    const Cell n{c.first + dx, c.second + dy};
                     const auto it = kinds.find(n);
                     if (it == kinds.end() || seen[n] || it->second.kind != kind.kind) continue;
                     seen[n] = true;
@@ -235,50 +252,205 @@ std::vector<NavObject> NavigationMap::objects() const {
         const double area = members.size() * v * v;
         const bool surface = kind.kind == "table-height surface" || kind.kind == "seat";
         if (area < (surface ? config_.min_surface_area : config_.min_obstacle_area)) continue;
-        Eigen::Vector2d mean = Eigen::Vector2d::Zero();
         double top = -1e9, bottom = 1e9, top_sum = 0;
         for (const auto& m : members) {
-            mean += Eigen::Vector2d((m.first + 0.5) * v, (m.second + 0.5) * v);
             const ColumnKind& k = kinds.at(m);
             top = std::max(top, k.top), bottom = std::min(bottom, k.bottom), top_sum += k.top;
         }
-        mean /= double(members.size());
-        Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-        for (const auto& m : members) {
-            const Eigen::Vector2d d = Eigen::Vector2d((m.first + 0.5) * v, (m.second + 0.5) * v) - mean;
-            cov += d * d.transpose();
-        }
-        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> pca(cov);
-        const Eigen::Vector2d major = pca.eigenvectors().col(1), minor(-major.y(), major.x());
-        double a0 = 1e9, a1 = -1e9, b0 = 1e9, b1 = -1e9;
-        for (const auto& m : members) {
-            const Eigen::Vector2d d = Eigen::Vector2d((m.first + 0.5) * v, (m.second + 0.5) * v) - mean;
-            a0 = std::min(a0, d.dot(major)), a1 = std::max(a1, d.dot(major));
-            b0 = std::min(b0, d.dot(minor)), b1 = std::max(b1, d.dot(minor));
-        }
-        const Eigen::Vector2d centre = mean + major * (a0 + a1) / 2 + minor * (b0 + b1) / 2;
         const double mean_top = top_sum / double(members.size());
-        const double centre_height = surface ? mean_top : (top + bottom) / 2;
-        NavObject o;
-        o.id = static_cast<int>(out.size());
-        o.kind = kind.kind;
-        o.centroid_w = to_world(Vec3(centre.x(), centre.y(), centre_height));
-        o.extent = Vec3(a1 - a0 + v, b1 - b0 + v, std::max(v, top - bottom + v));
-        o.axis_w = major.x() * ex_ + major.y() * ey_;
-        o.top = top, o.bottom = bottom;
-        o.cells = static_cast<int>(members.size());
-        out.push_back(o);
+        out.push_back(make_object(kind.kind, members, top, bottom, surface ? mean_top : (top + bottom) / 2));
     }
     add_doorways(wall_cells, out);
+    for (size_t i = 0; i < out.size(); ++i) out[i].id = static_cast<int>(i);
     return out;
+}
+
+NavObject NavigationMap::make_object(const std::string& kind, const std::vector<Cell>& members, double top,
+                                     double bottom, double centre_height) const {
+    const double v = config_.voxel;
+    auto centre_of = [v](const Cell& m) { return Eigen::Vector2d((m.first + 0.5) * v, (m.second + 0.5) * v); };
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (const auto& m : members) mean += centre_of(m);
+    mean /= double(members.size());
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    for (const auto& m : members) cov += (centre_of(m) - mean) * (centre_of(m) - mean).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> pca(cov);
+    const Eigen::Vector2d major = pca.eigenvectors().col(1), minor(-major.y(), major.x());
+    double a0 = 1e9, a1 = -1e9, b0 = 1e9, b1 = -1e9;
+    for (const auto& m : members) {
+        const Eigen::Vector2d d = centre_of(m) - mean;
+        a0 = std::min(a0, d.dot(major)), a1 = std::max(a1, d.dot(major));
+        b0 = std::min(b0, d.dot(minor)), b1 = std::max(b1, d.dot(minor));
+    }
+    const Eigen::Vector2d centre = mean + major * (a0 + a1) / 2 + minor * (b0 + b1) / 2;
+    NavObject o;
+    o.id = 0;
+    o.kind = kind;
+    o.centroid_w = to_world(Vec3(centre.x(), centre.y(), centre_height));
+    o.extent = Vec3(a1 - a0 + v, b1 - b0 + v, std::max(v, top - bottom + v));
+    o.axis_w = major.x() * ex_ + major.y() * ey_;
+    o.top = top, o.bottom = bottom;
+    o.cells = static_cast<int>(members.size());
+    return o;
+}
+
+// Stairs are treads in a row: columns are grouped into level surfaces (connected columns whose
+// tops are within one voxel of the first one's: a gentle ramp breaks into pieces too deep to
+// be treads), surfaces that touch (or nearly) and differ by a riser's height are linked, and the longest chain of surfaces rising (or falling) riser by
+// riser, with tread-deep surfaces between its ends, is a staircase when it has enough risers.
+// A single step stays a "step up" / "steps down"; without this a flight of stairs up reads as
+// a step, a seat and a table.
+void NavigationMap::add_stairs(std::vector<NavObject>& out, std::map<Cell, bool>& taken) const {
+    const double v = config_.voxel;
+    std::map<Cell, int> level;  // each non-wall column's top below head height, in voxels
+    for (const auto& [key, column] : columns()) {
+        if (column.wall) continue;
+        int x, y, z0;
+        unpack(key, x, y, z0);
+        int top = INT32_MIN;
+        for (const auto& [iz, hits] : column.cells)
+            if (iz * v < config_.overhang_min) top = std::max(top, iz);
+        if (top != INT32_MIN) level[{x, y}] = top;
+    }
+    struct Surface {
+        std::vector<Cell> cells;
+        double height = 0;
+        std::map<int, bool> touches;
+    };
+    std::vector<Surface> surfaces;
+    std::map<Cell, int> surface_of;
+    for (const auto& [cell, lv] : level) {
+        if (surface_of.count(cell)) continue;
+        Surface s;
+        const int id = static_cast<int>(surfaces.size());
+        std::vector<Cell> stack{cell};
+        surface_of[cell] = id;
+        while (!stack.empty()) {
+            const Cell c = stack.back();
+            stack.pop_back();
+            s.cells.push_back(c);
+            s.height += level.at(c) * v;
+            for (int dx = -1; dx <= 1; ++dx)
+                for (int dy = -1; dy <= 1; ++dy) {
+                    const Cell n{c.first + dx, c.second + dy};
+                    const auto it = level.find(n);
+                    if (it == level.end() || surface_of.count(n) || std::abs(it->second - lv) > 1) continue;
+                    surface_of[n] = id;
+                    stack.push_back(n);
+                }
+        }
+        s.height /= double(s.cells.size());
+        surfaces.push_back(std::move(s));
+    }
+    // Surfaces touch across a few unseen columns too: from above a flight down, each tread's
+    // near part is hidden behind the nosing of the one above it.
+    const int reach = std::max(1, static_cast<int>(std::round(config_.stair_gap / v)));
+    for (const auto& [cell, id] : surface_of) {
+        bool edge = false;
+        for (int dx = -1; dx <= 1 && !edge; ++dx)
+            for (int dy = -1; dy <= 1 && !edge; ++dy) {
+                const auto it = surface_of.find({cell.first + dx, cell.second + dy});
+                edge = it == surface_of.end() || it->second != id;
+            }
+        if (!edge) continue;
+        for (int dx = -reach; dx <= reach; ++dx)
+            for (int dy = -reach; dy <= reach; ++dy) {
+                const auto it = surface_of.find({cell.first + dx, cell.second + dy});
+                if (it != surface_of.end() && it->second != id) surfaces[id].touches[it->second] = true;
+            }
+    }
+    auto centre_of = [&](const Surface& s) {
+        Eigen::Vector2d m = Eigen::Vector2d::Zero();
+        for (const auto& c : s.cells) m += Eigen::Vector2d((c.first + 0.5) * v, (c.second + 0.5) * v);
+        return Eigen::Vector2d(m / double(s.cells.size()));
+    };
+    const double min_tread_area = config_.tread_min * 0.3, max_tread_area = config_.tread_max * 4.0;
+    auto at_floor_level = [&](const Surface& s) { return std::abs(s.height) <= config_.floor_tolerance; };
+    auto tread_sized = [&](const Surface& s) {  // 0.3 to 4 m wide
+        const double area = s.cells.size() * v * v;
+        return !at_floor_level(s) && area >= min_tread_area && area <= max_tread_area;
+    };
+    std::vector<bool> used(surfaces.size(), false);
+    for (;;) {
+        // Longest rising chain ending at each surface (surfaces in order of height).
+        std::vector<int> order(surfaces.size());
+        for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+        std::sort(order.begin(), order.end(), [&](int a, int b) {
+            return surfaces[a].height != surfaces[b].height ? surfaces[a].height < surfaces[b].height : a < b;
+        });
+        std::vector<int> risers(surfaces.size(), 0), previous(surfaces.size(), -1);
+        for (int r : order) {
+            if (used[r]) continue;
+            for (const auto& [q, yes] : surfaces[r].touches) {
+                const double rise = surfaces[r].height - surfaces[q].height;
+                if (used[q] || rise < config_.riser_min || rise > config_.riser_max) continue;
+                // Only a tread-sized surface may be a step in the middle of a chain: not the
+                // floor (a flight down and a flight up from one floor are two staircases).
+                if (risers[q] > 0 && !tread_sized(surfaces[q])) continue;
+                if (risers[q] + 1 > risers[r]) risers[r] = risers[q] + 1, previous[r] = q;
+            }
+        }
+        int best = -1;
+        for (int r : order)
+            if (!used[r] && risers[r] >= config_.stair_min_risers && (best < 0 || risers[r] > risers[best])) best = r;
+        if (best < 0) return;
+        std::vector<int> chain;  // bottom to top
+        for (int r = best; r >= 0; r = previous[r]) chain.insert(chain.begin(), r);
+        for (int r : chain) used[r] = used[r] || !at_floor_level(surfaces[r]);  // the floor joins other flights
+        // The middle surfaces must be tread-deep along the flight's direction, which is the
+        // line through them (the ends may be a whole floor or landing, centred anywhere).
+        const Eigen::Vector2d dir = (centre_of(surfaces[chain[chain.size() - 2]]) - centre_of(surfaces[chain[1]])).normalized();
+        bool treads = dir.allFinite();
+        for (size_t i = 1; treads && i + 1 < chain.size(); ++i) {
+            double lo = 1e9, hi = -1e9;
+            for (const auto& c : surfaces[chain[i]].cells) {
+                const double t = dir.dot(Eigen::Vector2d((c.first + 0.5) * v, (c.second + 0.5) * v));
+                lo = std::min(lo, t), hi = std::max(hi, t);
+            }
+            const double depth = hi - lo + v;
+            treads = depth >= config_.tread_min && depth <= config_.tread_max;
+        }
+        if (!treads) continue;
+        // Which way the wearer meets it: from the end at their floor level.
+        const double bottom_h = surfaces[chain.front()].height, top_h = surfaces[chain.back()].height;
+        const bool down = std::abs(top_h) <= config_.floor_tolerance || (std::abs(bottom_h) > config_.floor_tolerance && top_h < 0);
+        // The flight is its steps: the surfaces off the wearer's floor level that are tread-deep
+        // (a landing or the lower floor beyond is not part of it).
+        std::vector<Cell> members;
+        double top = -1e9, bottom = 1e9, height_sum = 0;
+        for (size_t i = 0; i < chain.size(); ++i) {
+            const Surface& s = surfaces[chain[i]];
+            if (at_floor_level(s)) continue;
+            const bool end = i == 0 || i + 1 == chain.size();
+            if (end) {
+                double lo = 1e9, hi = -1e9;
+                for (const auto& c : s.cells) {
+                    const double t = dir.dot(Eigen::Vector2d((c.first + 0.5) * v, (c.second + 0.5) * v));
+                    lo = std::min(lo, t), hi = std::max(hi, t);
+                }
+                if (hi - lo + v > config_.tread_max) continue;
+            }
+            for (const auto& c : s.cells) members.push_back(c), taken[c] = true;
+            top = std::max(top, s.height), bottom = std::min(bottom, s.height);
+            height_sum += s.height * double(s.cells.size());
+        }
+        if (members.empty()) continue;
+        // A landing or lower floor at its end belongs to the staircase, not to another object.
+        for (int r : {chain.front(), chain.back()})
+            if (!at_floor_level(surfaces[r]))
+                for (const auto& c : surfaces[r].cells) taken[c] = true;
+        NavObject o = make_object(down ? "stairs down" : "stairs up", members, top, bottom,
+                                  height_sum / double(members.size()));
+        o.steps = static_cast<int>(chain.size()) - 1;
+        out.push_back(o);
+    }
 }
 
 // A doorway is a door-wide gap between two straight wall pieces on one line: connected wall
 // columns are pieces, each with its direction (PCA) and extent along it; two pieces that are
 // parallel, on the same line, and leave a gap of door_min..door_max with no wall in it make
 // a doorway in the middle of the gap.
-void NavigationMap::add_doorways(const std::vector<std::pair<int, int>>& wall_cells,
-                                 std::vector<NavObject>& out) const {
+void NavigationMap::add_doorways(const std::vector<Cell>& wall_cells, std::vector<NavObject>& out) const {
     const double v = config_.voxel;
     std::map<std::pair<int, int>, int> piece_of;
     for (const auto& c : wall_cells) piece_of[c] = -1;

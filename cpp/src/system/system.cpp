@@ -333,8 +333,10 @@ std::vector<PointSnapshot> System::map_points() const {
     std::vector<PointSnapshot> out;
     for (const auto& p : map_->points()) {
         if (p->is_bad()) continue;
-        out.push_back({p->id(), p->position(), p->labels().label(config_.semantics), p->labels().total(),
-                       static_cast<int>(p->num_observations())});
+        const LabelVotes& votes = p->labels();
+        const uint8_t label = votes.label(config_.semantics);
+        const float share = label == kUnclassified || votes.total() <= 0 ? 0.f : votes.weight(label) / votes.total();
+        out.push_back({p->id(), p->position(), label, votes.total(), share, static_cast<int>(p->num_observations())});
     }
     return out;
 }

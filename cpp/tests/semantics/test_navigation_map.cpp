@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "semnav/semantics/floor_plane.hpp"
@@ -62,4 +63,94 @@ TEST(NavigationMap, ClassesAndObjectsOfAKnownScene) {
     }
     EXPECT_TRUE(table);
     EXPECT_TRUE(low_ceiling);
+}
+
+namespace {
+// A floor (z = 0) with a flight of four steps up (rise 0.17 m, tread 0.28 m, 1 m wide) to a
+// landing along +x from x = 1, and beside it a flight of four steps down along +x from x = 1.
+// Treads and risers are sampled as depth would see them (risers facing the wearer only).
+std::vector<Vec3> stairwell() {
+    std::vector<Vec3> p;
+    auto patch = [&p](double x0, double x1, double y0, double y1, double z) {
+        for (double x = x0; x < x1; x += 0.02)
+            for (double y = y0; y < y1; y += 0.02) p.emplace_back(x, y, z);
+    };
+    auto riser = [&p](double x, double y0, double y1, double z0, double z1) {
+        for (double y = y0; y < y1; y += 0.02)
+            for (double z = z0; z < z1; z += 0.02) p.emplace_back(x, y, z);
+    };
+    const double rise = 0.17, tread = 0.28;
+    patch(-1.0, 1.0, -1.5, 1.5, 0.0);
+    patch(1.0, 3.5, 1.0, 1.5, 0.0);  // floor beyond, between the flights
+    for (int i = 0; i < 4; ++i) {
+        const double x0 = 1.0 + i * tread, x1 = i == 3 ? 3.0 : x0 + tread;
+        riser(x0, -1.5, -0.5, i * rise, (i + 1) * rise);
+        patch(x0, x1, -1.5, -0.5, (i + 1) * rise);  // up (the last one is the landing)
+        patch(x0, x1, 0.0, 1.0, -(i + 1) * rise);    // down
+    }
+    return p;
+}
+}  // namespace
+
+TEST(NavigationMap, StairsUpAndDownAreStairsNotStepsSeatsAndTables) {
+    NavigationMap map(Plane{Vec3::UnitZ(), 0.0}, NavigationConfig{});
+    map.integrate(stairwell());
+    int up = 0, down = 0;
+    for (const NavObject& o : map.objects()) {
+        EXPECT_TRUE(o.kind == "stairs up" || o.kind == "stairs down") << o.kind;  // landings included
+        if (o.kind == "stairs up") {
+            ++up;
+            EXPECT_EQ(o.steps, 4);
+            EXPECT_NEAR(o.bottom, 0.17, 0.03);
+            EXPECT_NEAR(o.top, 0.51, 0.03);  // the landing at 0.68 is not a step
+            EXPECT_NEAR(o.centroid_w.y(), -1.0, 0.05);
+            EXPECT_NEAR(o.centroid_w.x(), 1.42, 0.06);
+        }
+        if (o.kind == "stairs down") {
+            ++down;
+            EXPECT_EQ(o.steps, 4);
+            EXPECT_NEAR(o.top, -0.17, 0.03);
+            EXPECT_NEAR(o.centroid_w.y(), 0.5, 0.05);
+        }
+    }
+    EXPECT_EQ(up, 1);
+    EXPECT_EQ(down, 1);
+}
+
+TEST(NavigationMap, OneStepIsAStepNotStairs) {
+    std::vector<Vec3> p;
+    for (double x = -1; x < 1; x += 0.02)
+        for (double y = -1; y < 1; y += 0.02) p.emplace_back(x, y, x < 0.3 ? 0.0 : 0.15);
+    NavigationMap map(Plane{Vec3::UnitZ(), 0.0}, NavigationConfig{});
+    map.integrate(p);
+    bool step = false;
+    for (const NavObject& o : map.objects()) {
+        EXPECT_EQ(o.kind.rfind("stairs", 0), std::string::npos) << o.kind;
+        step |= o.kind == "step up";
+    }
+    EXPECT_TRUE(step);
+}
+
+TEST(NavigationMap, RemovingAScanTakesBackExactlyItsVotes) {
+    // Integrating A and B, then removing B, is the map of A alone: what re-integrating a
+    // keyframe that bundle adjustment moved relies on.
+    std::vector<Vec3> a = scene(), b;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-2, 2);
+    for (int i = 0; i < 20000; ++i) b.emplace_back(u(rng), u(rng), 0.5 + 0.25 * u(rng));
+    NavigationMap only_a(Plane{Vec3::UnitZ(), 0.0}, NavigationConfig{});
+    only_a.integrate(a);
+    NavigationMap both(Plane{Vec3::UnitZ(), 0.0}, NavigationConfig{});
+    both.integrate(a);
+    both.integrate(b);
+    EXPECT_GT(both.occupied(), only_a.occupied());
+    NavigationMap again(Plane{Vec3::UnitZ(), 0.0}, NavigationConfig{});
+    again.integrate(a);
+    again.integrate(b);
+    again.remove(b);
+    ASSERT_EQ(again.occupied(), only_a.occupied());
+    const auto va = only_a.voxels(), vb = again.voxels();
+    ASSERT_EQ(va.size(), vb.size());
+    for (size_t i = 0; i < va.size(); ++i) EXPECT_EQ(va[i].cls, vb[i].cls);
+    EXPECT_EQ(only_a.objects().size(), again.objects().size());
 }

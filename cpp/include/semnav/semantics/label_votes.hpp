@@ -37,6 +37,8 @@ public:
     /// The label under `config`, or kUnclassified when no class has won yet.
     uint8_t label(const LabelFusionConfig& config) const;
     float total() const { return total_; }
+    /// The vote weight `label` has (0 when none).
+    float weight(uint8_t label) const;
     const std::vector<std::pair<uint8_t, float>>& counts() const { return counts_; }
 
 private:

@@ -36,6 +36,10 @@ struct NavigationConfig {
     double min_surface_area = 0.06;   ///< m^2 for a table or seat surface
     double door_min = 0.65, door_max = 1.3;  ///< width of an opening in a wall that is a doorway
     double min_obstacle_area = 0.02;  ///< m^2 footprint of any other object (8 columns): smaller is depth noise
+    double riser_min = 0.1, riser_max = 0.25;  ///< height between two treads of a staircase
+    double tread_min = 0.15, tread_max = 0.6;  ///< depth of a tread between two risers
+    int stair_min_risers = 3;         ///< fewer risers in a row are steps, not stairs
+    double stair_gap = 0.25;          ///< unseen width between two treads that still touch
     int min_hits = 2;                 ///< depth points in a voxel for it to count
 
     void validate() const;
@@ -50,13 +54,16 @@ struct NavVoxel {
 /// A thing a blind person asks for or must avoid, from the geometry.
 struct NavObject {
     int id;
-    std::string kind;   ///< "table-height surface", "seat", "obstacle", "low ceiling", "steps down", "step up", "doorway"
+    /// "table-height surface", "seat", "obstacle", "low ceiling", "steps down", "step up",
+    /// "doorway", "stairs up", "stairs down"
+    std::string kind;
     Vec3 centroid_w;    ///< for surfaces: the middle of the top surface
     Vec3 extent;        ///< length, width (along axis_w and up x axis_w), height range
     Vec3 axis_w;        ///< the footprint's long axis, in the floor plane
     double top;         ///< height of the highest point above the floor
     double bottom;      ///< height of the lowest point above the floor
     int cells;          ///< footprint in voxel columns
+    int steps = 0;      ///< stairs: risers from the wearer's floor level; 0 otherwise
 };
 
 /// Depth points in a voxel grid aligned with the floor: each column's occupied heights say
@@ -68,6 +75,10 @@ public:
     NavigationMap(const Plane& floor, const NavigationConfig& config);
 
     void integrate(const std::vector<Vec3>& points_w);
+    /// Takes back points integrated before (the same coordinates): a keyframe that bundle
+    /// adjustment or a loop closure moved is removed at its old pose and integrated at the new.
+    void remove(const std::vector<Vec3>& points_w);
+    size_t occupied() const { return hits_.size(); }
     std::vector<NavVoxel> voxels() const;
     std::vector<NavObject> objects() const;
     /// The class of the voxel each point falls in (Unknown where nothing was integrated).
@@ -84,7 +95,13 @@ private:
     };
     /// Occupied columns by key (ordered: deterministic), built once after each integrate().
     const std::map<int64_t, Column>& columns() const;
-    void add_doorways(const std::vector<std::pair<int, int>>& wall_cells, std::vector<NavObject>& out) const;
+    using Cell = std::pair<int, int>;
+    void add_doorways(const std::vector<Cell>& wall_cells, std::vector<NavObject>& out) const;
+    /// Staircases among the non-wall columns (their columns are added to `taken`).
+    void add_stairs(std::vector<NavObject>& out, std::map<Cell, bool>& taken) const;
+    /// Footprint, heights and axis of a set of columns as an object of `kind`.
+    NavObject make_object(const std::string& kind, const std::vector<Cell>& members, double top, double bottom,
+                          double centre_height) const;
     int64_t voxel_key(const Vec3& p_w) const;
     NavClass classify(const Column& column, int iz, bool wall) const;
     bool is_wall(const Column& column) const;

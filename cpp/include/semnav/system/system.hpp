@@ -79,6 +79,7 @@ struct PointSnapshot {
     Vec3 p_w;
     uint8_t label;  ///< fused label, kUnclassified until a class has won
     float votes;    ///< total vote weight
+    float share;    ///< the label's share of the votes (0 when unlabelled)
     int observations;
 };
 
