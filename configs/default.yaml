@@ -45,7 +45,7 @@ places:
 semantics:
   segment: true
   navigation: true
-  navigation_rebuild_s: 0.0
+  navigation_rebuild_s: 1.0
   scene: indoor
   min_votes: 3.0
   min_ratio: 0.5

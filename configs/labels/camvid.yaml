@@ -8,6 +8,8 @@ scenes: {sky: [outdoor], building: [outdoor], pole: [outdoor], road: [outdoor],
          pavement: [outdoor], tree: [outdoor], sign_symbol: [outdoor], fence: [outdoor],
          car: [outdoor], pedestrian: [outdoor], bicyclist: [outdoor]}
 dynamic: [car, pedestrian, bicyclist]
+# Countable: their labelled map points make objects (road, sky, building are stuff).
+things: [pole, tree, sign_symbol, car, pedestrian, bicyclist]
 # The data set's own colours.
 colours: {sky: [128, 128, 128], building: [128, 0, 0], pole: [192, 192, 128], road: [128, 64, 128],
           pavement: [0, 0, 192], tree: [128, 128, 0], sign_symbol: [192, 128, 128],

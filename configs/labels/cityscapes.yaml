@@ -10,3 +10,5 @@ scenes: {road: [outdoor], sidewalk: [outdoor], building: [outdoor], wall: [outdo
          rider: [outdoor], car: [outdoor], truck: [outdoor], bus: [outdoor], train: [outdoor],
          motorcycle: [outdoor], bicycle: [outdoor]}
 dynamic: [person, rider, car, truck, bus, train, motorcycle, bicycle]
+things: [pole, traffic_light, traffic_sign, person, rider, car, truck, bus, train, motorcycle,
+         bicycle]

@@ -289,11 +289,16 @@ def run(
     if nav["enabled"]:
         from collections import Counter
 
-        kinds = Counter(o["class"] for o in nav["objects"])
-        found = ", ".join(f"{n} {k}" for k, n in kinds.most_common()) or "none"
+        def listed(source: str) -> str:
+            kinds = Counter(o["class"] for o in nav["objects"] if o["source"] == source)
+            return ", ".join(f"{n} {k}" for k, n in kinds.most_common()) or "none"
+
+        named = listed("labels")
         typer.echo(
             f"navigation: floor {nav['floor']['camera_height']:.2f} m below the first keyframe; "
-            f"objects from depth: {found}; octree "
+            f"objects from depth: {listed('geometry')}; "
+            + (f"named by the network: {named}; " if named != "none" else "")
+            + "octree "
             f"{nav['octree']['occupied_voxels']} voxels, {nav['octree']['memory_mb']:.1f} MB; "
             "objects.json, octomap.ot, semantic_top_view.png"
         )

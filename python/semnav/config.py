@@ -195,10 +195,9 @@ class SemanticsSettings(_Strict):
 
     segment: bool = True  # segment the image of each keyframe (the run's --no-segment)
     navigation: bool = True  # floor, walls, obstacles, objects from the keyframes' depth
-    # Seconds between rebuilds of the navigation map during the run; 0: only at the end. Off
-    # by default: each full rebuild takes ~0.25 s of the second core on redkitchen, and at
-    # 30 Hz with segmentation that cost 1.9 frames/s (28.1 instead of 30.0).
-    navigation_rebuild_s: float = Field(default=0.0, ge=0)
+    # Seconds at least between updates of the live navigation map (objects.json during the
+    # run); 0: built only at the end. An update integrates only new and moved keyframes.
+    navigation_rebuild_s: float = Field(default=1.0, ge=0)
     scene: Literal["indoor", "outdoor"] = "indoor"  # which classes are believed (class table)
     min_votes: float = Field(default=3.0, gt=0)
     min_ratio: float = Field(default=0.5, gt=0, le=1)

@@ -45,40 +45,64 @@ def nav_palette(names: list[str]) -> np.ndarray:
 
 @dataclass
 class KeyframeClouds:
-    """Sparse depth of each keyframe in its camera frame, placed at the end of the run."""
+    """Sparse depth of each keyframe (every `step`th pixel, millimetres as uint16: 38 kB a
+    VGA keyframe, a sixth of its points as floats), placed with the keyframes' current poses."""
 
     camera: CameraConfig
     step: int = CLOUD_STEP
-    clouds: dict[float, np.ndarray] = field(default_factory=dict)  # keyframe timestamp -> (N, 3)
+    clouds: dict[float, np.ndarray] = field(default_factory=dict)  # keyframe timestamp -> mm
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _rays: np.ndarray | None = field(default=None, repr=False)
 
     def snapshot(self) -> KeyframeClouds:
         """A copy that another thread may place while this one goes on adding."""
         with self._lock:
-            return KeyframeClouds(self.camera, self.step, dict(self.clouds))
+            return KeyframeClouds(self.camera, self.step, dict(self.clouds), _rays=self._rays)
 
     def add(self, timestamp: float, depth: np.ndarray, max_depth: float) -> None:
-        c = self.camera
         d = depth[:: self.step, :: self.step]
-        v, u = np.mgrid[0 : depth.shape[0] : self.step, 0 : depth.shape[1] : self.step]
-        ok = (d > 0) & (d < max_depth) & np.isfinite(d)
-        z = d[ok].astype(np.float64)
-        x = (u[ok] - c.cx) / c.fx * z
-        y = (v[ok] - c.cy) / c.fy * z
-        cloud = np.column_stack([x, y, z]).astype(np.float32)
+        ok = (d > 0) & (d < min(max_depth, 65.0)) & np.isfinite(d)
+        mm = np.where(ok, np.round(np.where(ok, d, 0) * 1000.0), 0).astype(np.uint16)
         with self._lock:
-            self.clouds[float(timestamp)] = cloud
+            self.clouds[float(timestamp)] = mm
+
+    def __len__(self) -> int:
+        return len(self.clouds)
+
+    def points_c(self, stamp: float) -> np.ndarray:
+        """(N, 3) points of one keyframe in its camera frame, metres."""
+        mm = self.clouds[stamp]
+        if self._rays is None or self._rays.shape[:2] != mm.shape:
+            c = self.camera
+            v, u = np.mgrid[
+                0 : mm.shape[0] * self.step : self.step, 0 : mm.shape[1] * self.step : self.step
+            ]
+            self._rays = np.stack([(u - c.cx) / c.fx, (v - c.cy) / c.fy, np.ones(u.shape)], -1)
+        ok = mm > 0
+        return self._rays[ok] * (mm[ok].astype(np.float64) / 1000.0)[:, None]
 
     def place(self, stamps: np.ndarray, poses: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """(camera position, world points) of each kept cloud at its keyframe's current pose;
         culled keyframes have no pose and are left out."""
         by_stamp = {round(float(t), 6): T for t, T in zip(stamps, poses)}
         scans = []
-        for stamp, cloud in self.clouds.items():
+        for stamp in self.clouds:
             T = by_stamp.get(round(stamp, 6))
             if T is not None:
-                scans.append((T[:3, 3].copy(), cloud.astype(np.float64) @ T[:3, :3].T + T[:3, 3]))
+                scans.append((T[:3, 3].copy(), placed(self.points_c(stamp), T)))
         return scans
+
+
+def placed(points_c: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(points_c @ T_w_c[:3, :3].T + T_w_c[:3, 3])
+
+
+def floor_entry(normal: Any, d: float, first_pose: np.ndarray) -> dict[str, Any]:
+    return {
+        "normal": [float(v) for v in normal],
+        "d": float(d),
+        "camera_height": float(np.dot(normal, first_pose[:3, 3]) + d),
+    }
 
 
 def build_navigation(points: np.ndarray, first_pose: np.ndarray) -> dict[str, Any] | None:
@@ -99,11 +123,7 @@ def build_navigation(points: np.ndarray, first_pose: np.ndarray) -> dict[str, An
     names = list(_core.NAV_CLASSES)
     counts = np.bincount(voxels["cls"], minlength=len(names))
     return {
-        "floor": {
-            "normal": [float(v) for v in normal],
-            "d": float(d),
-            "camera_height": float(np.dot(normal, first_pose[:3, 3]) + d),
-        },
+        "floor": floor_entry(normal, d, first_pose),
         "voxels": voxels,
         "voxels_by_class": {names[i]: int(c) for i, c in enumerate(counts) if c},
         "objects": nav.objects(),
@@ -158,36 +178,51 @@ def visible_objects(
     return sorted(out, key=lambda o: o["distance"])
 
 
+def object_entry(o: dict[str, Any]) -> dict[str, Any]:
+    """One object as objects.json holds it."""
+    entry = {
+        "id": o.get("track_id", o["id"]),
+        "class": o["kind"],
+        "source": o.get("source", "geometry"),
+        "observations": o.get("observations", 1),
+        "first_seen": o.get("first_seen"),
+        "last_seen": o.get("last_seen"),
+        "centroid": [round(v, 4) for v in o["centroid"]],
+        "extent": [round(v, 4) for v in o["extent"]],
+        "axis": [round(v, 4) for v in o["axis"]],
+        "top_height": round(o["top"], 3),
+        "bottom_height": round(o["bottom"], 3),
+        "footprint_m2": round(
+            o["cells"] * 0.05 * 0.05 if o.get("cells") else o["extent"][0] * o["extent"][1], 3
+        ),
+    }
+    if o.get("steps"):
+        entry["steps"] = o["steps"]
+    if "confidence" in o:  # named by the network
+        entry["confidence"] = round(o["confidence"], 3)
+        entry["points"] = o["points"]
+        entry["keyframes_observing"] = o["observations_in_map"]
+    return entry
+
+
+def write_objects(folder: Path, navigation: dict[str, Any], live: bool = False) -> None:
+    """objects.json (atomic): the floor and every object; `live` while the run goes on."""
+    document = {
+        "frame": "world (the run's map frame, metres); heights above the floor",
+        "live": live,
+        "keyframes": navigation.get("keyframes"),
+        "floor": navigation["floor"],
+        "objects": [object_entry(o) for o in navigation["objects"]],
+    }
+    write_json(folder / "objects.json", document)
+
+
 def write_outputs(
     folder: Path, navigation: dict[str, Any], trajectory: np.ndarray, octree: Any = None
 ) -> list[str]:
     """objects.json, navigation_voxels.ply, semantic_top_view.png and, with an octree,
     octomap.ot; returns their names."""
-    objects = [
-        {
-            "id": o.get("track_id", o["id"]),
-            "class": o["kind"],
-            "source": "geometry",
-            "observations": o.get("observations", 1),
-            "first_seen": o.get("first_seen"),
-            "last_seen": o.get("last_seen"),
-            "centroid": [round(v, 4) for v in o["centroid"]],
-            "extent": [round(v, 4) for v in o["extent"]],
-            "axis": [round(v, 4) for v in o["axis"]],
-            "top_height": round(o["top"], 3),
-            "bottom_height": round(o["bottom"], 3),
-            "footprint_m2": round(o["cells"] * 0.05 * 0.05, 3),
-        }
-        for o in navigation["objects"]
-    ]
-    write_json(
-        folder / "objects.json",
-        {
-            "frame": "world (the run's map frame, metres); heights above the floor",
-            "floor": navigation["floor"],
-            "objects": objects,
-        },
-    )
+    write_objects(folder, navigation)
     _write_voxel_ply(folder / "navigation_voxels.ply", navigation)
     _top_view(folder / "semantic_top_view.png", navigation, trajectory)
     written = ["objects.json", "navigation_voxels.ply", "semantic_top_view.png"]
@@ -287,25 +322,143 @@ class ObjectTracks:
         return out
 
 
+def moved(A: np.ndarray, B: np.ndarray, metres: float, degrees: float) -> bool:
+    """Whether two poses differ by more than `metres` or `degrees`."""
+    if np.linalg.norm(A[:3, 3] - B[:3, 3]) > metres:
+        return True
+    cos = (np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))) > degrees
+
+
+class LiveNavigation:
+    """The navigation map kept current while the run goes on, at the cost of the keyframes
+    that changed: a new keyframe's cloud is integrated, one that bundle adjustment or a loop
+    closure moved by more than `move_m` / `move_deg` is taken back at its old pose and
+    integrated at the new one, a culled one is taken back. The floor is fitted once there are
+    points enough and refitted every `refit_every` keyframes on at most `fit_points` points;
+    only a refit that moves the floor (more than 1° or 2 cm under the first camera) rebuilds
+    the map. A full rebuild per keyframe took ~0.35 s of the second core on redkitchen."""
+
+    def __init__(
+        self,
+        clouds: KeyframeClouds,
+        move_m: float = 0.02,
+        move_deg: float = 1.0,
+        refit_every: int = 10,
+        fit_points: int = 150_000,
+    ) -> None:
+        self.clouds = clouds
+        self.move_m, self.move_deg = move_m, move_deg
+        self.refit_every, self.fit_points = refit_every, fit_points
+        self.map: Any = None
+        self.floor: tuple[np.ndarray, float] | None = None
+        self._integrated: dict[float, np.ndarray] = {}  # stamp -> the pose it is integrated at
+        self._since_fit = 0
+        self.counts = {"integrated": 0, "reintegrated": 0, "removed": 0, "floor_refits": 0,
+                       "rebuilds": 0}  # fmt: skip
+
+    def update(self, stamps: np.ndarray, poses: np.ndarray) -> dict[str, Any] | None:
+        """Brings the map up to the keyframes' current poses; the scene (floor, objects,
+        keyframes) or None while no floor has been found."""
+        clouds = self.clouds.snapshot()
+        current = {
+            round(float(t), 6): (float(t), T)
+            for t, T in zip(stamps, poses)
+            if round(float(t), 6) in {round(c, 6) for c in clouds.clouds}
+        }
+        if not current:
+            return None
+        first = min(current.values(), key=lambda tT: tT[0])[1]
+        if self.map is None or self._since_fit >= self.refit_every:
+            self._fit_floor(clouds, current, first)
+            if self.map is None:
+                return None
+        for key in [k for k in self._integrated if k not in current]:  # culled keyframes
+            stamp = next(c for c in clouds.clouds if round(c, 6) == key)
+            self.map.remove(placed(clouds.points_c(stamp), self._integrated.pop(key)))
+            self.counts["removed"] += 1
+        for key, (stamp, T) in sorted(current.items()):
+            old = self._integrated.get(key)
+            if old is not None and not moved(old, T, self.move_m, self.move_deg):
+                continue
+            points_c = clouds.points_c(stamp)
+            if old is not None:
+                self.map.remove(placed(points_c, old))
+                self.counts["reintegrated"] += 1
+            else:
+                self.counts["integrated"] += 1
+                self._since_fit += 1
+            self.map.integrate(placed(points_c, T))
+            self._integrated[key] = T.copy()
+        normal, d = self.floor
+        return {
+            "floor": floor_entry(normal, d, first),
+            "objects": self.map.objects(),
+            "keyframes": len(self._integrated),
+            "map": self.map,
+        }
+
+    def _fit_floor(
+        self, clouds: KeyframeClouds, current: dict[float, tuple[float, np.ndarray]], first: Any
+    ) -> None:
+        from semnav import _core
+
+        self._since_fit = 0
+        points = np.concatenate([placed(clouds.points_c(t), T) for t, T in current.values()])
+        if len(points) < 100:
+            return
+        points = np.ascontiguousarray(points[:: max(1, len(points) // self.fit_points)])
+        up = self.floor[0] if self.floor is not None else -first[:3, 1]
+        fit = _core.fit_floor(points, list(up), list(first[:3, 3]))
+        if fit is None:
+            return
+        normal, d = np.asarray(fit[0]), float(fit[1])
+        self.counts["floor_refits"] += 1
+        if self.floor is not None:
+            tilt = np.degrees(np.arccos(np.clip(normal @ self.floor[0], -1.0, 1.0)))
+            shift = abs(
+                (normal @ first[:3, 3] + d) - (self.floor[0] @ first[:3, 3] + self.floor[1])
+            )
+            if tilt <= 1.0 and shift <= 0.02:
+                return  # the map's floor stands
+        self.floor = (normal, d)
+        self.map = _core.NavigationMap(list(normal), d)
+        self._integrated = {}
+        self.counts["rebuilds"] += 1
+
+
 class SceneWorker:
-    """Rebuilds the navigation map on a thread as keyframes arrive (at most every
-    `min_interval_s`), so the current objects are there during the run, not only at its end.
-    `latest()` is the newest scene: floor, objects with stable ids, the keyframe count."""
+    """Keeps the navigation map current on a thread as keyframes arrive (at most every
+    `min_interval_s`), so the objects are there during the run, not only at its end.
+    `latest()` is the newest scene: floor, objects with stable ids (geometry and, through
+    `extra_objects`, things the network named), the keyframe count. With `folder`, each update
+    also rewrites FOLDER/objects.json (atomic, "live": true), so `semnav ask` answers mid-run."""
 
-    def __init__(self, clouds: KeyframeClouds, poses: Any, min_interval_s: float = 5.0) -> None:
-        import threading
-
-        self._clouds = clouds
+    def __init__(
+        self,
+        clouds: KeyframeClouds,
+        poses: Any,
+        min_interval_s: float = 1.0,
+        folder: Path | None = None,
+        extra_objects: Any = None,
+    ) -> None:
+        self._live = LiveNavigation(clouds)
         self._poses = poses  # () -> (stamps, T_w_c) of the current keyframes
         self._min_interval_s = min_interval_s
+        self._folder = folder
+        self._extra = extra_objects  # (floor normal) -> learned objects, or None
         self._tracks = ObjectTracks()
         self._lock = threading.Condition()
         self._pending = False
         self._closed = False
         self._latest: dict[str, Any] | None = None
-        self.rebuilds: list[float] = []  # seconds each
+        self.rebuilds: list[float] = []  # seconds each update took
         self._thread = threading.Thread(target=self._loop, name="semnav-scene", daemon=True)
         self._thread.start()
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return dict(self._live.counts)
 
     def keyframe_added(self) -> None:
         with self._lock:
@@ -331,7 +484,7 @@ class SceneWorker:
         import time
 
         background_priority()
-        last = 0.0
+        last = -1e9
         while True:
             with self._lock:
                 while not self._pending and not self._closed:
@@ -341,27 +494,36 @@ class SceneWorker:
                 self._pending = False
             wait = self._min_interval_s - (time.monotonic() - last)
             if wait > 0:
-                time.sleep(wait)
+                with self._lock:  # woken early by close()
+                    self._lock.wait_for(lambda: self._closed, timeout=wait)
+                    if self._closed:
+                        return
             last = time.monotonic()
             try:
-                self._rebuild()
+                self._update()
             except Exception as error:  # noqa: BLE001 - the run goes on without a live scene
-                log.warning("navigation rebuild failed: %s", error)
+                log.warning("live navigation update failed: %s", error)
             self.rebuilds.append(time.monotonic() - last)
 
-    def _rebuild(self) -> None:
+    def _update(self) -> None:
         stamps, poses = self._poses()
-        scans = self._clouds.snapshot().place(stamps, poses)
-        if not scans or not len(poses):
+        if not len(poses):
             return
-        navigation = build_navigation(np.concatenate([p for _, p in scans]), poses[0])
-        if navigation is None:
+        scene = self._live.update(stamps, poses)
+        if scene is None:
             return
-        stamp = float(max(stamps)) if len(stamps) else 0.0
+        objects = scene["objects"]
+        if self._extra is not None:
+            objects = objects + self._extra(
+                np.asarray(scene["floor"]["normal"]), scene["floor"]["d"]
+            )
+        stamp = float(max(stamps))
         with self._lock:
-            objects = self._tracks.update(navigation["objects"], stamp)
+            tracked = self._tracks.update(objects, stamp)
             self._latest = {
-                "floor": navigation["floor"],
-                "objects": objects,
-                "keyframes": len(scans),
+                "floor": scene["floor"],
+                "objects": tracked,
+                "keyframes": scene["keyframes"],
             }
+        if self._folder is not None:
+            write_objects(self._folder, self._latest, live=True)

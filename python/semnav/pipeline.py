@@ -30,7 +30,12 @@ from semnav.navigation import (
 from semnav.navigation import write_outputs as write_navigation
 from semnav.outputs import LiveTrajectory, check_output_file, prepare_run_folder, write_json
 from semnav.segmentation.keyframes import KeyframeSegmentation
-from semnav.semantic_map import Segmentation, semantic_summary, write_semantic_ply
+from semnav.semantic_map import (
+    Segmentation,
+    labelled_objects,
+    semantic_summary,
+    write_semantic_ply,
+)
 from semnav.sources.frame import FrameError, Source
 from semnav.system import System
 from semnav.viz import NullViewer, object_boxes
@@ -171,11 +176,6 @@ def run_sequence(
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
     clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
-    scene = None
-    if clouds is not None and config.semantics.navigation_rebuild_s > 0:
-        scene = SceneWorker(
-            clouds, system.keyframe_trajectory, config.semantics.navigation_rebuild_s
-        )
     viewer = viewer or NullViewer()
     labeller = None
     if segmentation is not None:
@@ -201,11 +201,23 @@ def run_sequence(
         )
     elif segmentation_off:
         log.warning("%s", segmentation_off)
+    scene = None
+    if clouds is not None and config.semantics.navigation_rebuild_s > 0:
+        scene = SceneWorker(
+            clouds,
+            system.keyframe_trajectory,
+            config.semantics.navigation_rebuild_s,
+            folder=folder,
+            extra_objects=_learned_objects(system, segmentation),
+        )
     guidance = None
     if config.guidance.enabled:
         guidance = open_guidance(
             config.guidance, source.camera, folder, live=realtime, threaded=not config.deterministic
         )
+        if scene is not None:
+            live_scene = scene
+            guidance.known_objects = lambda: (live_scene.latest() or {}).get("objects", [])
     try:
         with stop_on_signals():
             try:
@@ -251,7 +263,9 @@ def run_sequence(
                 summary["semantics"] = _semantics(
                     system, folder, segmentation, segmentation_off, labeller
                 )
-                summary["navigation"], navigation = _navigation(system, folder, clouds, scene)
+                summary["navigation"], navigation = _navigation(
+                    system, folder, clouds, scene, _learned_objects(system, segmentation)
+                )
                 summary["guidance"] = guided
                 summary["map"] = {"loaded": loaded, "saved": saved}
                 _final_view(viewer, system, segmentation, navigation)
@@ -478,8 +492,25 @@ def _semantics(
     }
 
 
+def _learned_objects(system: System, segmentation: Segmentation | None) -> Any:
+    """(floor normal, d) -> objects from the labelled map points, or None without labels."""
+    if segmentation is None:
+        return None
+
+    def objects(normal: np.ndarray, d: float) -> list[dict[str, Any]]:
+        return labelled_objects(
+            system.map_points(), segmentation.classes, segmentation.scene, normal, d
+        )
+
+    return objects
+
+
 def _navigation(
-    system: System, folder: Path, clouds: KeyframeClouds | None, scene: SceneWorker | None = None
+    system: System,
+    folder: Path,
+    clouds: KeyframeClouds | None,
+    scene: SceneWorker | None = None,
+    learned: Any = None,
 ) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Floor, navigation voxels and objects from the keyframes' depth at their final poses:
     (the report's section, the navigation map or None)."""
@@ -492,6 +523,9 @@ def _navigation(
     navigation = build_navigation(points, poses[0] if len(poses) else np.eye(4))
     if navigation is None:
         return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}, None
+    if learned is not None:
+        floor = navigation["floor"]
+        navigation["objects"] += learned(np.asarray(floor["normal"]), floor["d"])
     if scene is not None:  # the same objects keep the ids they had during the run
         stamp = float(max(stamps)) if len(stamps) else 0.0
         navigation["objects"] = scene.track(navigation["objects"], stamp)
@@ -505,14 +539,16 @@ def _navigation(
         "floor": navigation["floor"],
         "voxels_by_class": navigation["voxels_by_class"],
         "objects": [
-            {"class": o["kind"], "centroid": o["centroid"], "top_height": o["top"]}
+            {
+                "class": o["kind"],
+                "source": o.get("source", "geometry"),
+                "centroid": o["centroid"],
+                "top_height": o["top"],
+            }
             for o in navigation["objects"]
         ],
-        "keyframes": len(clouds.clouds),
-        "online_rebuilds": len(scene.rebuilds) if scene is not None else 0,
-        "online_rebuild_s": summarize_timings({"r": [t * 1e3 for t in scene.rebuilds]})["r"]
-        if scene is not None and scene.rebuilds
-        else None,
+        "keyframes": len(clouds),
+        "live": _live_section(scene),
         "points": int(len(points)),
         "classify_s": classified - start,
         "octree": {
@@ -527,6 +563,20 @@ def _navigation(
         "time_s": time.perf_counter() - start,
         "outputs": outputs,
     }, navigation
+
+
+def _live_section(scene: SceneWorker | None) -> dict[str, Any]:
+    """What the live navigation map did during the run (report.json's navigation.live)."""
+    if scene is None:
+        return {"enabled": False}
+    return {
+        "enabled": True,
+        "updates": len(scene.rebuilds),
+        "update_ms": summarize_timings({"u": [t * 1e3 for t in scene.rebuilds]})["u"]
+        if scene.rebuilds
+        else None,
+        **scene.counts,
+    }
 
 
 def _final_view(

@@ -99,3 +99,54 @@ def write_semantic_ply(path: Path, points: dict[str, np.ndarray], classes: Class
 def read_semantic_ply(path: Path) -> dict[str, np.ndarray]:
     """Reads back what write_semantic_ply wrote (for tests and tools)."""
     return read_ply(path, "label")
+
+
+def labelled_objects(
+    points: dict[str, np.ndarray],
+    classes: ClassTable,
+    scene: str,
+    floor_normal: np.ndarray,
+    floor_d: float,
+    link: float = 0.5,
+    min_points: int = 5,
+) -> list[dict[str, Any]]:
+    """Objects the network named: labelled map points of the table's `things` believed in
+    `scene` (a pole, a car; never indoors with a street-trained table), clustered per class.
+    Each has the geometry objects' fields (kind = class name, source "labels", heights above
+    the floor) plus its point count and confidence (mean share of the votes)."""
+    from semnav import _core
+
+    believed = classes.believed(scene)
+    wanted = [i for i, name in enumerate(classes.classes) if name in classes.things and believed[i]]
+    if not wanted or not len(points["label"]):
+        return []
+    found = _core.cluster_labelled_points(
+        np.ascontiguousarray(points["xyz"], dtype=np.float64),
+        np.ascontiguousarray(points["label"], dtype=np.uint8),
+        np.ascontiguousarray(points["share"], dtype=np.float32),
+        np.ascontiguousarray(points["observations"], dtype=np.int32),
+        wanted,
+        list(floor_normal),
+        link,
+        min_points,
+    )
+    out = []
+    for k, o in enumerate(found):
+        height = float(np.dot(floor_normal, o["centroid"]) + floor_d)
+        out.append(
+            {
+                "id": k,
+                "kind": classes.classes[o["label"]],
+                "source": "labels",
+                "centroid": o["centroid"],
+                "extent": o["extent"],
+                "axis": o["axis"],
+                "top": height + o["extent"][2] / 2,
+                "bottom": height - o["extent"][2] / 2,
+                "cells": 0,
+                "points": o["points"],
+                "confidence": o["confidence"],
+                "observations_in_map": o["observations"],
+            }
+        )
+    return out

@@ -77,7 +77,8 @@ def test_questions_find_the_map_kind_by_its_synonyms():
     assert en.kinds_asked("Where is the door?") == (["doorway"], "door")
     assert en.kinds_asked("any chairs here") == (["seat"], "chair")
     assert en.kinds_asked("find the kitchen counter")[0] == ["table-height surface"]
-    assert en.kinds_asked("where are the stairs")[0] == ["steps down"]
+    assert en.kinds_asked("where are the stairs")[0] == ["stairs up", "stairs down", "steps down"]
+    assert en.kinds_asked("the way downstairs")[0] == ["stairs down"]
     assert en.kinds_asked("hello") == ([], None)
 
 
@@ -387,3 +388,19 @@ def test_wav_of_an_absurd_timeline_is_bounded(tmp_path: Path, monkeypatch):
     monkeypatch.setattr(speech, "MAX_WAV_S", 2.0)
     assert speech.write_wav(tmp_path / "a.wav", [], float("inf")) == 0.0
     assert speech.write_wav(tmp_path / "b.wav", [], 1e308) == 2.0
+
+
+def test_objects_the_network_named_are_located_when_in_view():
+    from semnav.config import CameraConfig
+    from semnav.guidance.session import named_in_view
+
+    camera = CameraConfig(width=640, height=480, fx=500, fy=500, cx=320, cy=240)
+    T = np.eye(4)  # world z up; the camera 1.3 m high looks along +x
+    T[:3, :3], T[:3, 3] = np.array([[0, 0, 1.0], [-1.0, 0, 0], [0, -1.0, 0]]), [0, 0, 1.3]
+    pole = {"id": 3, "track_id": 7, "kind": "pole", "source": "labels", "centroid": [3.0, 0.0, 1.5],
+            "axis": [1.0, 0, 0], "extent": [0.1, 0.1, 3.0]}  # fmt: skip
+    box = {**pole, "id": 4, "kind": "obstacle", "source": "geometry"}
+    behind = {**pole, "id": 5, "track_id": 8, "centroid": [-3.0, 0.0, 1.5]}
+    seen = named_in_view([pole, box, behind], T, camera, np.array([0, 0, 1.0]))
+    assert [o["id"] for o in seen] == ["named-7"]  # geometry comes from depth; behind unseen
+    assert seen[0]["distance"] == pytest.approx(2.95) and abs(seen[0]["bearing_deg"]) < 1

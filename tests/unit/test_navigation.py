@@ -153,13 +153,135 @@ def test_objects_keep_their_ids_across_rebuilds():
     assert third[0]["track_id"] == first[1]["track_id"]  # out of view for a while, not gone
 
 
-def test_the_scene_is_rebuilt_during_the_run(tmp_path: Path):
+def _rendered_keyframes(frames: int = 12):
+    """KeyframeClouds of the rendered room and the true keyframe poses (T_w_c)."""
+    from navigation_room import FOCAL, HEIGHT, WIDTH, camera_pose, render
+
+    from semnav.config import CameraConfig
+    from semnav.navigation import KeyframeClouds
+
+    camera = CameraConfig(
+        width=WIDTH, height=HEIGHT, fx=FOCAL, fy=FOCAL, cx=WIDTH / 2 - 0.5, cy=HEIGHT / 2 - 0.5
+    )
+    clouds = KeyframeClouds(camera)
+    stamps, poses = [], []
+    for i in range(frames):
+        R, t = camera_pose(i, frames)
+        depth, _ = render(R, t, 1)
+        clouds.add(float(i), np.where(np.isfinite(depth), depth, 0.0), 6.0)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, t
+        stamps.append(float(i))
+        poses.append(T)
+    return clouds, np.array(stamps), np.array(poses)
+
+
+def _nudged(T: np.ndarray, dx: float) -> np.ndarray:
+    out = T.copy()
+    out[0, 3] += dx
+    return out
+
+
+def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():
+    from semnav import _core
+    from semnav.navigation import LiveNavigation
+
+    clouds, stamps, poses = _rendered_keyframes()
+    live = LiveNavigation(clouds, move_m=0.02, refit_every=100)
+    scene = live.update(stamps[:8], poses[:8])
+    assert scene is not None and live.counts["integrated"] == 8 and scene["keyframes"] == 8
+    # Bundle adjustment moved keyframe 2 by 5 cm and keyframe 3 by 1 cm; keyframe 5 was
+    # culled; four keyframes are new.
+    moved = poses.copy()
+    moved[2], moved[3] = _nudged(poses[2], 0.05), _nudged(poses[3], 0.01)
+    keep = np.array([k for k in range(len(stamps)) if k != 5])
+    scene = live.update(stamps[keep], moved[keep])
+    assert live.counts == {
+        "integrated": 12,
+        "reintegrated": 1,  # keyframe 2 only: 1 cm is within the 2 cm threshold
+        "removed": 1,
+        "floor_refits": 1,
+        "rebuilds": 1,
+    }
+    # The same as integrating every kept keyframe from scratch at the pose it stands at
+    # (keyframe 3 at its old pose, the one it was integrated at).
+    stand = moved.copy()
+    stand[3] = poses[3]
+    fresh = _core.NavigationMap(list(live.floor[0]), live.floor[1])
+    for k in keep:
+        fresh.integrate(
+            np.ascontiguousarray(clouds.points_c(float(k)) @ stand[k][:3, :3].T + stand[k][:3, 3])
+        )
+    a, b = live.map.voxels(), fresh.voxels()
+    assert live.map.occupied == fresh.occupied
+    assert np.array_equal(a["xyz"], b["xyz"]) and np.array_equal(a["cls"], b["cls"])
+    assert [o["kind"] for o in scene["objects"]] == [o["kind"] for o in fresh.objects()]
+
+
+def test_keyframe_clouds_are_compact_and_unproject_back():
+    clouds, _, poses = _rendered_keyframes(2)
+    mm = clouds.clouds[0.0]
+    assert mm.dtype == np.uint16 and mm.shape == (120, 160)
+    points = clouds.points_c(0.0)
+    assert len(points) == int((mm > 0).sum()) and np.all(points[:, 2] > 0)
+    # A pixel's depth comes back to the millimetre.
+    assert np.allclose(np.sort(points[:, 2])[:3] * 1000, np.sort(mm[mm > 0])[:3])
+
+
+def test_learned_objects_only_for_believed_things():
+    from semnav.segmentation.classes import load_class_table
+    from semnav.semantic_map import labelled_objects
+
+    table = load_class_table("camvid")
+    pole, road = table.classes.index("pole"), table.classes.index("road")
+    rng = np.random.default_rng(1)
+    n = 80
+    xyz = np.concatenate([
+        np.column_stack([3 + 0.05 * rng.random(n), 1 + 0.05 * rng.random(n), 3 * rng.random(n)]),
+        np.column_stack([10 * rng.random(n), 10 * rng.random(n), np.zeros(n)]),
+    ])  # fmt: skip
+    points = {
+        "xyz": xyz,
+        "label": np.array([pole] * n + [road] * n, np.uint8),
+        "share": np.full(2 * n, 0.9, np.float32),
+        "observations": np.full(2 * n, 5, np.int32),
+    }
+    up = np.array([0, 0, 1.0])
+    outdoors = labelled_objects(points, table, "outdoor", up, 0.0)
+    assert [o["kind"] for o in outdoors] == ["pole"]  # road is stuff, not an object
+    o = outdoors[0]
+    assert o["source"] == "labels" and o["points"] == n and o["confidence"] == pytest.approx(0.9)
+    assert o["bottom"] == pytest.approx(0.0, abs=0.1) and o["top"] == pytest.approx(3.0, abs=0.1)
+    assert labelled_objects(points, table, "indoor", up, 0.0) == []  # a kitchen has no poles
+
+
+def test_the_scene_is_kept_live_during_the_run(tmp_path: Path):
     seq = sample_copy(tmp_path / "seq", 100)
-    cfg = tmp_path / "c.yaml"
-    cfg.write_text("semantics:\n  navigation_rebuild_s: 1.0\n")
-    result = cli("run", seq, "--out", tmp_path / "o", "--no-segment", "--realtime", "--config", cfg)
+    result = cli("run", seq, "--out", tmp_path / "o", "--no-segment", "--realtime")
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "o" / "report.json").read_text())["navigation"]
-    assert report["online_rebuilds"] >= 1
-    objects = json.loads((tmp_path / "o" / "objects.json").read_text())["objects"]
-    assert max(o["observations"] for o in objects) >= 2  # seen before the end of the run
+    live = report["live"]
+    assert live["enabled"] and live["updates"] >= 1 and live["integrated"] >= 1
+    assert live["update_ms"]["count"] == live["updates"]
+    objects = json.loads((tmp_path / "o" / "objects.json").read_text())
+    assert objects["live"] is False  # the final map replaced the live one
+    assert max(o["observations"] for o in objects["objects"]) >= 2  # seen before the end
+
+
+def test_objects_json_is_written_while_the_run_goes_on(tmp_path: Path):
+    import threading
+    import time
+
+    from semnav.navigation import SceneWorker
+
+    clouds, stamps, poses = _rendered_keyframes(6)
+    worker = SceneWorker(clouds, lambda: (stamps, poses), min_interval_s=0.0, folder=tmp_path)
+    worker.keyframe_added()
+    deadline = time.monotonic() + 20
+    while worker.latest() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    worker.close()
+    assert threading.active_count() >= 1
+    written = json.loads((tmp_path / "objects.json").read_text())
+    assert written["live"] is True and written["keyframes"] == 6
+    assert {"table-height surface", "seat"} <= {o["class"] for o in written["objects"]}

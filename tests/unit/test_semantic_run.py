@@ -190,3 +190,23 @@ def test_moving_object_excluded_from_tracking_lowers_the_error(tmp_path: Path):
     on = run(tmp_path / "seq", keys, True, tmp_path / "on")
     assert on["semantics"]["points_by_class"].get("pedestrian", 0) > 0
     assert on["evaluation"]["ate_rmse"] < off["evaluation"]["ate_rmse"]
+
+
+def test_things_the_network_names_become_objects_where_believed(tmp_path: Path):
+    # A segmenter that calls everything in the crop a pole: outdoors the labelled points make
+    # pole objects in objects.json (source "labels"); indoors a street table names nothing.
+    table = ClassTable(
+        name="street", classes=["road", "pole"], things=["pole"], scenes={"pole": ["outdoor"]}
+    )
+    source = semnav.open_source(sample_copy(tmp_path / "seq", 60))
+    for scene, expect in (("outdoor", True), ("indoor", False)):
+        cfg = SystemConfig(deterministic=True)
+        cfg.semantics.min_votes = 1
+        seg = Segmentation(CropSegmenter(label=1), table, scene, Path("m.onnx"))
+        out = run_sequence(source, tmp_path / scene, cfg, segmentation=seg)
+        objects = json.loads((out.folder / "objects.json").read_text())["objects"]
+        named = [o for o in objects if o["source"] == "labels"]
+        assert bool(named) == expect, scene
+        assert all(o["class"] == "pole" and 0 < o["confidence"] <= 1 for o in named)
+        assert all(o["points"] >= 5 and o["keyframes_observing"] >= 1 for o in named)
+        assert any(o["source"] == "geometry" for o in objects)  # the kitchen's counter etc.

@@ -19,7 +19,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -128,6 +128,26 @@ class ObjectsInView:
         return sorted(seen, key=lambda o: o["distance"])
 
 
+def named_in_view(
+    objects: list[dict[str, Any]],
+    T_w_c: np.ndarray,
+    camera: CameraConfig,
+    floor_normal: np.ndarray,
+) -> list[dict[str, Any]]:
+    """The map's objects named by the network (source "labels": a pole, a car) that the pose
+    sees, with guidance's id, bearing and distance to their nearest edge. Geometry objects
+    come from the last second's depth instead (ObjectsInView)."""
+    from semnav.navigation import visible_objects
+
+    named = [o for o in objects if o.get("source") == "labels"]
+    seen = visible_objects(named, T_w_c, camera, floor_normal)
+    wearer = WearerFrame.from_pose(T_w_c, floor_normal)
+    for o in seen:
+        o["id"] = f"named-{o.get('track_id', o['id'])}"
+        o["bearing_deg"], o["distance"] = wearer.locate_object(o)
+    return seen
+
+
 class GuidanceSession:
     """Guidance for one run. `submit` frames as they are tracked; `close` at the end writes
     guidance.wav (when speech is on) and returns the report's guidance section."""
@@ -157,6 +177,8 @@ class GuidanceSession:
         self.guide = Guide(phrases, settings)
         self.floor = FloorEstimate()
         self.objects = ObjectsInView(camera)
+        # () -> the live map's objects; those the network named are said when in view.
+        self.known_objects: Callable[[], list[dict[str, Any]]] | None = None
         self.voice = Voice()
         self.records: list[dict[str, Any]] = []
         self._earcon = earcon() if use_earcon and speech is not None else None
@@ -233,7 +255,10 @@ class GuidanceSession:
 
         def in_view() -> list[dict[str, Any]]:
             assert T_w_c is not None and floor is not None
-            return self.objects.find(frame.t, T_w_c, floor)
+            seen = self.objects.find(frame.t, T_w_c, floor)
+            if self.known_objects is not None:
+                seen += named_in_view(self.known_objects(), T_w_c, self.camera, floor[0])
+            return sorted(seen, key=lambda o: o["distance"])
 
         assert self._first_t is not None
         free = self.voice.busy_until() <= frame.t - self._first_t

@@ -20,6 +20,8 @@ class ClassTable(BaseModel):
     """Names and ids of a label set. `scenes`: where a class may be believed and announced
     (a street-trained network's "road" is not believed in a kitchen); a class not listed is
     believed everywhere. `dynamic`: classes that move (kept out of the static map).
+    `things`: countable classes (a pole, a car) whose labelled points make objects; the rest
+    (road, sky) are stuff.
     `colours`: RGB per class for maps and overlays (a fixed palette otherwise)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -29,11 +31,12 @@ class ClassTable(BaseModel):
     ignore_ids: list[int] = Field(default_factory=list)
     scenes: dict[str, list[Literal["indoor", "outdoor"]]] = Field(default_factory=dict)
     dynamic: list[str] = Field(default_factory=list)
+    things: list[str] = Field(default_factory=list)
     colours: dict[str, tuple[int, int, int]] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _names_known(self) -> ClassTable:
-        for field in ("scenes", "dynamic", "colours"):
+        for field in ("scenes", "dynamic", "things", "colours"):
             unknown = sorted(set(getattr(self, field)) - set(self.classes))
             if unknown:
                 raise ValueError(f"{field}: unknown classes {unknown}")
