@@ -103,9 +103,11 @@ def main() -> None:
         "",
         "A live update integrates the keyframes that are new, takes back and re-integrates those "
         "that bundle adjustment or a loop closure moved by more than 2 cm or 1°, and finds the "
-        "objects; the floor is refitted every 10 keyframes and the map rebuilt only when that "
-        "moves it. The final navigation map and octree are built from all keyframes at their "
-        "final poses after the run.",
+        "objects; the floor is refined (least squares on its inliers) every 10 keyframes and the "
+        "map rebuilt only when that moves it by more than 1° or 2 cm (the first rebuild is the "
+        "first floor found). The final navigation map and octree are built from all keyframes at "
+        "their final poses after the run. frames/s is the feed's rate: 1000 frames at 30 Hz "
+        "take 33.3 s, plus start-up.",
         "",
     ]
     args.out.write_text("\n".join(lines))

@@ -330,14 +330,28 @@ def moved(A: np.ndarray, B: np.ndarray, metres: float, degrees: float) -> bool:
     return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))) > degrees
 
 
+def refine_plane(
+    points: np.ndarray, normal: np.ndarray, d: float, within: float = 0.03, min_points: int = 500
+) -> tuple[np.ndarray, float] | None:
+    """Least squares on the points within `within` of the plane (n.p + d = 0), the normal kept
+    on the same side; None when too few points lie on it."""
+    near = points[np.abs(points @ normal + d) < within]
+    if len(near) < min_points:
+        return None
+    centre = near.mean(axis=0)
+    refined = np.linalg.svd(near - centre, full_matrices=False)[2][2]
+    refined = refined if refined @ normal > 0 else -refined
+    return refined, float(-refined @ centre)
+
+
 class LiveNavigation:
     """The navigation map kept current while the run goes on, at the cost of the keyframes
     that changed: a new keyframe's cloud is integrated, one that bundle adjustment or a loop
     closure moved by more than `move_m` / `move_deg` is taken back at its old pose and
     integrated at the new one, a culled one is taken back. The floor is fitted once there are
-    points enough and refitted every `refit_every` keyframes on at most `fit_points` points;
-    only a refit that moves the floor (more than 1° or 2 cm under the first camera) rebuilds
-    the map. A full rebuild per keyframe took ~0.35 s of the second core on redkitchen."""
+    points enough (RANSAC, as at the end) and refined by least squares on its inliers every
+    `refit_every` keyframes, on at most `fit_points` points; only a refinement that moves it
+    (more than 1° or 2 cm under the first camera) rebuilds the map. A full rebuild per keyframe took ~0.35 s of the second core on redkitchen."""
 
     def __init__(
         self,
@@ -408,12 +422,17 @@ class LiveNavigation:
         if len(points) < 100:
             return
         points = np.ascontiguousarray(points[:: max(1, len(points) // self.fit_points)])
-        up = self.floor[0] if self.floor is not None else -first[:3, 1]
-        fit = _core.fit_floor(points, list(up), list(first[:3, 3]))
-        if fit is None:
-            return
-        normal, d = np.asarray(fit[0]), float(fit[1])
-        self.counts["floor_refits"] += 1
+        if self.floor is None:
+            fit = _core.fit_floor(points, list(-first[:3, 1]), list(first[:3, 3]))
+            if fit is None:
+                return
+            normal, d = np.asarray(fit[0]), float(fit[1])
+        else:  # refined, not found again: RANSAC on a subsample jitters by a degree or two
+            refined = refine_plane(points, *self.floor)
+            if refined is None:
+                return
+            normal, d = refined
+            self.counts["floor_refits"] += 1
         if self.floor is not None:
             tilt = np.degrees(np.arccos(np.clip(normal @ self.floor[0], -1.0, 1.0)))
             shift = abs(

@@ -200,7 +200,7 @@ def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():
         "integrated": 12,
         "reintegrated": 1,  # keyframe 2 only: 1 cm is within the 2 cm threshold
         "removed": 1,
-        "floor_refits": 1,
+        "floor_refits": 0,  # fitted once; refined every 100 keyframes
         "rebuilds": 1,
     }
     # The same as integrating every kept keyframe from scratch at the pose it stands at
@@ -218,8 +218,21 @@ def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():
     assert [o["kind"] for o in scene["objects"]] == [o["kind"] for o in fresh.objects()]
 
 
+def test_floor_refinement_converges_and_does_not_jump():
+    from semnav.navigation import refine_plane
+
+    rng = np.random.default_rng(4)
+    floor = np.column_stack([rng.uniform(-3, 3, (20000, 2)), rng.normal(0, 0.005, 20000)])
+    counter = np.column_stack([rng.uniform(0, 1, (5000, 2)), np.full(5000, 0.9)])
+    points = np.concatenate([floor, counter])
+    start = np.array([np.sin(np.radians(0.3)), 0, np.cos(np.radians(0.3))])  # 0.3 deg off
+    normal, d = refine_plane(points, start, 0.01)
+    assert np.degrees(np.arccos(normal[2])) < 0.05 and abs(d) < 0.002
+    assert refine_plane(points[:100], start, 0.01) is None  # too few points on it
+
+
 def test_keyframe_clouds_are_compact_and_unproject_back():
-    clouds, _, poses = _rendered_keyframes(2)
+    clouds, _, _ = _rendered_keyframes(2)
     mm = clouds.clouds[0.0]
     assert mm.dtype == np.uint16 and mm.shape == (120, 160)
     points = clouds.points_c(0.0)
