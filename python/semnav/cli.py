@@ -86,7 +86,13 @@ def _channels(text: str) -> tuple[int, int, int]:
 @app.command()
 @user_facing
 def run(
-    source: Annotated[Path, typer.Argument(help="Sequence folder (TUM RGB-D or 7-Scenes).")],
+    source: Annotated[
+        str,
+        typer.Argument(
+            help="Sequence folder (TUM RGB-D or 7-Scenes), a RealSense .bag / .db3 recording, "
+            "or a camera: realsense[:SERIAL], oak[:ID], openni2."
+        ),
+    ],
     out: Annotated[str, typer.Option("--out", "-o", help="Output folder.")],
     config: Annotated[Path | None, typer.Option(help="YAML config overriding defaults.")] = None,
     camera: Annotated[
@@ -147,9 +153,12 @@ def run(
     localize: Annotated[
         bool, typer.Option(help="Track against --map-in without changing it (no new keyframes).")
     ] = False,
+    reconnect: Annotated[
+        bool, typer.Option(help="A camera that is unplugged is waited for, not the end.")
+    ] = False,
 ) -> None:
-    """Track a sequence, label its map, guide the wearer, and write trajectory, keyframes,
-    semantic points, objects, guidance, config and report to OUT."""
+    """Track a sequence or a camera, label its map, guide the wearer, and write trajectory,
+    keyframes, semantic points, objects, guidance, config and report to OUT."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from semnav.config import load_system_config
@@ -171,7 +180,7 @@ def run(
             raise ConfigError(f"--scene '{scene}': expected indoor or outdoor")
         cfg.semantics.scene = scene
     _guidance_options(cfg, guidance, speak, verbosity, units, language)
-    src = open_source(source, camera)
+    src = open_source(source, camera, reconnect=reconnect)
     segmentation, segmentation_off = open_segmentation(
         cfg.semantics, src.camera, seg_model, class_table
     )
@@ -194,9 +203,10 @@ def run(
         TimeRemainingColumn(),
         transient=True,
     )
+    known = len(src) or None  # a camera's frame count is unknown
     task = bar.add_task(
         "run",
-        total=len(src) if max_frames is None else min(max_frames, len(src)),
+        total=known if max_frames is None else min(max_frames, known or max_frames),
         fps=0.0,
         state="",
     )
@@ -227,7 +237,16 @@ def run(
             bar.stop()
         if viewer is not None:
             viewer.close()
+    _print_run(outputs)
+
+
+def _print_run(outputs: Any) -> None:
+    """What `semnav run` and `semnav serve` print at the end of a run."""
     s = outputs.summary
+    stream = s.get("source_stream")
+    if stream and stream.get("ended") and not stream["ended"].startswith(("end of", "stopped")):
+        typer.secho(f"source: {stream['ended']}; the outputs so far are written", err=True,
+                    fg=typer.colors.YELLOW)  # fmt: skip
     if outputs.interrupted:
         typer.secho(
             f"interrupted by {s['interrupted_by']} after {s['frames']} frames; "
@@ -422,6 +441,122 @@ def ask(
         player = LivePlayer()
         player.play(pan(EspeakSpeech(phrases.espeak_voice).synthesize(answer.text), None), 1)
         player.close()
+
+
+@app.command()
+@user_facing
+def record(
+    source: Annotated[
+        str,
+        typer.Argument(
+            help="A camera (realsense[:SERIAL], oak[:ID], openni2), a RealSense .bag / .db3 "
+            "recording or a sequence folder."
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The TUM RGB-D folder to write.")],
+    max_frames: Annotated[int | None, typer.Option(min=1, help="Stop after N frames.")] = None,
+    camera: Annotated[
+        str | None, typer.Option(help="A folder's camera preset or YAML (cameras bring theirs).")
+    ] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace a recording in OUT.")] = False,
+) -> None:
+    """Record a source as a TUM RGB-D folder (rgb/, depth/, rgb.txt, depth.txt,
+    associations.txt, camera.yaml) that `semnav run` reads back; Ctrl-C ends it cleanly."""
+    from semnav.pipeline import stop_on_signals
+    from semnav.sources import open_source
+    from semnav.sources.recorder import record as record_source
+
+    src = open_source(source, camera)
+    with stop_on_signals():
+        rec = record_source(src, out, max_frames=max_frames, overwrite=overwrite)
+    if rec.stopped:
+        typer.secho(f"recording stopped by {rec.stopped}", fg=typer.colors.YELLOW, err=True)
+    stream = getattr(src, "stats", None)
+    dropped = f", {stream.dropped} dropped while writing" if stream and stream.dropped else ""
+    typer.echo(
+        f"recorded {rec.frames} frames to {out}/ ({rec.skipped} skipped{dropped}); "
+        f"replay with: semnav run {out} --out RUN"
+    )
+
+
+@app.command()
+@user_facing
+def serve(
+    source: Annotated[
+        str,
+        typer.Argument(
+            help="A camera (realsense[:SERIAL], oak[:ID], openni2); a recording or a folder is "
+            "replayed at its own pace as if it were one."
+        ),
+    ] = "realsense",
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Folder for runs (one subfolder per start).")
+    ] = Path("/var/lib/semnav"),
+    config: Annotated[Path | None, typer.Option(help="YAML config overriding defaults.")] = None,
+    map_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--map",
+            help="The map kept across starts: loaded if it exists, saved on stop "
+            "(default: OUT/semnav.map).",
+        ),
+    ] = None,
+    speak: Annotated[
+        str | None, typer.Option(help="espeak, piper, wav or none (default: config, espeak).")
+    ] = None,
+    language: Annotated[str | None, typer.Option(help="Guidance language: en, de.")] = None,
+    max_frames: Annotated[int | None, typer.Option(min=1, help="Stop after N frames.")] = None,
+) -> None:
+    """Device mode: the whole chain headless from a camera with speech out, waiting for the
+    camera when it is unplugged; SIGTERM (systemctl stop) ends it with the outputs and the map
+    saved, exit 0. Logs go to stderr (the journal under systemd)."""
+    import datetime
+
+    from semnav.config import load_system_config
+    from semnav.pipeline import run_sequence
+    from semnav.semantic_map import open_segmentation
+    from semnav.sources import open_source
+    from semnav.sources.open import is_stream
+    from semnav.sources.stream import ReplayCamera
+
+    logging.getLogger().setLevel(logging.INFO)
+    log = logging.getLogger("semnav")
+    cfg = load_system_config(config)
+    cfg.guidance.enabled = True
+    _guidance_options(cfg, True, speak, None, None, language)
+    camera_names = ("realsense", "oak", "openni2")
+    if str(source).split(":", 1)[0] in camera_names:
+        src = open_source(source, reconnect=True)
+    else:
+        inner = open_source(source) if is_stream(source) or Path(source).is_dir() else None
+        if inner is None:
+            raise ConfigError(f"{source}: not a camera, a recording or a sequence folder")
+        src = ReplayCamera(inner)
+    out.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.datetime.now().strftime("%Y-%m-%dT%H-%M-%S")
+    folder = out / stamp
+    map_file = map_file or out / "semnav.map"
+    segmentation, segmentation_off = open_segmentation(cfg.semantics, src.camera)
+    log.info("serving %s into %s (map %s)", src.root, folder, map_file)
+    outputs = run_sequence(
+        src,
+        folder,
+        cfg,
+        max_frames=max_frames,
+        realtime=True,
+        evaluate=False,
+        segmentation=segmentation,
+        segmentation_off=segmentation_off,
+        map_in=map_file if map_file.is_file() else None,
+        map_out=map_file,
+    )
+    try:
+        _print_run(outputs)
+    except typer.Exit as stop:
+        if outputs.summary.get("interrupted_by") != "SIGTERM":
+            raise
+        log.info("stopped by SIGTERM; outputs in %s", folder)
+        raise typer.Exit(code=0) from stop
 
 
 @app.command("eval")

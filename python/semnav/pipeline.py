@@ -170,7 +170,10 @@ def run_sequence(
     groundtruth = _groundtruth_file(source, folder, poses) if evaluate else None
     system = System(source.camera, config)
     loaded = system.load_map(map_in) if map_in is not None else None
-    total = len(source) if max_frames is None else min(max_frames, len(source))
+    live_source = bool(getattr(source, "live", False))  # a camera: frames come at their pace
+    realtime = realtime or live_source
+    known = len(source)  # 0: a live camera's frame count is unknown
+    total = (max_frames or 0) if not known else min(max_frames or known, known)
     paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
     dump_config(config, source.camera, paths["config.yaml"])
     live = LiveTrajectory(paths["trajectory.txt"])
@@ -337,6 +340,7 @@ class _RunState:
 
     def summary(self, system: System, wall: float, final: bool) -> dict[str, Any]:
         stats = system.stats()
+        stream = getattr(self.source, "stats", None)
         summary = {
             "semnav_version": __version__,
             "status": (
@@ -346,6 +350,7 @@ class _RunState:
             "interrupted_by": self.interrupted_by,
             "source": str(self.source.root),
             "source_type": self.source.name,
+            "source_stream": stream.to_dict() if stream is not None else None,
             "frames": stats["frames"],
             "tracked": stats["tracked"],
             "lost": stats["lost"],
@@ -409,11 +414,39 @@ def _track_all(
     scene: SceneWorker | None = None,
     guidance: GuidanceSession | None = None,
 ) -> None:
+    live_source = bool(getattr(source, "live", False))
+    frames = source.frames(max_frames=max_frames)
+    try:
+        _track_frames(
+            frames, system, source, live_source, total, progress, realtime, live, run,
+            labeller, clouds, max_depth, viewer, scene, guidance,
+        )  # fmt: skip
+    finally:
+        frames.close()  # a camera's capture stops now, not when the iterator is collected
+
+
+def _track_frames(
+    frames: Iterator[Any],
+    system: System,
+    source: Source,
+    live_source: bool,
+    total: int,
+    progress: ProgressCallback | None,
+    realtime: bool,
+    live: LiveTrajectory,
+    run: _RunState,
+    labeller: KeyframeSegmentation | None,
+    clouds: KeyframeClouds | None,
+    max_depth: float,
+    viewer: NullViewer,
+    scene: SceneWorker | None,
+    guidance: GuidanceSession | None,
+) -> None:
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
     first_stamp: float | None = None
-    for item in source.frames(max_frames=max_frames):
-        if realtime:
+    for item in frames:
+        if realtime and not live_source:
             first_stamp = item.timestamp if first_stamp is None else first_stamp
             wait = (item.timestamp - first_stamp - clock_offset) - (time.perf_counter() - run.start)
             if wait > MAX_REALTIME_WAIT_S:
@@ -460,6 +493,8 @@ def _track_all(
                     clouds.add(item.timestamp, item.depth, max_depth)
                 if scene is not None:
                     scene.keyframe_added()
+            if live_source:
+                source.behind(item.index)  # type: ignore[attr-defined]
         run.done += 1
         run.checkpoint(system)
         if progress:

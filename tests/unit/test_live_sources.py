@@ -1,0 +1,225 @@
+"""Cameras and recordings (issue 11): RealSense recordings made with librealsense's software
+device, `semnav record` round trips, a live camera simulated at 30 Hz, unplugging, and
+`semnav serve` under SIGTERM."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import semnav
+from semnav.config import SystemConfig
+from semnav.errors import ConfigError, SourceError
+from semnav.pipeline import run_sequence
+from semnav.sources import ReplayCamera, open_source
+from semnav.viz import NullViewer
+
+from tests.unit.test_bad_input import cli, sample_copy
+
+FRAMES = 60
+
+
+def _quick_config() -> SystemConfig:
+    cfg = SystemConfig(deterministic=True)
+    cfg.semantics.segment = False
+    cfg.guidance.enabled = False
+    return cfg
+
+
+def _poses(folder: Path) -> dict[float, np.ndarray]:
+    out = {}
+    for line in (folder / "trajectory.txt").read_text().splitlines():
+        if line.startswith("#") or not line.strip():
+            continue
+        v = [float(x) for x in line.split()]
+        out[round(v[0], 4)] = np.array(v[1:4])
+    return out
+
+
+def _largest_difference(a: Path, b: Path) -> float:
+    pa, pb = _poses(a), _poses(b)
+    assert len(pa) >= FRAMES - 2 and set(pa) == set(pb)
+    return max(float(np.linalg.norm(pa[t] - pb[t])) for t in pa)
+
+
+@pytest.fixture(scope="module")
+def folder_run(tmp_path_factory) -> tuple[Path, Path]:
+    tmp = tmp_path_factory.mktemp("folder")
+    seq = sample_copy(tmp / "seq", FRAMES)
+    out = run_sequence(semnav.open_source(seq), tmp / "run", _quick_config(), evaluate=False)
+    return seq, out.folder
+
+
+def test_a_realsense_recording_plays_back_with_the_folders_trajectory(folder_run, tmp_path):
+    pytest.importorskip("pyrealsense2")
+    from tests.unit.realsense_recording import write_recording
+
+    seq, reference = folder_run
+    folder = semnav.open_source(seq)
+    path = write_recording(folder, tmp_path / "walk.db3", FRAMES)
+    source = open_source(path)
+    assert source.name == "realsense" and not source.live
+    cam, want = source.camera, folder.camera
+    assert (cam.width, cam.height) == (want.width, want.height)
+    assert cam.fx == pytest.approx(want.fx, abs=1e-3) and cam.cx == pytest.approx(want.cx)
+    assert cam.depth_scale == pytest.approx(5000.0, rel=1e-6)  # read from the depth sensor
+    out = run_sequence(source, tmp_path / "run", _quick_config(), evaluate=False)
+    stream = out.summary["source_stream"]
+    assert stream["delivered"] == FRAMES and stream["missing"] == 0
+    assert stream["ended"] == "end of the recording"
+    assert _largest_difference(reference, out.folder) <= 0.001  # metres
+
+
+def test_unregistered_depth_is_aligned_by_the_sdk(folder_run, tmp_path):
+    # The sample's depth as its own camera (focal 585) took it: rs.align puts it on the colour
+    # pixels (semnav's own registration does that for the folder, by nearest pixel).
+    pytest.importorskip("pyrealsense2")
+    from tests.unit.realsense_recording import write_recording
+
+    seq, reference = folder_run
+    path = write_recording(semnav.open_source(seq), tmp_path / "raw.db3", FRAMES, unregistered=True)
+    source = open_source(path)
+    assert source._align is not None
+    frame = next(iter(source.frames(max_frames=1)))
+    folder_frame = semnav.open_source(seq).read(0)
+    both = (frame.depth > 0) & (folder_frame.depth > 0)
+    assert both.mean() > 0.6  # the two registrations agree where both have depth
+    assert np.median(np.abs(frame.depth[both] - folder_frame.depth[both])) < 0.005
+    out = run_sequence(open_source(path), tmp_path / "run", _quick_config(), evaluate=False)
+    assert _largest_difference(reference, out.folder) <= 0.01  # two resamplings, not one
+
+
+def test_semnav_record_writes_a_tum_folder_that_runs_the_same(folder_run, tmp_path):
+    seq, reference = folder_run
+    result = cli("record", seq, "--out", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    assert f"recorded {FRAMES} frames" in result.output
+    rec = tmp_path / "rec"
+    for name in ("rgb.txt", "depth.txt", "associations.txt", "camera.yaml"):
+        assert (rec / name).is_file(), name
+    assert len(list((rec / "depth").glob("*.png"))) == FRAMES
+    out = run_sequence(semnav.open_source(rec), tmp_path / "run", _quick_config(), evaluate=False)
+    assert _largest_difference(reference, out.folder) <= 0.001
+    again = cli("record", seq, "--out", rec)
+    assert again.exit_code == 2 and "--overwrite" in again.output
+
+
+def test_a_realsense_recording_can_be_recorded_as_a_folder(folder_run, tmp_path):
+    pytest.importorskip("pyrealsense2")
+    from tests.unit.realsense_recording import write_recording
+
+    seq, _ = folder_run
+    path = write_recording(semnav.open_source(seq), tmp_path / "walk.db3", 20)
+    result = cli("record", path, "--out", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    assert len(semnav.open_source(tmp_path / "rec")) == 20
+
+
+class SlowViewer(NullViewer):
+    """Makes the run slower than the camera: each frame takes `delay_s` more."""
+
+    def __init__(self, delay_s: float) -> None:
+        self.delay_s = delay_s
+
+    def frame(self, *args, **kwargs) -> None:
+        time.sleep(self.delay_s)
+
+
+def test_a_live_camera_drops_old_frames_so_the_pose_stays_current(folder_run, tmp_path):
+    seq, _ = folder_run
+    camera = ReplayCamera(semnav.open_source(seq))  # 30 Hz, as the sample was recorded
+    assert camera.live and len(camera) == FRAMES
+    cfg = _quick_config()
+    cfg.deterministic = False  # as live: mapping on its own thread
+    # Each frame takes 40 ms more than tracking it: 1.2 frame periods and more.
+    out = run_sequence(camera, tmp_path / "run", cfg, evaluate=False, viewer=SlowViewer(0.04))
+    stream = out.summary["source_stream"]
+    assert stream["captured"] == FRAMES
+    assert stream["dropped"] > 0 and stream["delivered"] + stream["dropped"] == FRAMES
+    assert stream["max_waiting"] == 0  # the run always takes the newest frame
+    assert stream["max_behind"] <= 2  # and its pose is never more than 2 frames old
+    assert out.summary["frames"] == stream["delivered"] and out.summary["tracked"] > 0
+
+
+def test_an_unplugged_camera_ends_the_run_with_a_message_and_valid_outputs(folder_run, tmp_path):
+    seq, _ = folder_run
+    camera = ReplayCamera(semnav.open_source(seq), disconnect_after=25, speed=4.0)
+    out = run_sequence(camera, tmp_path / "run", _quick_config(), evaluate=False)
+    stream = out.summary["source_stream"]
+    assert stream["ended"].startswith("disconnected") and stream["disconnects"] == 1
+    report = json.loads((out.folder / "report.json").read_text())
+    assert report["status"] == "complete" and report["frames"] <= 25
+    assert len(_poses(out.folder)) == report["tracked"] > 0
+
+
+def test_with_reconnect_the_camera_is_waited_for(folder_run, tmp_path):
+    seq, _ = folder_run
+    camera = ReplayCamera(semnav.open_source(seq), disconnect_after=25, reconnect=True, speed=4.0)
+    camera.reconnect_wait_s = 0.1
+    out = run_sequence(camera, tmp_path / "run", _quick_config(), evaluate=False)
+    stream = out.summary["source_stream"]
+    assert stream["disconnects"] == 1 and stream["reconnects"] == 1
+    assert stream["ended"] == "end of the recording" and stream["captured"] == FRAMES
+
+
+def test_semnav_serve_stops_cleanly_on_sigterm(folder_run, tmp_path):
+    seq, _ = folder_run
+    env = {**os.environ, "RERUN_ANALYTICS": "0"}
+    command = [sys.executable, "-m", "semnav.cli", "serve", str(seq), "--out", str(tmp_path),
+               "--speak", "none"]  # fmt: skip
+    process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    runs: list[Path] = []
+    while time.monotonic() < deadline:
+        runs = [p for p in tmp_path.iterdir() if p.is_dir()]
+        if runs and (runs[0] / "trajectory.txt").is_file() and _poses_in(runs[0]) >= 10:
+            break
+        time.sleep(0.1)
+    assert runs, "serve wrote no run folder"
+    process.send_signal(signal.SIGTERM)
+    stopped = time.monotonic()
+    _, err = process.communicate(timeout=30)
+    took = time.monotonic() - stopped
+    assert process.returncode == 0, err.decode()
+    report = json.loads((runs[0] / "report.json").read_text())
+    assert report["interrupted_by"] == "SIGTERM" and report["source_type"] == "replay"
+    assert (tmp_path / "semnav.map").is_file()  # the map is kept for the next start
+    assert "stopped by SIGTERM" in err.decode()
+    print(f"serve stopped {took:.2f} s after SIGTERM")
+
+
+def _poses_in(folder: Path) -> int:
+    try:
+        return sum(
+            1 for line in (folder / "trajectory.txt").read_text().splitlines() if line[:1].isdigit()
+        )
+    except OSError:
+        return 0
+
+
+def test_bad_streams_get_clear_messages(folder_run, tmp_path):
+    seq, _ = folder_run
+    with pytest.raises(SourceError, match="recording not found"):
+        open_source(tmp_path / "none.db3")
+    with pytest.raises(ConfigError, match="own intrinsics"):
+        open_source("realsense", camera="tum_fr1")
+    result = cli("run", "oak", "--out", tmp_path / "o")
+    assert result.exit_code == 2
+    assert "depthai" in result.output or "no OAK device" in result.output
+    result = cli("run", "openni2", "--out", tmp_path / "o")
+    assert result.exit_code == 2 and "OpenNI2" in result.output
+    pytest.importorskip("pyrealsense2")
+    from tests.unit.realsense_recording import write_recording
+
+    path = write_recording(semnav.open_source(seq), tmp_path / "colour.db3", 5, streams=("color",))
+    with pytest.raises(SourceError, match="no depth stream"):
+        open_source(path)
+    result = cli("run", "realsense:000000000000", "--out", tmp_path / "o")
+    assert result.exit_code == 2 and "realsense:000000000000" in result.output
