@@ -263,6 +263,13 @@ def _print_run(outputs: Any) -> None:
     if "track_total" in s["timings"]:
         t = s["timings"]["track_total"]
         typer.echo(f"tracking {t['median_ms']:.1f} ms median, {t['p95_ms']:.1f} ms p95 per frame")
+    if stream and stream["live"]:
+        typer.echo(
+            f"camera: {stream['captured']} frames, {stream['dropped']} dropped while processing "
+            f"was behind, {stream['missing']} missing; the newest pose at most "
+            f"{stream['max_behind']} frames behind"
+            + (f"; {stream['disconnects']} disconnects" if stream["disconnects"] else "")
+        )
     if s["map"]["loaded"]:
         m = s["map"]["loaded"]
         typer.echo(f"map {m['path']}: {m['keyframes']} keyframes loaded in {m['load_ms']:.0f} ms")

@@ -161,12 +161,14 @@ def run_sequence(
     config = config or SystemConfig()
     if config.localization_only and map_in is None:
         raise ConfigError("localisation-only tracking needs a saved map (--map-in FILE)")
-    if map_out is not None:
-        check_output_file(map_out)
+    if map_out is not None and Path(map_out).parent.resolve() != Path(out).resolve():
+        check_output_file(map_out)  # one inside OUT is checked once OUT exists
     config.to_core(source.camera)  # validates config x camera, naming both files
     # Ground truth read and checked before an earlier run's files are removed.
     poses = _read_groundtruth(source) if evaluate else None
     folder = prepare_run_folder(Path(out), overwrite, source.root)
+    if map_out is not None:
+        check_output_file(map_out)
     groundtruth = _groundtruth_file(source, folder, poses) if evaluate else None
     system = System(source.camera, config)
     loaded = system.load_map(map_in) if map_in is not None else None

@@ -70,11 +70,14 @@ def test_a_realsense_recording_plays_back_with_the_folders_trajectory(folder_run
     assert (cam.width, cam.height) == (want.width, want.height)
     assert cam.fx == pytest.approx(want.fx, abs=1e-3) and cam.cx == pytest.approx(want.cx)
     assert cam.depth_scale == pytest.approx(5000.0, rel=1e-6)  # read from the depth sensor
-    out = run_sequence(source, tmp_path / "run", _quick_config(), evaluate=False)
-    stream = out.summary["source_stream"]
-    assert stream["delivered"] == FRAMES and stream["missing"] == 0
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("deterministic: true\nsemantics: {segment: false}\nguidance: {enabled: false}\n")
+    result = cli("run", path, "--out", tmp_path / "run", "--config", cfg)
+    assert result.exit_code == 0, result.output
+    stream = json.loads((tmp_path / "run" / "report.json").read_text())["source_stream"]
+    assert stream["delivered"] == FRAMES and stream["missing"] == 0 and not stream["live"]
     assert stream["ended"] == "end of the recording"
-    assert _largest_difference(reference, out.folder) <= 0.001  # metres
+    assert _largest_difference(reference, tmp_path / "run") <= 0.001  # metres
 
 
 def test_unregistered_depth_is_aligned_by_the_sdk(folder_run, tmp_path):
@@ -223,3 +226,32 @@ def test_bad_streams_get_clear_messages(folder_run, tmp_path):
         open_source(path)
     result = cli("run", "realsense:000000000000", "--out", tmp_path / "o")
     assert result.exit_code == 2 and "realsense:000000000000" in result.output
+
+
+def test_a_camera_without_intrinsics_or_depth_units_is_refused():
+    pytest.importorskip("pyrealsense2")
+    import pyrealsense2 as rs
+
+    from semnav.sources.realsense import camera_from_intrinsics
+
+    empty = rs.intrinsics()  # what a stream without calibration reports
+    with pytest.raises(SourceError, match="no intrinsics"):
+        camera_from_intrinsics(rs, empty, 0.001, "realsense:1234")
+    good = rs.intrinsics()
+    good.width, good.height, good.fx, good.fy, good.ppx, good.ppy = 640, 480, 600, 600, 320, 240
+    with pytest.raises(SourceError, match="no depth units"):
+        camera_from_intrinsics(rs, good, 0.0, "realsense:1234")
+    camera = camera_from_intrinsics(rs, good, 0.001, "realsense:1234")
+    assert camera.depth_scale == pytest.approx(1000.0) and camera.fx == 600
+
+
+def test_a_recorded_folder_with_a_missing_frame_skips_and_counts_it(folder_run, tmp_path):
+    seq, _ = folder_run
+    assert cli("record", seq, "--out", tmp_path / "rec", "--max-frames", "20").exit_code == 0
+    victim = sorted((tmp_path / "rec" / "depth").glob("*.png"))[7]
+    victim.unlink()
+    out = run_sequence(
+        semnav.open_source(tmp_path / "rec"), tmp_path / "run", _quick_config(), evaluate=False
+    )
+    assert out.summary["skipped"] == 1 and out.summary["tracked"] == 19
+    assert victim.name in out.summary["skipped_frames"][0]["error"]

@@ -32,6 +32,7 @@ class Disconnected(SourceError):
 class StreamStats:
     """What a stream delivered; report.json's `source_stream`."""
 
+    live: bool = False  # a camera (or a replay as one), not a recording read frame by frame
     captured: int = 0  # frames the camera or recording gave
     delivered: int = 0  # frames handed to the run
     dropped: int = 0  # live: older frames replaced by a newer one before the run took them
@@ -59,7 +60,7 @@ class StreamSource:
         self.root = Path(str(root))
         self.reconnect = reconnect
         self.reconnect_wait_s = reconnect_wait_s
-        self.stats = StreamStats()
+        self.stats = StreamStats(live=self.live)
         self._stop = threading.Event()
         self._last_frame_number: int | None = None
         self.camera: CameraConfig = self.open()
