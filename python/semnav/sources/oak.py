@@ -2,8 +2,8 @@
 (CAM_A) and stereo depth aligned to it on the device, paired by the device's Sync node,
 intrinsics read from the device's calibration. A live source: the newest pair is kept.
 
-Written against depthai 3.12's API and checked to build its pipeline description without a
-device; it has not been run on an OAK here (none attached).
+Written against depthai 3.12's API (the calls checked against its signatures); it has not
+been run on an OAK here: none is attached, and DepthAI builds no device pipeline without one.
 """
 
 from __future__ import annotations
