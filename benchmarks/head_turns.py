@@ -48,7 +48,14 @@ def head(step_deg: float):
     return pose
 
 
-def run(folder: Path, step_deg: float, loop_closing: bool, work: Path) -> dict:
+DEPTH_NOISE = 0.0014  # sigma_z / z^2 of a Kinect-class sensor (Khoshelham & Elberink 2012)
+
+
+def run(
+    folder: Path, step_deg: float, loop_closing: bool, work: Path, depth_noise: float = 0.0
+) -> dict:
+    camera = (folder / "camera.yaml").read_text().split("depth_noise")[0]
+    (folder / "camera.yaml").write_text(camera + f"depth_noise: {depth_noise}\n")
     source = open_source(folder)
     config = SystemConfig()
     config.semantics.segment = False
@@ -61,6 +68,7 @@ def run(folder: Path, step_deg: float, loop_closing: bool, work: Path) -> dict:
     out = {
         "step": step_deg,
         "loop_closing": loop_closing,
+        "depth_noise": depth_noise,
         "loops": stats["loops_closed"],
         "frames": len(states),
         "posed": sum(s == "ok" for s in states),
@@ -89,8 +97,8 @@ def main() -> None:
             folder = Path(work) / "turn"
             frames = int(round(360 * args.turns / step)) + 1
             write_sequence(folder, frames, 520.0, head(step), RATE, EXPOSURE, 3)
-            for loop_closing in (True, False):
-                r = run(folder, step, loop_closing, Path(work))
+            for noise, loop_closing in ((0.0, True), (DEPTH_NOISE, True), (DEPTH_NOISE, False)):
+                r = run(folder, step, loop_closing, Path(work), noise)
                 print(r, flush=True)
                 rows.append(r)
     lines = [
@@ -99,15 +107,21 @@ def main() -> None:
         f"{datetime.date.today()}, {cpu_model()}, Python {platform.python_version()}, "
         f"{time.perf_counter() - start:.0f} s. {args.turns} turns on the spot in a rendered room, "
         f"{EXPOSURE * 1000:.0f} ms exposure blur, threaded system with the shipped vocabulary, "
-        "segmentation off. ATE over the main map's frames after SE3 alignment.",
+        "segmentation off. ATE over the main map's frames after SE3 alignment. Depth residual: "
+        "ORB-SLAM's virtual right-image coordinate whitened like a keypoint (camera "
+        "`depth_noise: 0`, the default), or the disparity bf/z with the noise of a Kinect-class "
+        f"sensor (`depth_noise: {DEPTH_NOISE}`, sigma_z = {DEPTH_NOISE} z^2: "
+        f"{DEPTH_NOISE * 0.08 * 520:.3f} px of disparity here).",
         "",
-        "| degrees per frame | deg/s | loop closing | frames | posed (any map) | lost | main map frames | maps made / merged | loops closed | relocalisations | ATE cm | max error cm |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| degrees per frame | deg/s | depth residual | loop closing | frames | posed (any map) | lost | main map frames | maps made / merged | loops closed | relocalisations | ATE cm | max error cm |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ate = f"{r['ate_cm']:.2f} | {r['max_cm']:.2f}" if "ate_cm" in r else "- | -"
         lines.append(
-            f"| {r['step']:g} | {r['step'] * RATE:.0f} | {'on' if r['loop_closing'] else 'off'} | {r['frames']} | {r['posed']} | {r['lost']} "
+            f"| {r['step']:g} | {r['step'] * RATE:.0f} "
+            f"| {'sensor noise' if r['depth_noise'] else 'ORB-SLAM'} "
+            f"| {'on' if r['loop_closing'] else 'off'} | {r['frames']} | {r['posed']} | {r['lost']} "
             f"| {r['main']} | {r['maps']} / {r['merged']} | {r['loops']} | {r['relocalisations']} | {ate} |"
         )
     out = ROOT / "benchmarks" / "results" / "head_turns.md"

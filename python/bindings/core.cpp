@@ -143,6 +143,7 @@ nb::dict points_to_dict(const std::vector<PointSnapshot>& points) {
     auto* labels = new uint8_t[n];
     auto* votes = new float[n];
     auto* share = new float[n];
+    auto* map_ids = new uint32_t[n];
     auto* ids = new uint64_t[n];
     auto* observations = new int32_t[n];
     for (size_t i = 0; i < n; ++i) {
@@ -150,6 +151,7 @@ nb::dict points_to_dict(const std::vector<PointSnapshot>& points) {
         labels[i] = points[i].label;
         votes[i] = points[i].votes;
         share[i] = points[i].share;
+        map_ids[i] = points[i].map_id;
         ids[i] = points[i].id;
         observations[i] = points[i].observations;
     }
@@ -163,6 +165,7 @@ nb::dict points_to_dict(const std::vector<PointSnapshot>& points) {
     d["label"] = nb::ndarray<nb::numpy, uint8_t>(labels, {n}, own(labels));
     d["votes"] = nb::ndarray<nb::numpy, float>(votes, {n}, own(votes));
     d["share"] = nb::ndarray<nb::numpy, float>(share, {n}, own(share));
+    d["map_id"] = nb::ndarray<nb::numpy, uint32_t>(map_ids, {n}, own(map_ids));
     d["observations"] = nb::ndarray<nb::numpy, int32_t>(observations, {n}, own(observations));
     return d;
 }
@@ -230,6 +233,7 @@ NB_MODULE(_core, m) {
         .def_rw("cy", &PinholeCamera::cy)
         .def_rw("distortion", &PinholeCamera::distortion)
         .def_rw("baseline", &PinholeCamera::baseline)
+        .def_rw("depth_noise", &PinholeCamera::depth_noise)
         .def("validate", &PinholeCamera::validate)
         .def("project", [](const PinholeCamera& c, double x, double y, double z) {
             const Vec2 uv = c.project(Vec3(x, y, z));
@@ -396,7 +400,7 @@ NB_MODULE(_core, m) {
                 points = s.map_points();
             }
             return points_to_dict(points);
-        }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, share (the label's share of them), observations.")
+        }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, share (the label's share of them), map_id, observations.")
         .def("skip_frame", &System::skip_frame, "timestamp"_a,
              "Counts a frame the source could not deliver.")
         .def("trajectory", [](const System& s, std::optional<uint32_t> map_id) { return poses_to_numpy(s.trajectory(map_id)); },

@@ -20,6 +20,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, help="semnav: sema
 EXIT_ERROR = 2  # bad input: the message names it
 EXIT_NOTHING_TRACKED = 3  # the run finished but no frame has a pose; the message says why
 EXIT_INTERNAL = 4  # an error semnav did not expect: a bug, reported as one
+EXIT_SOURCE_FAILED = 5  # serve: the camera failed or went away for good
 EXIT_INTERRUPTED = {"SIGINT": 130, "SIGTERM": 143}  # 128 + signal number, as shells report
 
 _verbose = False
@@ -564,6 +565,11 @@ def serve(
             raise
         log.info("stopped by SIGTERM; outputs in %s", folder)
         raise typer.Exit(code=0) from stop
+    ended = (outputs.summary.get("source_stream") or {}).get("ended") or ""
+    if ended.startswith(("disconnected", "capture failed")):
+        # Not a stop anyone asked for: a non-zero exit lets systemd restart the service.
+        log.error("the camera failed (%s); exiting so the service is restarted", ended)
+        raise typer.Exit(code=EXIT_SOURCE_FAILED)
 
 
 @app.command("eval")

@@ -74,6 +74,9 @@ class CameraConfig(_Strict):
     depth_correction: float = Field(default=1.0, gt=0)
     invalid_depth: list[int] = Field(default_factory=lambda: [0])
     baseline: float = Field(default=0.08, gt=0)
+    # Depth noise sigma_z / z^2 (1/m): weighs depth against pixels in pose optimisation and
+    # BA. 0: ORB-SLAM's virtual-stereo residual (about 1 px of disparity noise).
+    depth_noise: float = Field(default=0.0, ge=0, lt=1)
     depth_camera: DepthCameraConfig | None = None
 
     # The file it was read from, for error messages (not a setting).
@@ -102,7 +105,7 @@ class CameraConfig(_Strict):
         from semnav import _core
 
         cam = _core.PinholeCamera()
-        for key in ("width", "height", "fx", "fy", "cx", "cy", "baseline"):
+        for key in ("width", "height", "fx", "fy", "cx", "cy", "baseline", "depth_noise"):
             setattr(cam, key, getattr(self, key))
         cam.distortion = list(self.distortion)
         return cam

@@ -375,10 +375,11 @@ class LiveNavigation:
         """Brings the map up to the keyframes' current poses; the scene (floor, objects,
         keyframes) or None while no floor has been found."""
         clouds = self.clouds.snapshot()
+        kept = {round(c, 6) for c in clouds.clouds}
         current = {
             round(float(t), 6): (float(t), T)
             for t, T in zip(stamps, poses)
-            if round(float(t), 6) in {round(c, 6) for c in clouds.clouds}
+            if round(float(t), 6) in kept
         }
         if not current:
             return None
@@ -418,21 +419,21 @@ class LiveNavigation:
         from semnav import _core
 
         self._since_fit = 0
-        points = np.concatenate([placed(clouds.points_c(t), T) for t, T in current.values()])
+        every = max(1, len(current) * 19200 // self.fit_points)  # subsampled before placing
+        points = np.concatenate(
+            [placed(clouds.points_c(t)[::every], T) for t, T in current.values()]
+        )
         if len(points) < 100:
             return
-        points = np.ascontiguousarray(points[:: max(1, len(points) // self.fit_points)])
-        if self.floor is None:
+        refined = refine_plane(points, *self.floor) if self.floor is not None else None
+        if refined is not None:  # refined, not found again: RANSAC jitters by a degree or two
+            normal, d = refined
+            self.counts["floor_refits"] += 1
+        else:  # the first floor, or the old one no longer holds points (another map)
             fit = _core.fit_floor(points, list(-first[:3, 1]), list(first[:3, 3]))
             if fit is None:
                 return
             normal, d = np.asarray(fit[0]), float(fit[1])
-        else:  # refined, not found again: RANSAC on a subsample jitters by a degree or two
-            refined = refine_plane(points, *self.floor)
-            if refined is None:
-                return
-            normal, d = refined
-            self.counts["floor_refits"] += 1
         if self.floor is not None:
             tilt = np.degrees(np.arccos(np.clip(normal @ self.floor[0], -1.0, 1.0)))
             shift = abs(

@@ -207,7 +207,13 @@ def run_sequence(
     elif segmentation_off:
         log.warning("%s", segmentation_off)
     scene = None
-    if clouds is not None and config.semantics.navigation_rebuild_s > 0:
+    # Deterministic runs build the navigation map at the end only: a live map on its own
+    # thread would make object ids and first-seen times depend on thread timing.
+    if (
+        clouds is not None
+        and config.semantics.navigation_rebuild_s > 0
+        and not config.deterministic
+    ):
         scene = SceneWorker(
             clouds,
             system.keyframe_trajectory,
@@ -536,7 +542,12 @@ def _learned_objects(system: System, segmentation: Segmentation | None) -> Any:
 
     def objects(normal: np.ndarray, d: float) -> list[dict[str, Any]]:
         return labelled_objects(
-            system.map_points(), segmentation.classes, segmentation.scene, normal, d
+            system.map_points(),
+            segmentation.classes,
+            segmentation.scene,
+            normal,
+            d,
+            map_id=system.main_map(),
         )
 
     return objects

@@ -109,22 +109,32 @@ def labelled_objects(
     floor_d: float,
     link: float = 0.5,
     min_points: int = 5,
+    map_id: int | None = None,
 ) -> list[dict[str, Any]]:
     """Objects the network named: labelled map points of the table's `things` believed in
-    `scene` (a pole, a car; never indoors with a street-trained table), clustered per class.
+    `scene` (a pole, a sign; never indoors with a street-trained table), clustered per class,
+    of the atlas map `map_id` only. Classes that move (`dynamic`: a pedestrian, a car) make
+    none: their points are not the static map's, and one gone by would be announced.
     Each has the geometry objects' fields (kind = class name, source "labels", heights above
     the floor) plus its point count and confidence (mean share of the votes)."""
     from semnav import _core
 
     believed = classes.believed(scene)
-    wanted = [i for i, name in enumerate(classes.classes) if name in classes.things and believed[i]]
-    if not wanted or not len(points["label"]):
+    wanted = [
+        i
+        for i, name in enumerate(classes.classes)
+        if name in classes.things and name not in classes.dynamic and believed[i]
+    ]
+    keep = np.ones(len(points["label"]), bool)
+    if map_id is not None and "map_id" in points:
+        keep = points["map_id"] == map_id  # another map's points are in another frame
+    if not wanted or not keep.any():
         return []
     found = _core.cluster_labelled_points(
-        np.ascontiguousarray(points["xyz"], dtype=np.float64),
-        np.ascontiguousarray(points["label"], dtype=np.uint8),
-        np.ascontiguousarray(points["share"], dtype=np.float32),
-        np.ascontiguousarray(points["observations"], dtype=np.int32),
+        np.ascontiguousarray(points["xyz"][keep], dtype=np.float64),
+        np.ascontiguousarray(points["label"][keep], dtype=np.uint8),
+        np.ascontiguousarray(points["share"][keep], dtype=np.float32),
+        np.ascontiguousarray(points["observations"][keep], dtype=np.int32),
         wanted,
         list(floor_normal),
         link,

@@ -132,6 +132,10 @@ class System:
         """(timestamps, T_w_c) of the keyframes of a map (default: the main map)."""
         return self._core.keyframe_trajectory(map_id)
 
+    def main_map(self) -> int:
+        """The id of the map with most tracked frames (trajectory.txt's)."""
+        return int(self._core.main_map())
+
     def maps(self) -> list[dict[str, int]]:
         """The atlas's maps that were not merged away: id, keyframes, frames; main map first."""
         return self._core.maps()

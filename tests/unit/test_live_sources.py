@@ -141,8 +141,8 @@ def test_a_live_camera_drops_old_frames_so_the_pose_stays_current(folder_run, tm
     assert camera.live and len(camera) == FRAMES
     cfg = _quick_config()
     cfg.deterministic = False  # as live: mapping on its own thread
-    # Each frame takes 40 ms more than tracking it: 1.2 frame periods and more.
-    out = run_sequence(camera, tmp_path / "run", cfg, evaluate=False, viewer=SlowViewer(0.04))
+    # Each frame takes 35 ms more than tracking it: over one frame period, under three.
+    out = run_sequence(camera, tmp_path / "run", cfg, evaluate=False, viewer=SlowViewer(0.035))
     stream = out.summary["source_stream"]
     assert stream["captured"] == FRAMES
     assert stream["dropped"] > 0 and stream["delivered"] + stream["dropped"] == FRAMES

@@ -266,6 +266,18 @@ def test_learned_objects_only_for_believed_things():
     assert o["source"] == "labels" and o["points"] == n and o["confidence"] == pytest.approx(0.9)
     assert o["bottom"] == pytest.approx(0.0, abs=0.1) and o["top"] == pytest.approx(3.0, abs=0.1)
     assert labelled_objects(points, table, "indoor", up, 0.0) == []  # a kitchen has no poles
+    # People move: their points make no object (one gone by would be announced); and the
+    # points of another atlas map are in another frame.
+    walker = {
+        **points,
+        "label": np.where(points["label"] == pole, table.classes.index("pedestrian"), road).astype(
+            np.uint8
+        ),
+    }
+    assert labelled_objects(walker, table, "outdoor", up, 0.0) == []
+    two_maps = {**points, "map_id": np.array([1] * n + [0] * n, np.uint32)}
+    assert labelled_objects(two_maps, table, "outdoor", up, 0.0, map_id=0) == []
+    assert len(labelled_objects(two_maps, table, "outdoor", up, 0.0, map_id=1)) == 1
 
 
 def test_the_scene_is_kept_live_during_the_run(tmp_path: Path):
@@ -282,7 +294,6 @@ def test_the_scene_is_kept_live_during_the_run(tmp_path: Path):
 
 
 def test_objects_json_is_written_while_the_run_goes_on(tmp_path: Path):
-    import threading
     import time
 
     from semnav.navigation import SceneWorker
@@ -294,7 +305,7 @@ def test_objects_json_is_written_while_the_run_goes_on(tmp_path: Path):
     while worker.latest() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     worker.close()
-    assert threading.active_count() >= 1
+    assert not worker._thread.is_alive()
     written = json.loads((tmp_path / "objects.json").read_text())
     assert written["live"] is True and written["keyframes"] == 6
     assert {"table-height surface", "seat"} <= {o["class"] for o in written["objects"]}

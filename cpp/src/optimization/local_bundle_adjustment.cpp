@@ -19,6 +19,7 @@ namespace {
 template <int kResiduals>
 struct RgbdReprojection {
     double u, v, u_right, whitening, fx, fy, cx, cy, bf;
+    double depth_whitening = 0;  ///< 1 / disparity sigma; 0: ORB-SLAM's u_right residual
 
     template <typename T>
     bool operator()(const T* pose, const T* point, T* residual) const {
@@ -32,7 +33,12 @@ struct RgbdReprojection {
         const T v_hat = T(fy) * p[1] * iz + T(cy);
         residual[0] = T(whitening) * (T(u) - u_hat);
         residual[1] = T(whitening) * (T(v) - v_hat);
-        if constexpr (kResiduals == 3) residual[2] = T(whitening) * (T(u_right) - (u_hat - T(bf) * iz));
+        if constexpr (kResiduals == 3) {
+            if (depth_whitening > 0)  // the disparity bf / z, with the sensor's depth noise
+                residual[2] = T(depth_whitening) * (T(u - u_right) - T(bf) * iz);
+            else
+                residual[2] = T(whitening) * (T(u_right) - (u_hat - T(bf) * iz));
+        }
         return true;
     }
 };
@@ -146,8 +152,10 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         const double whitening = 1.0 / pyramid.scale[kp.octave];
         const double ur = o.keyframe->features().u_right[o.index];
         if (o.stereo) {
+            const double sigma = camera.disparity_sigma();
             auto* cost = new ceres::AutoDiffCostFunction<RgbdReprojection<3>, 3, 6, 3>(new RgbdReprojection<3>{
-                kp.pt.x, kp.pt.y, ur, whitening, camera.fx, camera.fy, camera.cx, camera.cy, camera.bf()});
+                kp.pt.x, kp.pt.y, ur, whitening, camera.fx, camera.fy, camera.cx, camera.cy, camera.bf(),
+                sigma > 0 ? 1.0 / sigma : 0.0});
             o.block = problem.AddResidualBlock(cost, &loss_stereo, o.pose, o.position);
         } else {
             auto* cost = new ceres::AutoDiffCostFunction<RgbdReprojection<2>, 2, 6, 3>(new RgbdReprojection<2>{

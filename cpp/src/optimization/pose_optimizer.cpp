@@ -16,12 +16,25 @@ struct Observation {
     double information;    // 1 / sigma^2 of the keypoint's level
 };
 
+// Scale of the depth row relative to the pixel rows, so one `information` whitens all three:
+// with a depth noise model the row is the disparity (bf / z) residual and its sigma is the
+// camera's disparity_sigma; without, ORB-SLAM's virtual right-image residual, whitened as a
+// keypoint.
+double depth_row_scale(const Observation& o, const PinholeCamera& cam) {
+    const double sigma = cam.disparity_sigma();
+    return sigma > 0 ? 1.0 / (sigma * std::sqrt(o.information)) : 1.0;
+}
+
 // Residual of one observation at the point p_c (camera coordinates, in front of the camera).
 Eigen::Vector3d residual(const Observation& o, const Vec3& p, const PinholeCamera& cam) {
     const double iz = 1.0 / p.z();
     const double u = cam.fx * p.x() * iz + cam.cx;
     const double v = cam.fy * p.y() * iz + cam.cy;
-    return {o.u - u, o.v - v, o.u_right >= 0 ? o.u_right - (u - cam.bf() * iz) : 0.0};
+    double depth = 0.0;
+    if (o.u_right >= 0)
+        depth = cam.disparity_sigma() > 0 ? depth_row_scale(o, cam) * ((o.u - o.u_right) - cam.bf() * iz)
+                                          : o.u_right - (u - cam.bf() * iz);
+    return {o.u - u, o.v - v, depth};
 }
 
 // Residual and Jacobian (w.r.t. a left perturbation of T_c_w, xi = (rho, omega)) of one
@@ -32,9 +45,10 @@ bool linearize(const Observation& o, const SE3& T_c_w, const PinholeCamera& cam,
     if (p.z() <= 1e-6) return false;
     const double iz = 1.0 / p.z(), iz2 = iz * iz;
     r = residual(o, p, cam);
-    Eigen::Matrix<double, 3, 3> dproj;  // d(u, v, u_right)/d(p_c)
+    Eigen::Matrix<double, 3, 3> dproj;  // d(u, v, u_right or disparity)/d(p_c)
     dproj << cam.fx * iz, 0, -cam.fx * p.x() * iz2, 0, cam.fy * iz, -cam.fy * p.y() * iz2,
         cam.fx * iz, 0, -cam.fx * p.x() * iz2 + cam.bf() * iz2;
+    if (cam.disparity_sigma() > 0) dproj.row(2) << 0, 0, -depth_row_scale(o, cam) * cam.bf() * iz2;
     if (o.u_right < 0) dproj.row(2).setZero();
     Eigen::Matrix<double, 3, 6> dp;  // d(p_c)/d(xi) = [I, -[p]x]
     dp.leftCols<3>().setIdentity();

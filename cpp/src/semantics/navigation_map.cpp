@@ -48,8 +48,12 @@ void NavigationConfig::validate() const {
         throw InputError("navigation heights must satisfy 0 < floor_tolerance < step_max < overhang_min < body_height");
     if (!(table_min < table_max && seat_min < seat_max)) throw InputError("navigation surface ranges must be ordered");
     if (min_hits < 1) throw InputError("navigation.min_hits must be >= 1");
-    if (!(riser_min > 0 && riser_min < riser_max && tread_min > 0 && tread_min < tread_max && stair_min_risers >= 2))
-        throw InputError("navigation stair ranges must be ordered and positive, with at least 2 risers");
+    // A riser must rise out of the floor band (or a chain could be all floor), and three
+    // risers are the fewest whose middle treads give the flight's direction.
+    if (!(riser_min > floor_tolerance && riser_min < riser_max && tread_min > 0 && tread_min < tread_max &&
+          stair_min_risers >= 3))
+        throw InputError("navigation stairs need floor_tolerance < riser_min < riser_max, tread_min < tread_max "
+                         "and at least 3 risers");
 }
 
 NavigationMap::NavigationMap(const Plane& floor, const NavigationConfig& config) : floor_(floor), config_(config) {

@@ -285,7 +285,12 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         result.map_id = tracker_->map_id();
         record.T_c_r = tracker_->last_frame().T_c_w * record.reference->resolved_T_w_c();
     }
-    records_.push_back(record);
+    {
+        // Under the lock: main_map() (keyframe_trajectory() from the live navigation map's
+        // thread) walks the records; a push_back that reallocates under it hung a run.
+        std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+        records_.push_back(record);
+    }
     return result;
 }
 
@@ -336,7 +341,8 @@ std::vector<PointSnapshot> System::map_points() const {
         const LabelVotes& votes = p->labels();
         const uint8_t label = votes.label(config_.semantics);
         const float share = label == kUnclassified || votes.total() <= 0 ? 0.f : votes.weight(label) / votes.total();
-        out.push_back({p->id(), p->position(), label, votes.total(), share, static_cast<int>(p->num_observations())});
+        out.push_back({p->id(), p->position(), label, votes.total(), share, p->map_id(),
+                       static_cast<int>(p->num_observations())});
     }
     return out;
 }

@@ -19,12 +19,13 @@ struct Scene {
 
 // Points in front of the camera observed from T_c_w_true; `outliers` of them get a wrong
 // pixel; `with_depth` adds the virtual right coordinate.
-void make_scene(Scene& s, const SE3& T_c_w_true, int n, int outliers, bool with_depth) {
+void make_scene(Scene& s, const SE3& T_c_w_true, int n, int outliers, bool with_depth, double half_width = 2,
+                double z0 = 1.5, double z1 = 5) {
     s.camera.fx = s.camera.fy = 525;
     s.camera.cx = 319.5;
     s.camera.cy = 239.5;
     std::mt19937 rng(3);
-    std::uniform_real_distribution<double> ux(-2, 2), uz(1.5, 5);
+    std::uniform_real_distribution<double> ux(-half_width, half_width), uz(z0, z1);
     std::normal_distribution<double> pixel_noise(0, 0.5);
     auto features = std::make_shared<FrameFeatures>();
     std::vector<Vec3> points;
@@ -86,4 +87,23 @@ TEST(PoseOptimizer, WorksWithoutDepth) {
     s.frame.T_c_w.translation() += Vec3(0.02, 0.02, -0.02);
     optimize_pose(s.frame, s.camera, s.pyramid);
     EXPECT_LT(se3_log(s.frame.T_c_w * true_pose().inverse()).norm(), 1e-2);
+}
+
+TEST(PoseOptimizer, DepthWeightedByItsNoiseBeatsTheVirtualStereoResidual) {
+    // A wall 3 m away, seen through a narrow view: a turn and a sideways step look alike in
+    // the pixels (0.5 px noise) and differ in depth (none here). With the sensor's depth noise
+    // (a disparity sigma of 0.06 px instead of ORB-SLAM's ~1 px) the depth tells them apart.
+    Vec6 perturb;
+    perturb << 0.05, 0.03, -0.04, 0.02, -0.03, 0.01;
+    double error[2];
+    for (int weighted = 0; weighted < 2; ++weighted) {
+        Scene s;
+        make_scene(s, true_pose(), 60, 0, true, 0.6, 2.9, 3.1);
+        s.camera.depth_noise = weighted ? 0.0014 : 0.0;
+        s.frame.T_c_w = se3_exp(perturb) * true_pose();
+        EXPECT_GT(optimize_pose(s.frame, s.camera, s.pyramid), 55);
+        error[weighted] = se3_log(s.frame.T_c_w * true_pose().inverse()).head<3>().norm();
+    }
+    EXPECT_LT(error[1], 0.5 * error[0]) << "virtual stereo " << error[0] << " m, weighted " << error[1] << " m";
+    EXPECT_LT(error[1], 1e-2);
 }

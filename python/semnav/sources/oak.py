@@ -60,8 +60,17 @@ class OakSource(StreamSource):
             which = f" '{self.device_id}'" if self.device_id else ""
             raise SourceError(f"{self.root}: no OAK device{which} found (is it plugged in?)")
         device = dai.Device(found[0])
-        pipeline = dai.Pipeline(device)
         w, h = self.size
+        try:
+            K = np.array(
+                device.readCalibration().getCameraIntrinsics(dai.CameraBoardSocket.CAM_A, w, h)
+            )
+        except RuntimeError:
+            K = np.zeros((3, 3))
+        if K.shape != (3, 3) or not K[0, 0] > 0:
+            device.close()
+            raise SourceError(f"{self.root}: the device's calibration has no colour intrinsics")
+        pipeline = dai.Pipeline(device)
         colour = pipeline.create(dai.node.Camera).build(dai.CameraBoardSocket.CAM_A)
         rgb = colour.requestOutput((w, h), dai.ImgFrame.Type.RGB888i, fps=self.fps)
         stereo = pipeline.create(dai.node.StereoDepth).build(
@@ -73,13 +82,12 @@ class OakSource(StreamSource):
         rgb.link(sync.inputs["rgb"])
         stereo.depth.link(sync.inputs["depth"])
         self._queue = sync.out.createOutputQueue(maxSize=1, blocking=False)
-        pipeline.start()
+        try:
+            pipeline.start()
+        except RuntimeError as error:
+            device.close()
+            raise SourceError(f"{self.root}: the device did not start ({error})") from None
         self._pipeline = pipeline
-        K = np.array(
-            device.readCalibration().getCameraIntrinsics(dai.CameraBoardSocket.CAM_A, w, h)
-        )
-        if K.shape != (3, 3) or not K[0, 0] > 0:
-            raise SourceError(f"{self.root}: the device's calibration has no colour intrinsics")
         # Stereo depth on the OAK is in millimetres, aligned to (and rectified like) CAM_A.
         return CameraConfig(
             width=w, height=h, fx=K[0, 0], fy=K[1, 1], cx=K[0, 2], cy=K[1, 2],

@@ -155,6 +155,10 @@ class RealSenseSource(StreamSource):
         except RuntimeError:
             units = 0.0
         colour = streams[rs.stream.color].as_video_stream_profile()
+        if colour.format() not in (rs.format.rgb8, rs.format.bgr8):
+            self._close()
+            raise SourceError(f"{where}: colour is {colour.format()}; semnav reads rgb8 or bgr8")
+        self._bgr = colour.format() == rs.format.bgr8
         try:
             intrinsics = colour.get_intrinsics()
         except RuntimeError:
@@ -174,9 +178,17 @@ class RealSenseSource(StreamSource):
         return camera
 
     def _next(self) -> RGBDFrame | None:
+        import time
+
         rs = self.rs
         playback = self._playback
+        deadline = time.monotonic() + NO_FRAME_S
         while True:
+            if self._stop.is_set() or self._pipe is None:
+                return None
+            if playback is None and time.monotonic() > deadline:
+                # Framesets come but never a colour image with its depth: as good as gone.
+                raise Disconnected(f"no colour image with its depth for {NO_FRAME_S:.0f} s")
             if playback is not None and playback.current_status() == rs.playback_status.paused:
                 playback.resume()
             ok, frames = self._pipe.try_wait_for_frames(int(NO_FRAME_S * 1000))
@@ -206,6 +218,8 @@ class RealSenseSource(StreamSource):
         if self._align is not None:
             depth = self._align.process(frames).get_depth_frame()
         rgb = np.asanyarray(colour.get_data())
+        if self._bgr:
+            rgb = rgb[:, :, ::-1]
         z16 = np.asanyarray(depth.get_data())
         c = self.camera
         if rgb.shape[:2] != (c.height, c.width) or z16.shape != (c.height, c.width):

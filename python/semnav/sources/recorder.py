@@ -22,7 +22,7 @@ import yaml
 
 from semnav.config import CameraConfig
 from semnav.errors import Interrupted, OutputError
-from semnav.outputs import write_bytes_atomically, write_text_atomically
+from semnav.outputs import write_text_atomically
 from semnav.sources.frame import FrameError
 
 log = logging.getLogger("semnav.sources")
@@ -100,6 +100,7 @@ def record(
     folder = Path(folder)
     prepare_recording_folder(folder, overwrite)
     rec = Recording(folder)
+    _write_lists(folder, [])  # an --overwrite's old lists name images no longer there
     write_text_atomically(folder / "camera.yaml", camera_yaml(source.camera))
     last_lists = time.perf_counter()
     try:
@@ -117,8 +118,10 @@ def record(
             far = units > 65535
             rec.clipped += int(far.sum())
             units[far | ~np.isfinite(units)] = 0
-            write_bytes_atomically(folder / "rgb" / name, _png(item.rgb))
-            write_bytes_atomically(folder / "depth" / name, _png(units.astype(np.uint16)))
+            # Plain writes (an fsync per image would drop a camera's frames on an SD card): an
+            # image is listed only after it was written, and the lists are written atomically.
+            (folder / "rgb" / name).write_bytes(_png(item.rgb))
+            (folder / "depth" / name).write_bytes(_png(units.astype(np.uint16)))
             rec.stamps.append(item.timestamp)
             rec.frames += 1
             if progress:

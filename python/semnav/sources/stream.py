@@ -63,6 +63,8 @@ class StreamSource:
         self.stats = StreamStats(live=self.live)
         self._stop = threading.Event()
         self._last_frame_number: int | None = None
+        self._last_stamp: float | None = None
+        self._clock_offset = 0.0
         self.camera: CameraConfig = self.open()
 
     # -- what a device implements -------------------------------------------------------
@@ -123,7 +125,8 @@ class StreamSource:
                 frame = self._next()
                 if frame is None:
                     self.stats.ended = self.stats.ended or "end of the recording"
-                return frame
+                    return None
+                return self._increasing(frame)
             except Disconnected as error:
                 self.stats.disconnects += 1
                 if not self.reconnect:
@@ -135,16 +138,31 @@ class StreamSource:
                     self.stats.ended = "stopped while waiting for the camera"
                     return None
 
+    def _increasing(self, frame: RGBDFrame) -> RGBDFrame:
+        """The frame with a timestamp after the last one: a camera that rebooted (an OAK's
+        device clock restarts) continues the run's time instead of going back in it."""
+        stamp = frame.timestamp + self._clock_offset
+        if self._last_stamp is not None and stamp <= self._last_stamp:
+            self._clock_offset += self._last_stamp - stamp + 1.0 / 30
+            stamp = frame.timestamp + self._clock_offset
+        self._last_stamp = stamp
+        if stamp == frame.timestamp:
+            return frame
+        return RGBDFrame(frame.index, stamp, frame.rgb, frame.depth)
+
     def _wait_and_reopen(self) -> bool:
         while not self._stop.wait(self.reconnect_wait_s):
             try:
                 self._close()
                 camera = self.open()
-            except SourceError as error:
+            except Exception as error:  # noqa: BLE001 - SDKs raise their own while re-enumerating
                 log.info("%s: not back yet (%s)", self.root, error)
                 continue
-            if (camera.width, camera.height) != (self.camera.width, self.camera.height):
-                log.warning("%s: came back with another image size; not used", self.root)
+            if camera != self.camera:
+                log.warning(
+                    "%s: came back as another camera (intrinsics differ); not used", self.root
+                )
+                self._close()
                 continue
             self.stats.reconnects += 1
             self._last_frame_number = None
@@ -186,6 +204,9 @@ class StreamSource:
         finally:
             self._stop.set()
             thread.join(timeout=5.0)
+            if thread.is_alive():  # stuck in the SDK: closing under it would crash it
+                log.warning("%s: the capture thread did not stop; left to exit", self.root)
+                self._close = lambda: None  # type: ignore[method-assign]
 
 
 class NewestFrame:

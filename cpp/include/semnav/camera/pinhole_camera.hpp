@@ -16,6 +16,11 @@ struct PinholeCamera {
     /// Virtual stereo baseline (m) used to turn a depth into a right-image coordinate, as
     /// ORB-SLAM does for RGB-D; ~8 cm for Kinect-like sensors.
     double baseline = 0.08;
+    /// Depth noise as the sensor's sigma_z / z^2 (1/m; Kinect ~0.0014, Khoshelham 2012). It is
+    /// a constant noise on the disparity bf / z: sigma = bf * depth_noise pixels, which weighs
+    /// the depth residual of pose optimisation and BA. 0: ORB-SLAM's virtual right-image
+    /// residual, whitened like a keypoint (about a pixel: ten times what RGB-D depth gives).
+    double depth_noise = 0.0;
 
     /// No RGB-D sensor comes near this; larger sizes are typos (and overflow pixel counts).
     static constexpr int kMaxImageSide = 16384;
@@ -24,6 +29,8 @@ struct PinholeCamera {
     void validate() const;
     bool has_distortion() const;
     double bf() const { return baseline * fx; }
+    /// Sigma of the disparity bf / z in pixels, 0 without a depth noise model.
+    double disparity_sigma() const { return bf() * depth_noise; }
 
     Vec2 project(const Vec3& p_c) const { return {fx * p_c.x() / p_c.z() + cx, fy * p_c.y() / p_c.z() + cy}; }
     Vec3 unproject(double u, double v, double depth) const {

@@ -80,6 +80,7 @@ struct PointSnapshot {
     uint8_t label;  ///< fused label, kUnclassified until a class has won
     float votes;    ///< total vote weight
     float share;    ///< the label's share of the votes (0 when unlabelled)
+    uint32_t map_id;  ///< the atlas map it belongs to
     int observations;
 };
 
