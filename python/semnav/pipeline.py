@@ -9,7 +9,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -423,91 +423,68 @@ def _track_all(
     guidance: GuidanceSession | None = None,
 ) -> None:
     live_source = bool(getattr(source, "live", False))
-    frames = source.frames(max_frames=max_frames)
-    try:
-        _track_frames(
-            frames, system, source, live_source, total, progress, realtime, live, run,
-            labeller, clouds, max_depth, viewer, scene, guidance,
-        )  # fmt: skip
-    finally:
-        frames.close()  # a camera's capture stops now, not when the iterator is collected
-
-
-def _track_frames(
-    frames: Iterator[Any],
-    system: System,
-    source: Source,
-    live_source: bool,
-    total: int,
-    progress: ProgressCallback | None,
-    realtime: bool,
-    live: LiveTrajectory,
-    run: _RunState,
-    labeller: KeyframeSegmentation | None,
-    clouds: KeyframeClouds | None,
-    max_depth: float,
-    viewer: NullViewer,
-    scene: SceneWorker | None,
-    guidance: GuidanceSession | None,
-) -> None:
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
     first_stamp: float | None = None
-    for item in frames:
-        if realtime and not live_source:
-            first_stamp = item.timestamp if first_stamp is None else first_stamp
-            wait = (item.timestamp - first_stamp - clock_offset) - (time.perf_counter() - run.start)
-            if wait > MAX_REALTIME_WAIT_S:
-                log.warning(
-                    "frame %d: %.1f s gap in the timestamps; replaying it as %.1f s",
-                    item.index,
-                    wait,
-                    MAX_REALTIME_WAIT_S,
+    # closing(): a camera's capture stops when the run does, not when collected
+    with closing(source.frames(max_frames=max_frames)) as frames:
+        for item in frames:
+            if realtime and not live_source:
+                first_stamp = item.timestamp if first_stamp is None else first_stamp
+                wait = (item.timestamp - first_stamp - clock_offset) - (
+                    time.perf_counter() - run.start
                 )
-                run.gaps.append({"index": item.index, "gap_s": wait})
-                clock_offset += wait - MAX_REALTIME_WAIT_S
-                wait = MAX_REALTIME_WAIT_S
-            if wait > 0:
-                time.sleep(wait)
-        arrival = time.perf_counter()  # the frame is semnav's from here (guidance latency)
-        if isinstance(item, FrameError):
-            log.warning("skipping frame %d: %s", item.index, item.message)
-            run.skipped.append(
-                {"index": item.index, "timestamp": item.timestamp, "error": item.message}
-            )
-            system.track(item)
-            if guidance is not None:
-                guidance.submit(GuidanceFrame(item.index, item.timestamp, arrival, None, None))
-        else:
-            result = system.track(item)
-            state = result.state
-            if result.reason:
-                run.reasons[result.reason] = run.reasons.get(result.reason, 0) + 1
-            if state == "ok":
-                live.append(item.timestamp, result.T_w_c)
-            if guidance is not None:
-                pose = result.T_w_c if state == "ok" else None
-                guidance.submit(
-                    GuidanceFrame(item.index, item.timestamp, arrival, pose, item.depth)
+                if wait > MAX_REALTIME_WAIT_S:
+                    log.warning(
+                        "frame %d: %.1f s gap in the timestamps; replaying it as %.1f s",
+                        item.index,
+                        wait,
+                        MAX_REALTIME_WAIT_S,
+                    )
+                    run.gaps.append({"index": item.index, "gap_s": wait})
+                    clock_offset += wait - MAX_REALTIME_WAIT_S
+                    wait = MAX_REALTIME_WAIT_S
+                if wait > 0:
+                    time.sleep(wait)
+            arrival = time.perf_counter()  # the frame is semnav's from here (guidance latency)
+            if isinstance(item, FrameError):
+                log.warning("skipping frame %d: %s", item.index, item.message)
+                run.skipped.append(
+                    {"index": item.index, "timestamp": item.timestamp, "error": item.message}
                 )
-            viewer.frame(
-                item.index, item.timestamp, item.rgb, result.T_w_c if state == "ok" else None
-            )
-            if result.keyframe_id >= 0:
-                run.keyframe_stamps[result.keyframe_id] = item.timestamp
-                if labeller is not None:
-                    labeller.submit(result.keyframe_id, item.rgb)
-                if clouds is not None:
-                    clouds.add(item.timestamp, item.depth, max_depth)
-                if scene is not None:
-                    scene.keyframe_added()
-            if live_source:
-                source.behind(item.index)  # type: ignore[attr-defined]
-        run.done += 1
-        run.checkpoint(system)
-        if progress:
-            elapsed = time.perf_counter() - run.start
-            progress(run.done, total, state, run.done / elapsed if elapsed > 0 else 0.0)
+                system.track(item)
+                if guidance is not None:
+                    guidance.submit(GuidanceFrame(item.index, item.timestamp, arrival, None, None))
+            else:
+                result = system.track(item)
+                state = result.state
+                if result.reason:
+                    run.reasons[result.reason] = run.reasons.get(result.reason, 0) + 1
+                if state == "ok":
+                    live.append(item.timestamp, result.T_w_c)
+                if guidance is not None:
+                    pose = result.T_w_c if state == "ok" else None
+                    guidance.submit(
+                        GuidanceFrame(item.index, item.timestamp, arrival, pose, item.depth)
+                    )
+                viewer.frame(
+                    item.index, item.timestamp, item.rgb, result.T_w_c if state == "ok" else None
+                )
+                if result.keyframe_id >= 0:
+                    run.keyframe_stamps[result.keyframe_id] = item.timestamp
+                    if labeller is not None:
+                        labeller.submit(result.keyframe_id, item.rgb)
+                    if clouds is not None:
+                        clouds.add(item.timestamp, item.depth, max_depth)
+                    if scene is not None:
+                        scene.keyframe_added()
+                if live_source:
+                    source.behind(item.index)  # type: ignore[attr-defined]
+            run.done += 1
+            run.checkpoint(system)
+            if progress:
+                elapsed = time.perf_counter() - run.start
+                progress(run.done, total, state, run.done / elapsed if elapsed > 0 else 0.0)
 
 
 def _semantics(

@@ -41,6 +41,7 @@ class StreamStats:
     reconnects: int = 0
     max_waiting: int = 0  # live: most newer frames captured when the run took one (0: newest)
     max_behind: int = 0  # live: most frames captured after the one the run finished last
+    median_behind: float = 0.0  # live: the same, typical
     ended: str | None = None  # why the stream ended
 
     def to_dict(self) -> dict[str, object]:
@@ -65,6 +66,7 @@ class StreamSource:
         self._last_frame_number: int | None = None
         self._last_stamp: float | None = None
         self._clock_offset = 0.0
+        self._behind: dict[int, int] = {}
         self.camera: CameraConfig = self.open()
 
     # -- what a device implements -------------------------------------------------------
@@ -96,6 +98,13 @@ class StreamSource:
         """Frames captured after frame `index` (a live run's lag, in frames)."""
         lag = max(0, self.stats.captured - 1 - index)
         self.stats.max_behind = max(self.stats.max_behind, lag)
+        self._behind[lag] = self._behind.get(lag, 0) + 1  # a histogram: lags are small
+        half, seen = sum(self._behind.values()) / 2, 0
+        for value in sorted(self._behind):
+            seen += self._behind[value]
+            if seen >= half:
+                self.stats.median_behind = float(value)
+                break
         return lag
 
     def frames(self, max_frames: int | None = None) -> Iterator[RGBDFrame | FrameError]:
