@@ -524,22 +524,17 @@ def serve(
     from semnav.pipeline import run_sequence
     from semnav.semantic_map import open_segmentation
     from semnav.sources import open_source
-    from semnav.sources.open import is_stream
+    from semnav.sources.open import CAMERAS
     from semnav.sources.stream import ReplayCamera
 
     logging.getLogger().setLevel(logging.INFO)
     log = logging.getLogger("semnav")
     cfg = load_system_config(config)
-    cfg.guidance.enabled = True
     _guidance_options(cfg, True, speak, None, None, language)
-    camera_names = ("realsense", "oak", "openni2")
-    if str(source).split(":", 1)[0] in camera_names:
+    if str(source).split(":", 1)[0] in CAMERAS:
         src = open_source(source, reconnect=True)
-    else:
-        inner = open_source(source) if is_stream(source) or Path(source).is_dir() else None
-        if inner is None:
-            raise ConfigError(f"{source}: not a camera, a recording or a sequence folder")
-        src = ReplayCamera(inner)
+    else:  # a recording or a folder (open_source names what else it could be)
+        src = ReplayCamera(open_source(source))
     out.mkdir(parents=True, exist_ok=True)
     stamp = datetime.datetime.now().strftime("%Y-%m-%dT%H-%M-%S")
     folder = out / stamp

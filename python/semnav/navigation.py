@@ -62,7 +62,7 @@ class KeyframeClouds:
     def add(self, timestamp: float, depth: np.ndarray, max_depth: float) -> None:
         d = depth[:: self.step, :: self.step]
         ok = (d > 0) & (d < min(max_depth, 65.0)) & np.isfinite(d)
-        mm = np.where(ok, np.round(np.where(ok, d, 0) * 1000.0), 0).astype(np.uint16)
+        mm = np.rint(np.where(ok, d, 0) * 1000.0).astype(np.uint16)
         with self._lock:
             self.clouds[float(timestamp)] = mm
 

@@ -184,7 +184,7 @@ def _nudged(T: np.ndarray, dx: float) -> np.ndarray:
 
 def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():
     from semnav import _core
-    from semnav.navigation import LiveNavigation
+    from semnav.navigation import LiveNavigation, placed
 
     clouds, stamps, poses = _rendered_keyframes()
     live = LiveNavigation(clouds, move_m=0.02, refit_every=100)
@@ -209,9 +209,7 @@ def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():
     stand[3] = poses[3]
     fresh = _core.NavigationMap(list(live.floor[0]), live.floor[1])
     for k in keep:
-        fresh.integrate(
-            np.ascontiguousarray(clouds.points_c(float(k)) @ stand[k][:3, :3].T + stand[k][:3, 3])
-        )
+        fresh.integrate(placed(clouds.points_c(float(k)), stand[k]))
     a, b = live.map.voxels(), fresh.voxels()
     assert live.map.occupied == fresh.occupied
     assert np.array_equal(a["xyz"], b["xyz"]) and np.array_equal(a["cls"], b["cls"])

@@ -19,11 +19,11 @@ import numpy as np
 from semnav.config import CameraConfig
 from semnav.errors import SourceError
 from semnav.sources.frame import RGBDFrame
+from semnav.sources.open import RECORDING_SUFFIXES
 from semnav.sources.stream import Disconnected, StreamSource
 
 log = logging.getLogger("semnav.sources")
 
-RECORDING_SUFFIXES = (".bag", ".db3")
 NO_FRAME_S = 2.0  # a live camera silent this long is taken as gone
 
 
