@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import json
 import logging
+import math
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -635,12 +636,33 @@ def train_seg(
     workers: int = 2,
     seed: int = 0,
     resume: Annotated[bool, typer.Option(help="Continue from OUT/last.pt if present.")] = True,
+    hold_out: Annotated[
+        str,
+        typer.Option(
+            help="Sequences (comma-separated, e.g. 0006R0) trained on by no image and validated "
+            "on instead of the val folder: how the model does on streets it has never seen."
+        ),
+    ] = "",
+    scale_min: Annotated[float, typer.Option(help="Random scale range, low end.")] = 0.75,
+    scale_max: Annotated[float, typer.Option(help="Random scale range, high end.")] = 1.5,
+    strong_augmentation: Annotated[
+        bool, typer.Option(help="Rotation, white balance, gamma, blur and noise as well.")
+    ] = False,
+    rare_crop: Annotated[
+        float,
+        typer.Option(min=0.0, max=1.0, help="Chance a crop is centred on a rare class's pixel."),
+    ] = 0.0,
 ) -> None:
     """Train the segmentation network (resumable; torchrun for several GPUs)."""
     from rich.progress import BarColumn, Progress, TextColumn
 
     from semnav.segmentation.train import TrainConfig, train
 
+    if not 0 < scale_min <= scale_max:
+        raise ConfigError(
+            f"--scale-min {scale_min} --scale-max {scale_max}: the random scale range needs "
+            "0 < min <= max"
+        )
     config = TrainConfig(
         data=data,
         out=out,
@@ -656,6 +678,10 @@ def train_seg(
         device=device,
         workers=workers,
         seed=seed,
+        hold_out=tuple(part.strip() for part in hold_out.split(",") if part.strip()),
+        scale_range=(scale_min, scale_max),
+        strong_augmentation=strong_augmentation,
+        rare_crop=rare_crop,
     )
     with Progress(
         TextColumn("[bold]epoch"),
@@ -709,6 +735,21 @@ def export_seg(
         typer.echo(f"ONNX Runtime and PyTorch agree on {share:.4%} of pixels")
 
 
+def _segmentation_metrics(segmenter, samples, num_classes: int):
+    from semnav.segmentation.metrics import ConfusionMatrix
+
+    confusion = ConfusionMatrix(num_classes)
+    for i in range(len(samples)):
+        sample = samples[i]
+        confusion.update(sample.label, segmenter.segment_resized(sample.image))
+    return confusion.metrics()
+
+
+def _iou_by_class(metrics, names: list[str]) -> dict[str, float | None]:
+    """Per-class IoU for JSON: None for a class that never occurs (nan)."""
+    return {name: float(v) if math.isfinite(v) else None for name, v in zip(names, metrics.iou)}
+
+
 @app.command("eval-seg")
 @user_facing
 def eval_seg(
@@ -717,18 +758,27 @@ def eval_seg(
     dataset: DatasetOption = "camvid",
     class_table: ClassTableOption = "camvid",
     split: Annotated[str, typer.Option(help="val or train.")] = "val",
+    hold_out: Annotated[
+        str | None,
+        typer.Option(
+            help="Sequences (comma-separated) to score as well, as a split of their own; default: "
+            "the sequences the model was trained without (its metadata)."
+        ),
+    ] = None,
     out: Annotated[
         Path | None, typer.Option(help="Folder for metrics.json, table and confusion PNG.")
     ] = None,
     threads: Annotated[int, typer.Option(min=1, max=64, help="ONNX Runtime threads.")] = 2,
 ) -> None:
-    """mIoU, pixel accuracy and per-class IoU of an ONNX model on a data set split."""
+    """mIoU, pixel accuracy and per-class IoU of an ONNX model on a data set split, and on the
+    sequences it never saw beside it (CamVid's val folder shares a sequence with its training
+    folder, so only the held-out sequences say how it does on unseen streets)."""
     import numpy as np
 
     from semnav.errors import SourceError
     from semnav.segmentation.classes import load_class_table
-    from semnav.segmentation.datasets import train_and_val
-    from semnav.segmentation.metrics import ConfusionMatrix, plot_confusion
+    from semnav.segmentation.datasets import sequence_of, split_by_sequence, train_and_val
+    from semnav.segmentation.metrics import plot_confusion
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     if split not in ("train", "val"):
@@ -740,32 +790,57 @@ def eval_seg(
     classes = load_class_table(class_table)
     samples = train_and_val(dataset, data, classes)[split == "val"]
     segmenter = OnnxSegmenter(model, classes, threads=threads)
-    confusion = ConfusionMatrix(classes.num_classes)
-    for i in range(len(samples)):
-        sample = samples[i]
-        confusion.update(sample.label, segmenter.segment_resized(sample.image))
-    m = confusion.metrics()
+    held = (
+        segmenter.held_out
+        if hold_out is None
+        else [part.strip() for part in hold_out.split(",") if part.strip()]
+    )
+    m = _segmentation_metrics(segmenter, samples, classes.num_classes)
     if not np.isfinite(m.pixel_accuracy):
         raise SourceError(
             f"{data}: no labelled pixel in the {split} split (are the label ids those of the "
             f"class table '{classes.name}' {classes.classes}?)"
         )
+    folder_sequences = sorted({sequence_of(samples[i].name) for i in range(len(samples))})
+    seen = [s for s in folder_sequences if s not in segmenter.held_out]
     typer.echo(
+        f"{split} folder ({', '.join(folder_sequences)}; "
+        f"{'sequences the model was trained on: ' + ', '.join(seen) if seen else 'held out'}): "
         f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(samples)} images)"
     )
     typer.echo(m.table(classes.classes))
+    report: dict = {
+        "split": split,
+        "mean_iou": m.mean_iou,
+        "pixel_accuracy": m.pixel_accuracy,
+        "iou": _iou_by_class(m, classes.classes),
+        "held_out_by_model": segmenter.held_out,
+    }
+    if held:
+        _, held_samples = split_by_sequence(dataset, data, classes, held)
+        h = _segmentation_metrics(segmenter, held_samples, classes.num_classes)
+        never_seen = set(held) <= set(segmenter.held_out)
+        typer.echo(
+            f"held-out sequences {', '.join(held)} "
+            f"({'never seen in training' if never_seen else 'NOT held out by this model'}): "
+            f"mIoU {h.mean_iou:.1%}  pixel accuracy {h.pixel_accuracy:.1%}  "
+            f"({len(held_samples)} images); gap to the {split} folder "
+            f"{(h.mean_iou - m.mean_iou) * 100:+.1f} points mIoU"
+        )
+        typer.echo(h.table(classes.classes))
+        report["held_out"] = {
+            "sequences": held,
+            "never_seen": never_seen,
+            "mean_iou": h.mean_iou,
+            "pixel_accuracy": h.pixel_accuracy,
+            "iou": _iou_by_class(h, classes.classes),
+            "images": len(held_samples),
+        }
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         from semnav.outputs import write_json
 
-        write_json(
-            out / "metrics.json",
-            {
-                "mean_iou": m.mean_iou,
-                "pixel_accuracy": m.pixel_accuracy,
-                "iou": dict(zip(classes.classes, [None if v != v else float(v) for v in m.iou])),
-            },
-        )
+        write_json(out / "metrics.json", report)
         plot_confusion(m, classes.classes, out / "confusion.png")
 
 

@@ -360,3 +360,119 @@ def test_class_table_errors(tmp_path: Path):
     bad.write_text("name: x\nclasses: []\n")
     with pytest.raises(ConfigError):
         load_class_table(bad)
+
+
+def _sequence_fixture(root: Path) -> Path:
+    """CamVid layout whose names carry sequences: train = A (3), B (2); val = A (2), C (1)."""
+    names = {"train": ["A_1", "A_2", "A_3", "B_1", "B_2"], "val": ["A_4", "A_5", "C_1"]}
+    for split, stems in names.items():
+        (root / split / "images").mkdir(parents=True)
+        (root / split / "labels").mkdir(parents=True)
+        for stem in stems:
+            label = np.full((16, 24), 3, np.uint8)
+            label[:4] = 0
+            Image.fromarray(np.zeros((16, 24, 3), np.uint8)).save(
+                root / split / "images" / f"{stem}.png"
+            )
+            Image.fromarray(label).save(root / split / "labels" / f"{stem}.png")
+    return root
+
+
+def test_split_by_sequence_holds_out_whole_sequences(tmp_path: Path):
+    from semnav.segmentation.datasets import sequence_of, split_by_sequence
+
+    root = _sequence_fixture(tmp_path / "camvid")
+    assert sequence_of("0016E5_07965") == "0016E5"
+    train, held = split_by_sequence("camvid", root, CAMVID, ["A"])
+    # Both folders are pooled: B from train, C from val train; A from both is held out.
+    assert sorted(train[i].name for i in range(len(train))) == ["B_1", "B_2", "C_1"]
+    assert sorted(held[i].name for i in range(len(held))) == ["A_1", "A_2", "A_3", "A_4", "A_5"]
+    with pytest.raises(ConfigError, match="no such sequence.*it has A, B, C"):
+        split_by_sequence("camvid", root, CAMVID, ["D"])
+    with pytest.raises(ConfigError, match="nothing to train on"):
+        split_by_sequence("camvid", root, CAMVID, ["A", "B", "C"])
+    with pytest.raises(ConfigError, match="no sequences"):
+        split_by_sequence("ade20k", root, CAMVID, ["A"])
+
+
+def test_strong_augmentation_and_rare_crops():
+    from semnav.segmentation.augment import Augmentation, augment
+
+    image = np.full((60, 80, 3), 128, np.uint8)
+    label = np.full((60, 80), 3, np.uint8)
+    label[50, 75] = 2  # one pole pixel in a corner
+    rng = np.random.default_rng(0)
+    rare = Augmentation(scale_range=(1.0, 1.0), rare_crop=1.0, rare=(2,))
+    for _ in range(20):  # every crop centred on a rare pixel holds it
+        _, out_label = augment(image, label, (20, 20), rng, augmentation=rare)
+        assert (out_label == 2).any()
+    hits = sum(
+        (augment(image, label, (20, 20), rng, augmentation=Augmentation((1.0, 1.0)))[1] == 2).any()
+        for _ in range(40)
+    )
+    assert hits < 20  # a uniform crop mostly misses it
+    strong = Augmentation(scale_range=(0.5, 2.0), strong=True)
+    changed = 0
+    for _ in range(20):
+        out_image, out_label = augment(image, label, (32, 40), rng, augmentation=strong)
+        assert out_image.shape == (32, 40, 3) and out_label.shape == (32, 40)
+        assert set(np.unique(out_label)) <= {2, 3, UNCLASSIFIED}  # rotation fills with ignore
+        changed += int(np.abs(out_image.astype(int) - 128).max() > 0)
+    assert changed >= 15
+
+
+def test_rare_classes_read_back_from_enet_weights():
+    from semnav.segmentation.datasets import Sample, enet_class_weights
+    from semnav.segmentation.train import rare_classes
+
+    label = np.zeros((10, 100), np.uint8)
+    label[:, :1] = 1  # 1 %
+    label[:, 1:6] = 2  # 5 %
+    w = enet_class_weights([Sample("a", np.zeros((10, 100, 3), np.uint8), label)], 3)
+    assert rare_classes(w) == (1,)
+
+
+def test_sequence_held_out_training_and_evaluation(tmp_path: Path):
+    from typer.testing import CliRunner
+
+    from semnav.cli import app
+
+    runner = CliRunner()
+    root = _sequence_fixture(tmp_path / "camvid")
+    run = tmp_path / "run"
+    trained = runner.invoke(
+        app,
+        ["train-seg", "--data", str(root), "--out", str(run), "--epochs", "1", "--batch-size",
+         "1", "--crop-height", "16", "--crop-width", "24", "--workers", "0", "--channels",
+         "8,16,32", "--repeated-stages", "0", "--hold-out", "A", "--strong-augmentation",
+         "--rare-crop", "0.5", "--scale-min", "0.9", "--scale-max", "1.1"],
+    )  # fmt: skip
+    assert trained.exit_code == 0, trained.output
+    checkpoint = torch.load(run / "last.pt", weights_only=True)
+    assert checkpoint["config"]["hold_out"] == ["A"]
+    onnx_path = tmp_path / "m.onnx"
+    exported = runner.invoke(
+        app, ["export-seg", str(run / "last.pt"), str(onnx_path), "--height", "16", "--width", "24"]
+    )
+    assert exported.exit_code == 0, exported.output
+    evaluated = runner.invoke(
+        app, ["eval-seg", str(onnx_path), "--data", str(root), "--out", str(tmp_path / "eval")]
+    )
+    assert evaluated.exit_code == 0, evaluated.output
+    assert "val folder (A, C; sequences the model was trained on: C)" in evaluated.output
+    assert "held-out sequences A (never seen in training)" in evaluated.output
+    metrics = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert metrics["held_out"]["sequences"] == ["A"] and metrics["held_out"]["images"] == 5
+    assert metrics["held_out_by_model"] == ["A"]
+    other = runner.invoke(app, ["eval-seg", str(onnx_path), "--data", str(root), "--hold-out", "B"])
+    assert other.exit_code == 0 and "NOT held out by this model" in other.output
+    bad = runner.invoke(
+        app,
+        ["train-seg", "--data", str(root), "--out", str(tmp_path / "bad"), "--hold-out", "Z"],
+    )
+    assert bad.exit_code == 2 and "no such sequence" in bad.output
+    bad = runner.invoke(
+        app,
+        ["train-seg", "--data", str(root), "--out", str(tmp_path / "bad"), "--scale-min", "2"],
+    )
+    assert bad.exit_code == 2 and "scale range" in bad.output

@@ -289,6 +289,65 @@ def train_and_val(kind: str, root: str | Path, classes: ClassTable):
     raise ConfigError(f"unknown data set '{kind}' (one of {', '.join(DATASETS)})")
 
 
+SEQUENCE_LAYOUTS = ("camvid", "cityscapes")  # names begin with the sequence (city) they are from
+
+
+def sequence_of(name: str) -> str:
+    """The sequence an image is from: CamVid names begin with it (0016E5_07965), Cityscapes
+    names with the city (aachen_000000_000019)."""
+    return name.split("_", 1)[0]
+
+
+def _folder_samples(kind: str, root: str | Path, classes: ClassTable) -> list:
+    if kind == "camvid":
+        return [CamVid(root, split, classes) for split in ("train", "val")]
+    return [Cityscapes(root, split, classes) for split in ("train", "val")]
+
+
+class _Concat:
+    """Samples of several sets, one after another, picked by image name."""
+
+    def __init__(self, parts: list, keep) -> None:
+        self.items = [
+            (part, i)
+            for part in parts
+            for i, (image, _) in enumerate(part.pairs)
+            if keep(sequence_of(image.stem))
+        ]
+        self.classes = parts[0].classes
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, index: int) -> Sample:
+        part, i = self.items[index]
+        return part[i]
+
+
+def split_by_sequence(kind: str, root: str | Path, classes: ClassTable, held_out: list[str]):
+    """(training, held-out) sets: every image of the layout's train and val folders whose
+    sequence is not in `held_out`, and every image whose sequence is. Measures a model on
+    streets it has never seen (CamVid's val folder is frames of a training sequence)."""
+    if kind not in SEQUENCE_LAYOUTS:
+        raise ConfigError(
+            f"--hold-out: data set '{kind}' has no sequences in its image names "
+            f"(only {', '.join(SEQUENCE_LAYOUTS)})"
+        )
+    held = set(held_out)
+    parts = _folder_samples(kind, root, classes)
+    found = {sequence_of(image.stem) for part in parts for image, _ in part.pairs}
+    unknown = sorted(held - found)
+    if unknown:
+        raise ConfigError(
+            f"--hold-out {','.join(unknown)}: no such sequence in {root} "
+            f"(it has {', '.join(sorted(found))})"
+        )
+    if held >= found:
+        raise ConfigError(f"--hold-out {','.join(sorted(held))}: leaves nothing to train on")
+    train = _Concat(parts, lambda sequence: sequence not in held)
+    return train, _Concat(parts, lambda sequence: sequence in held)
+
+
 def enet_class_weights(dataset, num_classes: int, c: float = 1.02) -> np.ndarray:
     """ENet's class weighting w = 1 / ln(c + p), p the class's share of labelled pixels."""
     counts = np.zeros(num_classes, dtype=np.int64)

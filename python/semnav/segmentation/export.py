@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from semnav.errors import ConfigError, SourceError
-from semnav.segmentation.segmenter import METADATA_CLASSES
+from semnav.segmentation.segmenter import METADATA_CLASSES, METADATA_HELD_OUT
 
 MIN_INPUT = 16  # px; the network downsamples by 8, so smaller inputs leave no feature map
 
@@ -103,6 +103,7 @@ def export_onnx(
         "semnav.validation_miou": f"{ckpt.get('best_miou', float('nan')):.4f}",
         "semnav.parameters": str(count_parameters(model)),
         "semnav.gflops": f"{count_flops(model, height, width) / 1e9:.2f}",
+        METADATA_HELD_OUT: json.dumps(list(ckpt.get("config", {}).get("hold_out", []))),
     }.items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = key, value

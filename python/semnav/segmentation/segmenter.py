@@ -17,6 +17,8 @@ from semnav.errors import ConfigError, SourceError
 from semnav.segmentation.classes import UNCLASSIFIED, ClassTable
 
 METADATA_CLASSES = "semnav.classes"
+# Sequences no training image came from (JSON list; empty: trained on the train folder).
+METADATA_HELD_OUT = "semnav.held_out"
 
 
 class OnnxSegmenter:
@@ -70,6 +72,12 @@ class OnnxSegmenter:
         if METADATA_CLASSES not in meta:
             raise SourceError(f"{path}: no '{METADATA_CLASSES}' metadata (not exported by semnav)")
         self.class_names: list[str] = json.loads(meta[METADATA_CLASSES])
+        try:
+            self.held_out: list[str] = list(json.loads(meta.get(METADATA_HELD_OUT, "[]")))
+        except (json.JSONDecodeError, TypeError):
+            raise SourceError(
+                f"{path}: '{METADATA_HELD_OUT}' metadata is not a JSON list"
+            ) from None
         if classes is not None and classes.classes != self.class_names:
             raise ConfigError(
                 f"{path}: model classes {self.class_names} do not match the class table "

@@ -18,12 +18,12 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from semnav.errors import SourceError
-from semnav.segmentation.augment import augment, resize
+from semnav.segmentation.augment import Augmentation, augment, resize
 from semnav.segmentation.classes import UNCLASSIFIED, load_class_table
-from semnav.segmentation.datasets import enet_class_weights, train_and_val
+from semnav.segmentation.datasets import enet_class_weights, split_by_sequence, train_and_val
 from semnav.segmentation.metrics import ConfusionMatrix
 
 IMAGE_MEAN = (0.485, 0.456, 0.406)
@@ -49,6 +49,19 @@ class TrainConfig(BaseModel):
     device: str = "auto"
     workers: int = Field(default=2, ge=0)
     max_train_images: int | None = None  # for quick runs and tests
+    # Sequences trained on by no image and validated on instead of the val folder (CamVid:
+    # 0001TP, 0006R0, 0016E5): an estimate of how the model does on unseen streets.
+    hold_out: tuple[str, ...] = ()
+    scale_range: tuple[float, float] = (0.75, 1.5)  # random scale on top of base_scale
+    strong_augmentation: bool = False  # rotation, white balance, gamma, blur, noise
+    rare_crop: float = Field(default=0.0, ge=0, le=1)  # crops centred on a rare class's pixel
+
+    @model_validator(mode="after")
+    def _scale_range_ordered(self) -> TrainConfig:
+        low, high = self.scale_range
+        if not 0 < low <= high:
+            raise ValueError(f"scale range {low}-{high}: need 0 < low <= high")
+        return self
 
 
 def _dist():
@@ -64,9 +77,17 @@ def _dist():
 
 
 class _TorchSet:
-    def __init__(self, dataset, config: TrainConfig, train: bool) -> None:
+    def __init__(
+        self, dataset, config: TrainConfig, train: bool, rare: tuple[int, ...] = ()
+    ) -> None:
         self.dataset, self.config, self.train = dataset, config, train
         self.epoch = 0
+        self.augmentation = Augmentation(
+            scale_range=tuple(config.scale_range),
+            strong=config.strong_augmentation,
+            rare_crop=config.rare_crop,
+            rare=rare,
+        )
 
     def __len__(self) -> int:
         n = len(self.dataset)
@@ -83,7 +104,12 @@ class _TorchSet:
         if self.train:
             rng = np.random.default_rng((self.config.seed, self.epoch, index))
             image, label = augment(
-                sample.image, sample.label, tuple(self.config.crop), rng, self.config.base_scale
+                sample.image,
+                sample.label,
+                tuple(self.config.crop),
+                rng,
+                self.config.base_scale,
+                self.augmentation,
             )
         else:
             h, w = sample.label.shape
@@ -93,6 +119,16 @@ class _TorchSet:
         x = torch.from_numpy(image.astype(np.float32) / 255.0).permute(2, 0, 1)
         x = (x - torch.tensor(IMAGE_MEAN).view(3, 1, 1)) / torch.tensor(IMAGE_STD).view(3, 1, 1)
         return x, torch.from_numpy(label.astype(np.int64))
+
+
+RARE_SHARE = 0.02  # classes under 2 % of labelled pixels (CamVid: pole, sign, pedestrian, ...)
+
+
+def rare_classes(weights: np.ndarray, c: float = 1.02) -> tuple[int, ...]:
+    """Classes whose share of labelled pixels is under RARE_SHARE, read back from ENet's
+    weights w = 1 / ln(c + p)."""
+    shares = np.exp(1.0 / weights.astype(np.float64)) - c
+    return tuple(int(k) for k in np.nonzero(shares < RARE_SHARE)[0])
 
 
 def evaluate(model, loader, num_classes: int, device) -> tuple[float, float]:
@@ -129,7 +165,11 @@ def train(
     else:
         device = torch.device(config.device)
     classes = load_class_table(config.class_table)
-    train_set, val_set = train_and_val(config.dataset, config.data, classes)
+    train_set, val_set = (
+        split_by_sequence(config.dataset, config.data, classes, list(config.hold_out))
+        if config.hold_out
+        else train_and_val(config.dataset, config.data, classes)
+    )
     out = config.out
     out.mkdir(parents=True, exist_ok=True)
     weights_path = out / "class_weights.json"
@@ -159,7 +199,7 @@ def train(
             ) from None
     net = nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
-    train_torch = _TorchSet(train_set, config, True)
+    train_torch = _TorchSet(train_set, config, True, rare_classes(weights))
     sampler = (
         torch.utils.data.DistributedSampler(train_torch, shuffle=True, seed=config.seed)
         if world > 1
