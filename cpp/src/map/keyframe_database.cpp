@@ -1,6 +1,7 @@
 #include "semnav/map/keyframe_database.hpp"
 
 #include <algorithm>
+#include <map>
 
 namespace semnav {
 
@@ -31,8 +32,10 @@ size_t KeyFrameDatabase::size() const {
 std::vector<KeyFrameDatabase::Candidate> KeyFrameDatabase::query(
     const BowVector& bow, const std::function<bool(const KeyFrame&)>& accept, double min_score,
     size_t max_candidates) const {
-    std::unordered_map<KeyFrame*, int> shared_words;
-    std::unordered_map<KeyFrame*, std::shared_ptr<KeyFrame>> alive;
+    // Ordered by keyframe id, not by address: which group a keyframe's score counts in (and
+    // so the candidates and their order) must not depend on where the heap put it.
+    std::map<KeyFrame*, int, KeyFrameIdLess> shared_words;
+    std::map<KeyFrame*, std::shared_ptr<KeyFrame>, KeyFrameIdLess> alive;
     {
         std::lock_guard<std::mutex> lock(mutex_);
         for (const auto& [word, weight] : bow) {
@@ -54,7 +57,7 @@ std::vector<KeyFrameDatabase::Candidate> KeyFrameDatabase::query(
     int most = 0;
     for (const auto& [kf, n] : shared_words) most = std::max(most, n);
     const int min_shared = static_cast<int>(0.8 * most);
-    std::unordered_map<KeyFrame*, double> scores;
+    std::map<KeyFrame*, double, KeyFrameIdLess> scores;
     for (const auto& [kf, n] : shared_words) {
         if (n < min_shared) continue;
         const double s = bow_score(bow, kf->bow());
@@ -81,8 +84,9 @@ std::vector<KeyFrameDatabase::Candidate> KeyFrameDatabase::query(
     std::vector<Candidate> out;
     for (const Candidate& c : groups) {
         if (c.group_score < 0.75 * best_group) continue;
-        if (std::none_of(out.begin(), out.end(), [&](const Candidate& o) { return o.keyframe == c.keyframe; }))
-            out.push_back(c);
+        const auto same = std::find_if(out.begin(), out.end(), [&](const Candidate& o) { return o.keyframe == c.keyframe; });
+        if (same == out.end()) out.push_back(c);
+        else if (c.group_score > same->group_score) *same = c;  // a keyframe counts with its best group
     }
     std::sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
         if (a.group_score != b.group_score) return a.group_score > b.group_score;

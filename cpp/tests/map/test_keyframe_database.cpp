@@ -51,6 +51,50 @@ TEST(KeyFrameDatabase, FindsTheKeyframeThatSharesTheWordsAndFiltersByMap) {
     EXPECT_EQ(found.front().keyframe, c);
 }
 
+TEST(KeyFrameDatabase, AKeyframeCountsWithItsBestCovisibilityGroup) {
+    // x - y - z covisible in a chain (x and z share nothing): the groups of x, y and z all
+    // elect y, whose own group (x + y + z) is the largest. y is returned once, with that
+    // group's score whatever order the groups were scored in (it used to follow the heap
+    // addresses of the keyframes: the first group met won).
+    Map map;
+    ScalePyramid pyramid;
+    auto features = [] {
+        auto f = std::make_shared<FrameFeatures>();
+        for (int i = 0; i < 40; ++i) {
+            f->keypoints.emplace_back(cv::Point2f(10.f * i, 10.f), 31, 0, 1, 0);
+            f->depth.push_back(2.0f);
+            f->u_right.push_back(0.0f);
+        }
+        f->descriptors = cv::Mat::zeros(40, 32, CV_8U);
+        return std::shared_ptr<const FrameFeatures>(f);
+    };
+    auto x = map.create_keyframe(0, 0.0, SE3::Identity(), features(), 0);
+    auto y = map.create_keyframe(1, 1.0, SE3::Identity(), features(), 0);
+    auto z = map.create_keyframe(2, 2.0, SE3::Identity(), features(), 0);
+    for (int i = 0; i < 40; ++i) {
+        auto p = map.create_point(Vec3(0.1 * i, 0, 2), y.get(), i, pyramid);
+        y->set_point(i, p);
+        KeyFrame* other = i < 20 ? x.get() : z.get();
+        other->set_point(i, p);
+        p->add_observation(other, i);
+    }
+    y->update_connections();
+    ASSERT_EQ(y->connections().size(), 2u);
+    ASSERT_TRUE(x->connections().count(z.get()) == 0);
+    x->set_bow(bow({{1, 1}, {2, 1}, {3, 1}, {7, 1}}), {});
+    y->set_bow(bow({{1, 1}, {2, 1}, {3, 1}, {4, 1}}), {});
+    z->set_bow(bow({{1, 1}, {2, 1}, {4, 1}, {8, 1}}), {});
+    for (const auto& kf : {z, x, y}) map.places().add(kf);
+
+    const BowVector query = bow({{1, 1}, {2, 1}, {3, 1}, {4, 1}});
+    const auto found = map.places().query(query, [](const KeyFrame&) { return true; });
+    ASSERT_EQ(found.size(), 1u);
+    EXPECT_EQ(found.front().keyframe, y);
+    const double expected = bow_score(query, x->bow()) + bow_score(query, y->bow()) + bow_score(query, z->bow());
+    EXPECT_NEAR(found.front().group_score, expected, 1e-9);
+    EXPECT_NEAR(found.front().score, 1.0, 1e-6);
+}
+
 TEST(Map, TransformMapMovesOnlyThatMap) {
     Map map;
     ScalePyramid pyramid(OrbConfig{});
