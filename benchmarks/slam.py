@@ -65,6 +65,20 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def load_note() -> str:
+    """A warning for a result table when other jobs shared the machine (1-minute load average
+    above one per core while the benchmark ran): its timings then measure the contention."""
+    import os
+
+    load, cores = os.getloadavg()[0], os.cpu_count() or 1
+    if load <= cores * 1.0:
+        return ""
+    return (
+        f" Load average {load:.1f} on {cores} cores when it finished (other jobs were running): "
+        "its times are not representative of this machine."
+    )
+
+
 def camera_file(folder: Path, preset: str, work: Path) -> Path:
     """The named preset with the folder's depth encoding (its camera.yaml's depth_scale and
     invalid_depth), for data converted to other depth units than the preset's raw format."""
