@@ -1,11 +1,15 @@
 """How much to believe depth: the camera's `depth_noise` (sigma_z / z^2) weighs the depth
-residual of pose optimisation and bundle adjustment; 0 keeps ORB-SLAM's virtual right-image
-residual, whitened like a keypoint (about 1 px of disparity, ten times a Kinect's). 7-Scenes
-redkitchen (1000 frames, threaded, `7scenes` preset with the folder's depth units, segmentation
-and guidance off), ATE against the dataset's ground truth and the SfM colour reference. The
-rendered head turns are in benchmarks/head_turns.py. Writes benchmarks/results/depth_noise.md.
+residual of pose optimisation and bundle adjustment (0 keeps ORB-SLAM's virtual right-image
+residual, whitened like a keypoint: about 1 px of disparity, ten times a Kinect's), and
+`depth_spread_noise` adds the keypoint's 5x5 depth range to sigma_z (near depth edges a reading
+may come from either side). Scored on 7-Scenes redkitchen (Kinect depth resampled onto the
+colour camera) as four sequences: all 1000 frames, every 2nd frame from frame 0 and from frame
+1, every 3rd; deterministic runs (one result per setting, no thread timing in it), `7scenes`
+preset with the folder's depth units, segmentation and guidance off. ATE against the SfM colour
+reference and the dataset's ground truth. The rendered head turns are in
+benchmarks/head_turns.py. Writes benchmarks/results/depth_noise.md.
 
-    .venv/bin/python benchmarks/depth_noise.py [--values 0,0.0014,0.0025,0.005] [--rounds 1]
+    .venv/bin/python benchmarks/depth_noise.py [--settings 0:0,0.0014:0,0.0025:3]
 """
 
 from __future__ import annotations
@@ -16,28 +20,53 @@ import json
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from slam import CALIBRATED, DATA, ROOT, camera_file  # noqa: E402
+from slam import CALIBRATED, DATA, ROOT, camera_file, cpu_model, load_note  # noqa: E402
 
 from semnav.eval import evaluate_trajectory  # noqa: E402
 
+SUBSEQUENCES = (("all", 1, 0), ("every 2nd", 2, 0), ("every 2nd from 1", 2, 1), ("every 3rd", 3, 0))
+LISTS = ("associations.txt", "rgb.txt", "depth.txt")
 
-def run(folder: Path, noise: float, work: Path) -> dict:
-    camera = camera_file(folder, CALIBRATED, work)
-    camera.write_text(camera.read_text() + f"depth_noise: {noise}\n")
+
+def subsequence(folder: Path, stride: int, offset: int, out: Path) -> Path:
+    """Every `stride`-th frame of `folder` from `offset`, as a TUM folder of links."""
+    out.mkdir(parents=True)
+    for name in ("rgb", "depth"):
+        (out / name).symlink_to(folder / name)
+    for name in ("camera.yaml", "groundtruth.txt", "groundtruth_sfm.txt"):
+        (out / name).write_bytes((folder / name).read_bytes())
+    for name in LISTS:
+        lines = (folder / name).read_text().splitlines()
+        comments = [line for line in lines if line.startswith("#")]
+        frames = [line for line in lines if line.strip() and not line.startswith("#")]
+        (out / name).write_text("\n".join(comments + frames[offset::stride]) + "\n")
+    return out
+
+
+def run(
+    folder: Path, camera_of: Path, noise: float, spread: float, work: Path, threaded: bool = False
+) -> dict:
+    camera = camera_file(camera_of, CALIBRATED, work)
+    camera.write_text(camera.read_text() + f"depth_noise: {noise}\ndepth_spread_noise: {spread}\n")
     config = work / "config.yaml"
-    config.write_text("semantics: {segment: false}\nguidance: {enabled: false}\n")
+    config.write_text(
+        ("" if threaded else "deterministic: true\n")
+        + "semantics: {segment: false}\nguidance: {enabled: false}\n"
+    )
     out = work / "out"
     command = [sys.executable, "-m", "semnav.cli", "run", str(folder), "--out", str(out),
                "--camera", str(camera), "--config", str(config), "--overwrite"]  # fmt: skip
-    subprocess.run(command, check=True, capture_output=True, timeout=600)
+    subprocess.run(command, check=True, capture_output=True, timeout=900)
     report = json.loads((out / "report.json").read_text())
     sfm = evaluate_trajectory(folder / "groundtruth_sfm.txt", out / "trajectory.txt")
     return {
-        "noise": noise,
         "tracked": report["tracked"],
+        "frames": report["frames"],
+        "keyframes": report["keyframes"],
         "gt": 100 * report["evaluation"]["ate_rmse"],
         "sfm": 100 * sfm.ate_rmse,
         "track_ms": report["timings"]["track_total"]["median_ms"],
@@ -48,8 +77,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--values", default="0,0.0014,0.0025,0.005")
-    parser.add_argument("--rounds", type=int, default=1)
+    parser.add_argument("--settings", default="0:0,0.0014:0,0.0014:2,0.0025:3")
+    parser.add_argument(
+        "--sparse-rounds", type=int, default=3, help="threaded runs of every 10th frame each"
+    )
     parser.add_argument(
         "--out", type=Path, default=ROOT / "benchmarks" / "results" / "depth_noise.md"
     )
@@ -57,26 +88,68 @@ def main() -> None:
     folder = DATA / "7scenes-redkitchen"
     if not folder.is_dir():
         sys.exit(f"{folder} absent")
-    rows = []
-    for _ in range(args.rounds):
-        for value in [float(v) for v in args.values.split(",")]:
-            with tempfile.TemporaryDirectory() as tmp:
-                r = run(folder, value, Path(tmp))
+    start = time.perf_counter()
+    rows, sparse = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        sequences = [
+            (name, folder if stride == 1 else subsequence(folder, stride, offset, Path(tmp) / name))
+            for name, stride, offset in SUBSEQUENCES
+        ]
+        for setting in args.settings.split(","):
+            noise, spread = (float(v) for v in setting.split(":"))
+            results = []
+            for k, (_, sequence) in enumerate(sequences):
+                work = Path(tmp) / f"run-{setting}-{k}"
+                work.mkdir()
+                results.append(run(sequence, folder, noise, spread, work))
+            sfm = [r["sfm"] for r in results]
+            gt = [r["gt"] for r in results]
             rows.append(
-                f"| {value:g} | {value * 0.08 * 525.505:.3f} | {r['tracked']} | {r['gt']:.2f} "
-                f"| {r['sfm']:.3f} | {r['track_ms']:.1f} |"
+                f"| {noise:g} | {spread:g} | {noise * 0.08 * 525.505:.3f} | "
+                + " | ".join(f"{v:.3f}" for v in sfm)
+                + f" | **{sum(sfm) / len(sfm):.3f}** | {sum(gt) / len(gt):.2f} "
+                f"| {sum(r['keyframes'] for r in results)} "
+                f"| {'all' if all(r['tracked'] == r['frames'] for r in results) else 'no'} "
+                f"| {results[0]['track_ms']:.1f} |"
             )
             print(rows[-1], flush=True)
+        # Sparse frames (3 Hz), threaded as a wearer's run is: the case that keeps the default.
+        sparse_folder = subsequence(folder, 10, 0, Path(tmp) / "every 10th")
+        for setting in args.settings.split(","):
+            noise, spread = (float(v) for v in setting.split(":"))
+            for k in range(args.sparse_rounds):
+                work = Path(tmp) / f"sparse-{setting}-{k}"
+                work.mkdir()
+                r = run(sparse_folder, folder, noise, spread, work, threaded=True)
+                sparse.append(
+                    f"| {noise:g} | {spread:g} | {k + 1} | {r['tracked']}/{r['frames']} "
+                    f"| {r['sfm']:.2f} | {r['gt']:.2f} |"
+                )
+                print(sparse[-1], flush=True)
+    names = " | ".join(f"SfM cm, {name}" for name, _, _ in SUBSEQUENCES)
     lines = [
         "# Depth weighting on real Kinect depth (redkitchen)",
         "",
-        f"{datetime.date.today().isoformat()}, threaded runs, one each. Command: "
-        "`.venv/bin/python benchmarks/depth_noise.py`",
+        f"{datetime.date.today().isoformat()}, {cpu_model()}, {time.perf_counter() - start:.0f} s; "
+        "deterministic runs (one result per setting and sequence, free of thread timing)."
+        + load_note()
+        + " Command: `.venv/bin/python benchmarks/depth_noise.py`",
         "",
-        "| depth_noise (1/m) | disparity sigma px (0: ORB-SLAM's residual) | tracked "
-        "| ATE vs dataset gt cm | ATE vs SfM cm | tracking ms median |",
-        "|---|---|---|---|---|---|",
+        f"| depth_noise (1/m) | depth_spread_noise | disparity sigma px on flat depth (0: ORB-SLAM's "
+        f"residual) | {names} | mean SfM cm | mean gt cm | keyframes (4 runs) | every frame "
+        "tracked | tracking ms median, all frames |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
+        "",
+        "Mean over the four sequences; the spread between settings within a few hundredths of a "
+        "centimetre is the chaos of one deterministic run (a different frame subset moves a "
+        "result by 0.1 cm), not a difference.",
+        "",
+        "Every 10th frame (3 Hz, 100 frames), threaded runs:",
+        "",
+        "| depth_noise | depth_spread_noise | run | tracked | ATE vs SfM cm | ATE vs gt cm |",
+        "|---|---|---|---|---|---|",
+        *sparse,
         "",
     ]
     args.out.write_text("\n".join(lines))

@@ -49,13 +49,21 @@ def head(step_deg: float):
 
 
 DEPTH_NOISE = 0.0014  # sigma_z / z^2 of a Kinect-class sensor (Khoshelham & Elberink 2012)
+DEPTH_SPREAD_NOISE = 3.0
 
 
 def run(
-    folder: Path, step_deg: float, loop_closing: bool, work: Path, depth_noise: float = 0.0
+    folder: Path,
+    step_deg: float,
+    loop_closing: bool,
+    work: Path,
+    depth_noise: float = 0.0,
+    depth_spread_noise: float = 0.0,
 ) -> dict:
     camera = (folder / "camera.yaml").read_text().split("depth_noise")[0]
-    (folder / "camera.yaml").write_text(camera + f"depth_noise: {depth_noise}\n")
+    (folder / "camera.yaml").write_text(
+        camera + f"depth_noise: {depth_noise}\ndepth_spread_noise: {depth_spread_noise}\n"
+    )
     source = open_source(folder)
     config = SystemConfig()
     config.semantics.segment = False
@@ -69,6 +77,7 @@ def run(
         "step": step_deg,
         "loop_closing": loop_closing,
         "depth_noise": depth_noise,
+        "depth_spread_noise": depth_spread_noise,
         "loops": stats["loops_closed"],
         "frames": len(states),
         "posed": sum(s == "ok" for s in states),
@@ -85,10 +94,22 @@ def run(
     return out
 
 
+def _residual(r: dict) -> str:
+    if not r["depth_noise"]:
+        return "ORB-SLAM"
+    spread = r.get("depth_spread_noise", 0.0)
+    return f"noise {r['depth_noise']:g}" + (f", spread x{spread:g}" if spread else "")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--turns", type=float, default=1.5, help="Full turns per sequence.")
     parser.add_argument("--steps", default="5,10,15")
+    parser.add_argument(
+        "--depth",
+        default=f"0:0,{DEPTH_NOISE}:0,{DEPTH_NOISE}:{DEPTH_SPREAD_NOISE}",
+        help="depth_noise:depth_spread_noise pairs to run, comma-separated",
+    )
     args = parser.parse_args()
     start = time.perf_counter()
     rows = []
@@ -97,8 +118,9 @@ def main() -> None:
             folder = Path(work) / "turn"
             frames = int(round(360 * args.turns / step)) + 1
             write_sequence(folder, frames, 520.0, head(step), RATE, EXPOSURE, 3)
-            for noise, loop_closing in ((0.0, True), (DEPTH_NOISE, True), (DEPTH_NOISE, False)):
-                r = run(folder, step, loop_closing, Path(work), noise)
+            pairs = [tuple(float(x) for x in p.split(":")) for p in args.depth.split(",")]
+            for noise, spread in pairs:
+                r = run(folder, step, True, Path(work), noise, spread)
                 print(r, flush=True)
                 rows.append(r)
     lines = [
@@ -111,7 +133,8 @@ def main() -> None:
         "ORB-SLAM's virtual right-image coordinate whitened like a keypoint (camera "
         "`depth_noise: 0`, the default), or the disparity bf/z with the noise of a Kinect-class "
         f"sensor (`depth_noise: {DEPTH_NOISE}`, sigma_z = {DEPTH_NOISE} z^2: "
-        f"{DEPTH_NOISE * 0.08 * 520:.3f} px of disparity here).",
+        f"{DEPTH_NOISE * 0.08 * 520:.3f} px of disparity here); 'spread xK': "
+        "`depth_spread_noise: K`, K times the keypoint's 5x5 depth range added to sigma_z.",
         "",
         "| degrees per frame | deg/s | depth residual | loop closing | frames | posed (any map) | lost | main map frames | maps made / merged | loops closed | relocalisations | ATE cm | max error cm |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -120,7 +143,7 @@ def main() -> None:
         ate = f"{r['ate_cm']:.2f} | {r['max_cm']:.2f}" if "ate_cm" in r else "- | -"
         lines.append(
             f"| {r['step']:g} | {r['step'] * RATE:.0f} "
-            f"| {'sensor noise' if r['depth_noise'] else 'ORB-SLAM'} "
+            f"| {_residual(r)} "
             f"| {'on' if r['loop_closing'] else 'off'} | {r['frames']} | {r['posed']} | {r['lost']} "
             f"| {r['main']} | {r['maps']} / {r['merged']} | {r['loops']} | {r['relocalisations']} | {ate} |"
         )

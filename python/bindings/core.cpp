@@ -234,6 +234,7 @@ NB_MODULE(_core, m) {
         .def_rw("distortion", &PinholeCamera::distortion)
         .def_rw("baseline", &PinholeCamera::baseline)
         .def_rw("depth_noise", &PinholeCamera::depth_noise)
+        .def_rw("depth_spread_noise", &PinholeCamera::depth_spread_noise)
         .def("validate", &PinholeCamera::validate)
         .def("project", [](const PinholeCamera& c, double x, double y, double z) {
             const Vec2 uv = c.project(Vec3(x, y, z));

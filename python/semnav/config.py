@@ -77,6 +77,9 @@ class CameraConfig(_Strict):
     # Depth noise sigma_z / z^2 (1/m): weighs depth against pixels in pose optimisation and
     # BA. 0: ORB-SLAM's virtual-stereo residual (about 1 px of disparity noise).
     depth_noise: float = Field(default=0.0, ge=0, lt=1)
+    # With depth_noise: the share of a keypoint's 5x5 depth range taken as depth noise too
+    # (near depth edges the reading may come from either side).
+    depth_spread_noise: float = Field(default=0.0, ge=0, le=10)
     depth_camera: DepthCameraConfig | None = None
 
     # The file it was read from, for error messages (not a setting).
@@ -105,7 +108,17 @@ class CameraConfig(_Strict):
         from semnav import _core
 
         cam = _core.PinholeCamera()
-        for key in ("width", "height", "fx", "fy", "cx", "cy", "baseline", "depth_noise"):
+        for key in (
+            "width",
+            "height",
+            "fx",
+            "fy",
+            "cx",
+            "cy",
+            "baseline",
+            "depth_noise",
+            "depth_spread_noise",
+        ):
             setattr(cam, key, getattr(self, key))
         cam.distortion = list(self.distortion)
         return cam

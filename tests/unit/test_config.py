@@ -3,6 +3,7 @@ from pathlib import Path
 import pytest
 import yaml
 from semnav.config import (
+    CameraConfig,
     SystemConfig,
     camera_presets,
     config_dir,
@@ -115,6 +116,9 @@ def test_core_struct_defaults_match_the_model_defaults():
     for section, core in sections.items():
         for key, value in getattr(model, section).model_dump(exclude={"vocabulary"}).items():
             assert getattr(core, key) == pytest.approx(value), f"{section}.{key}"
+    camera = _core.PinholeCamera()
+    for key in ("baseline", "depth_noise", "depth_spread_noise"):
+        assert getattr(camera, key) == pytest.approx(CameraConfig.model_fields[key].default), key
     fusion = _core.LabelFusionConfig()
     for key in ("min_votes", "min_ratio", "min_confidence", "confidence_weighted"):
         assert getattr(fusion, key) == pytest.approx(getattr(model.semantics, key)), key

@@ -19,6 +19,8 @@ void PinholeCamera::validate() const {
         if (!std::isfinite(d)) fail("distortion coefficients must be finite");
     if (!(baseline > 0) || !std::isfinite(baseline)) fail("baseline must be positive and finite");
     if (!(depth_noise >= 0 && depth_noise < 1)) fail("depth_noise must be in [0, 1) (sigma_z / z^2, 1/m)");
+    if (!(depth_spread_noise >= 0 && depth_spread_noise <= 10))
+        fail("depth_spread_noise must be in [0, 10] (sigma_z per metre of depth spread)");
     if (!(cx >= 0 && cx < width && cy >= 0 && cy < height))
         fail("principal point (cx " + std::to_string(cx) + ", cy " + std::to_string(cy) + ") must lie inside the " +
              std::to_string(width) + "x" + std::to_string(height) + " image");

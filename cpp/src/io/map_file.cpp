@@ -46,9 +46,9 @@ Header parse_header(const std::string& data, const std::string& what) {
     ByteReader in(data.data() + 8, kHeaderBytes - 8, what);
     Header h;
     h.info.version = in.get<uint32_t>();
-    if (h.info.version != kMapFormatVersion)
-        throw InputError(what + ": map format version " + std::to_string(h.info.version) + ", this build reads version " +
-                         std::to_string(kMapFormatVersion));
+    if (h.info.version < kOldestMapFormatVersion || h.info.version > kMapFormatVersion)
+        throw InputError(what + ": map format version " + std::to_string(h.info.version) + ", this build reads versions " +
+                         std::to_string(kOldestMapFormatVersion) + " to " + std::to_string(kMapFormatVersion));
     in.get<uint32_t>();  // flags, none yet
     h.info.vocabulary = in.get<uint64_t>();
     h.info.camera = in.get<uint64_t>();
@@ -116,6 +116,7 @@ MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabular
             put(kf_bytes, f.raw_pixels[i].y);
             put(kf_bytes, f.depth[i]);
             put(kf_bytes, f.u_right[i]);
+            put(kf_bytes, i < f.depth_spread.size() ? f.depth_spread[i] : 0.0f);
             kf_bytes.append(reinterpret_cast<const char*>(f.descriptor(i)), 32);
             if (labelled) {
                 const LabelVote vote = kf->label_vote(i);
@@ -214,6 +215,7 @@ MapFileInfo load_map(Map& map, const std::string& path, const Vocabulary* vocabu
         f->raw_pixels.resize(n);
         f->depth.resize(n);
         f->u_right.resize(n);
+        f->depth_spread.assign(n, 0.0f);
         f->descriptors.create(static_cast<int>(n), 32, CV_8U);
         std::vector<LabelVote> kf_votes(labelled ? n : 0);
         for (uint32_t i = 0; i < n; ++i) {
@@ -228,6 +230,7 @@ MapFileInfo load_map(Map& map, const std::string& path, const Vocabulary* vocabu
             f->raw_pixels[i].y = in.get<float>();
             f->depth[i] = in.get<float>();
             f->u_right[i] = in.get<float>();
+            if (h.info.version >= 2) f->depth_spread[i] = in.get<float>();
             in.bytes(f->descriptors.ptr<uint8_t>(static_cast<int>(i)), 32);
             if (labelled) {
                 kf_votes[i].label = in.get<uint8_t>();
@@ -235,7 +238,8 @@ MapFileInfo load_map(Map& map, const std::string& path, const Vocabulary* vocabu
             }
             if (kp.octave < 0 || kp.octave >= static_cast<int>(pyramid.scale.size()) || !std::isfinite(kp.pt.x) ||
                 !std::isfinite(kp.pt.y) || !std::isfinite(f->depth[i]) || f->depth[i] < 0 ||
-                !std::isfinite(f->u_right[i]) || !std::isfinite(kp.angle))
+                !std::isfinite(f->u_right[i]) || !std::isfinite(kp.angle) || !std::isfinite(f->depth_spread[i]) ||
+                f->depth_spread[i] < 0)
                 throw InputError(what + ": keypoint " + std::to_string(i) + " of keyframe " + std::to_string(id) +
                                  " is invalid");
         }

@@ -9,7 +9,8 @@
 namespace semnav {
 namespace {
 
-float sample_depth(const cv::Mat& depth, float x, float y, const DepthConfig& cfg) {
+float sample_depth(const cv::Mat& depth, float x, float y, const DepthConfig& cfg, float& spread) {
+    spread = 0.0f;
     const int u = cvRound(x), v = cvRound(y);
     if (u < 2 || v < 2 || u >= depth.cols - 2 || v >= depth.rows - 2) return 0.0f;
     const float center = depth.at<float>(v, u);
@@ -25,6 +26,7 @@ float sample_depth(const cv::Mat& depth, float x, float y, const DepthConfig& cf
         }
     }
     if (hi - lo > cfg.edge_tolerance + 0.03 * center) return 0.0f;
+    spread = hi - lo;
     return center;
 }
 
@@ -79,13 +81,16 @@ std::shared_ptr<const FrameFeatures> FrameFeatures::build(const cv::Mat& gray, c
     const size_t n = f->keypoints.size();
     f->depth.resize(n);
     f->u_right.resize(n);
+    f->depth_spread.assign(n, 0.0f);
     // Depth is registered to the raw (distorted) colour pixels, so sample before undistorting.
     const double bx = depth_config.border_fraction * camera.width;
     const double by = depth_config.border_fraction * camera.height;
     for (size_t i = 0; i < n; ++i) {
         const double x = f->keypoints[i].pt.x, y = f->keypoints[i].pt.y;
         const bool inside = x >= bx && y >= by && x < camera.width - bx && y < camera.height - by;
-        f->depth[i] = inside ? sample_depth(depth_m, static_cast<float>(x), static_cast<float>(y), depth_config) : 0.0f;
+        f->depth[i] = inside ? sample_depth(depth_m, static_cast<float>(x), static_cast<float>(y), depth_config,
+                                            f->depth_spread[i])
+                             : 0.0f;
     }
     f->raw_pixels.resize(n);
     for (size_t i = 0; i < n; ++i) f->raw_pixels[i] = f->keypoints[i].pt;

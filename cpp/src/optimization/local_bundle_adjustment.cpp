@@ -147,12 +147,15 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
     problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
     ceres::Problem problem(problem_options);
     ceres::HuberLoss loss_stereo(std::sqrt(kChi2Stereo)), loss_mono(std::sqrt(kChi2Mono));
-    for (Observation& o : observations) {
+    // With a depth noise model, a stereo observation whose depth disagrees but whose pixel
+    // agrees is a bad depth reading (an edge, a reflection), not a bad match: it goes on as a
+    // 2D observation instead of leaving the map.
+    const auto add_block = [&](Observation& o) {
         const cv::KeyPoint& kp = o.keyframe->features().keypoints[o.index];
         const double whitening = 1.0 / pyramid.scale[kp.octave];
         const double ur = o.keyframe->features().u_right[o.index];
         if (o.stereo) {
-            const double sigma = camera.disparity_sigma();
+            const double sigma = o.keyframe->features().disparity_sigma(o.index, camera);
             auto* cost = new ceres::AutoDiffCostFunction<RgbdReprojection<3>, 3, 6, 3>(new RgbdReprojection<3>{
                 kp.pt.x, kp.pt.y, ur, whitening, camera.fx, camera.fy, camera.cx, camera.cy, camera.bf(),
                 sigma > 0 ? 1.0 / sigma : 0.0});
@@ -162,7 +165,15 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
                 kp.pt.x, kp.pt.y, 0.0, whitening, camera.fx, camera.fy, camera.cx, camera.cy, camera.bf()});
             o.block = problem.AddResidualBlock(cost, &loss_mono, o.pose, o.position);
         }
-    }
+    };
+    const auto only_depth_disagrees = [&](const Observation& o) {
+        if (!o.stereo || !(o.keyframe->features().disparity_sigma(o.index, camera) > 0)) return false;
+        double r[3];
+        double cost = 0;
+        problem.EvaluateResidualBlock(o.block, false, &cost, r, nullptr);
+        return r[0] * r[0] + r[1] * r[1] <= kChi2Mono;
+    };
+    for (Observation& o : observations) add_block(o);
     // Gauge: fixed keyframes anchor the window; without any, the first keyframe of the map
     // or else the oldest in the window is held.
     for (KeyFrame* kf : fixed) problem.SetParameterBlockConstant(poses[kf].data());
@@ -183,14 +194,19 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
     if (!result.aborted) {
         for (Observation& o : observations) {
             if (!is_outlier(problem, o)) continue;
-            o.outlier = true;
+            const bool demote = only_depth_disagrees(o);
             problem.RemoveResidualBlock(o.block);
+            o.outlier = !demote;
+            if (demote) {
+                o.stereo = false;
+                add_block(o);
+            }
         }
         options.max_num_iterations = iterations;
         ceres::Solve(options, &problem, &summary);
         result.aborted = summary.termination_type == ceres::USER_FAILURE;
         for (Observation& o : observations)
-            if (!o.outlier && is_outlier(problem, o)) o.outlier = true;
+            if (!o.outlier && is_outlier(problem, o) && !only_depth_disagrees(o)) o.outlier = true;
     }
 
     std::unique_lock<std::shared_mutex> lock(map.update_mutex());

@@ -14,15 +14,15 @@ struct Observation {
     Vec3 p_w;
     double u, v, u_right;  // u_right < 0: no depth, 2D residual only
     double information;    // 1 / sigma^2 of the keypoint's level
+    double disparity_sigma;  // px; 0: ORB-SLAM's u_right residual
 };
 
 // Scale of the depth row relative to the pixel rows, so one `information` whitens all three:
 // with a depth noise model the row is the disparity (bf / z) residual and its sigma is the
 // camera's disparity_sigma; without, ORB-SLAM's virtual right-image residual, whitened as a
 // keypoint.
-double depth_row_scale(const Observation& o, const PinholeCamera& cam) {
-    const double sigma = cam.disparity_sigma();
-    return sigma > 0 ? 1.0 / (sigma * std::sqrt(o.information)) : 1.0;
+double depth_row_scale(const Observation& o) {
+    return o.disparity_sigma > 0 ? 1.0 / (o.disparity_sigma * std::sqrt(o.information)) : 1.0;
 }
 
 // Residual of one observation at the point p_c (camera coordinates, in front of the camera).
@@ -32,8 +32,8 @@ Eigen::Vector3d residual(const Observation& o, const Vec3& p, const PinholeCamer
     const double v = cam.fy * p.y() * iz + cam.cy;
     double depth = 0.0;
     if (o.u_right >= 0)
-        depth = cam.disparity_sigma() > 0 ? depth_row_scale(o, cam) * ((o.u - o.u_right) - cam.bf() * iz)
-                                          : o.u_right - (u - cam.bf() * iz);
+        depth = o.disparity_sigma > 0 ? depth_row_scale(o) * ((o.u - o.u_right) - cam.bf() * iz)
+                                      : o.u_right - (u - cam.bf() * iz);
     return {o.u - u, o.v - v, depth};
 }
 
@@ -48,7 +48,7 @@ bool linearize(const Observation& o, const SE3& T_c_w, const PinholeCamera& cam,
     Eigen::Matrix<double, 3, 3> dproj;  // d(u, v, u_right or disparity)/d(p_c)
     dproj << cam.fx * iz, 0, -cam.fx * p.x() * iz2, 0, cam.fy * iz, -cam.fy * p.y() * iz2,
         cam.fx * iz, 0, -cam.fx * p.x() * iz2 + cam.bf() * iz2;
-    if (cam.disparity_sigma() > 0) dproj.row(2) << 0, 0, -depth_row_scale(o, cam) * cam.bf() * iz2;
+    if (o.disparity_sigma > 0) dproj.row(2) << 0, 0, -depth_row_scale(o) * cam.bf() * iz2;
     if (o.u_right < 0) dproj.row(2).setZero();
     Eigen::Matrix<double, 3, 6> dp;  // d(p_c)/d(xi) = [I, -[p]x]
     dp.leftCols<3>().setIdentity();
@@ -81,9 +81,10 @@ int optimize_pose(Frame& frame, const PinholeCamera& camera, const ScalePyramid&
         if (frame.outlier[i]) continue;
         const cv::KeyPoint& kp = f.keypoints[i];
         obs.push_back({i, frame.points[i]->position(), kp.pt.x, kp.pt.y, f.u_right[i],
-                       pyramid.inv_sigma2[kp.octave]});
+                       pyramid.inv_sigma2[kp.octave], f.disparity_sigma(i, camera)});
     }
     if (obs.size() < 3) return 0;
+    const std::vector<Observation> measured = obs;
     std::vector<bool> outlier(obs.size(), false);
     SE3 T = frame.T_c_w;
     constexpr int kRounds = 4, kIterations = 10;
@@ -137,8 +138,17 @@ int optimize_pose(Frame& frame, const PinholeCamera& camera, const ScalePyramid&
         }
         // Re-classify every observation against the updated pose (outliers may come back).
         for (size_t k = 0; k < obs.size(); ++k) {
+            obs[k] = measured[k];
             const double d2 = obs[k].u_right >= 0 ? kChi2Stereo : kChi2Mono;
             outlier[k] = chi2(obs[k], T, camera) > d2;
+            if (outlier[k] && obs[k].disparity_sigma > 0) {
+                // Under a depth noise model a keypoint whose depth disagrees but whose pixel
+                // agrees is a bad depth reading (an edge, a reflection), not a bad match: it
+                // counts as a 2D observation this round (its depth may agree again later).
+                obs[k].u_right = -1;
+                outlier[k] = chi2(obs[k], T, camera) > kChi2Mono;
+                if (outlier[k]) obs[k] = measured[k];
+            }
         }
     }
     frame.T_c_w = normalized(T);

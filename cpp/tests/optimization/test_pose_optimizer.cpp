@@ -107,3 +107,25 @@ TEST(PoseOptimizer, DepthWeightedByItsNoiseBeatsTheVirtualStereoResidual) {
     EXPECT_LT(error[1], 0.5 * error[0]) << "virtual stereo " << error[0] << " m, weighted " << error[1] << " m";
     EXPECT_LT(error[1], 1e-2);
 }
+
+TEST(PoseOptimizer, AWrongDepthUnderTheNoiseModelKeepsItsPixel) {
+    // 60 of 300 keypoints read their depth 30 cm off (an edge's other side, a reflection):
+    // under the depth noise model they fail the 3-dof test by far, but their pixels agree,
+    // so they constrain the pose as 2D observations instead of being thrown away.
+    Scene s;
+    make_scene(s, true_pose(), 300, 0, true);
+    s.camera.depth_noise = 0.0014;
+    auto features = std::make_shared<FrameFeatures>(*s.frame.features);
+    for (int i = 0; i < 60; ++i) {
+        features->depth[i] += 0.3f;
+        features->u_right[i] = static_cast<float>(features->keypoints[i].pt.x - s.camera.bf() / features->depth[i]);
+    }
+    const auto points = s.frame.points;
+    s.frame = Frame(1, 1.0, features);
+    s.frame.points = points;
+    s.frame.T_c_w = true_pose();
+    s.frame.T_c_w.translation() += Vec3(0.02, -0.01, 0.02);
+    EXPECT_GE(optimize_pose(s.frame, s.camera, s.pyramid), 295);
+    for (int i = 0; i < 60; ++i) EXPECT_FALSE(s.frame.outlier[i]) << i;
+    EXPECT_LT(se3_log(s.frame.T_c_w * true_pose().inverse()).norm(), 5e-3);
+}

@@ -175,6 +175,8 @@ TEST(MapFile, SaveLoadRoundTripThenLocaliseWithoutChangingTheMap) {
             EXPECT_EQ(before[k]->id(), after[k]->id());
             EXPECT_TRUE(before[k]->T_c_w().isApprox(after[k]->T_c_w(), 1e-12));
             EXPECT_EQ(before[k]->features().size(), after[k]->features().size());
+            EXPECT_EQ(before[k]->features().depth, after[k]->features().depth);
+            EXPECT_EQ(before[k]->features().depth_spread, after[k]->features().depth_spread);
             EXPECT_EQ(cv::norm(before[k]->features().descriptors, after[k]->features().descriptors, cv::NORM_HAMMING), 0);
             EXPECT_EQ(before[k]->connections().size(), after[k]->connections().size());
             EXPECT_EQ(before[k]->bow(), after[k]->bow());

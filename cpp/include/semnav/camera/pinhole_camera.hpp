@@ -1,5 +1,6 @@
 #pragma once
 #include <array>
+#include <cmath>
 #include <vector>
 
 #include "semnav/core/se3.hpp"
@@ -19,8 +20,16 @@ struct PinholeCamera {
     /// Depth noise as the sensor's sigma_z / z^2 (1/m; Kinect ~0.0014, Khoshelham 2012). It is
     /// a constant noise on the disparity bf / z: sigma = bf * depth_noise pixels, which weighs
     /// the depth residual of pose optimisation and BA. 0: ORB-SLAM's virtual right-image
-    /// residual, whitened like a keypoint (about a pixel: ten times what RGB-D depth gives).
+    /// residual, whitened like a keypoint (about a pixel: ten times what RGB-D depth gives),
+    /// under which turning on the spot drifts (benchmarks/head_turns.py); still the default:
+    /// with the model, redkitchen at 3 Hz was sometimes posed 5-20 cm off
+    /// (benchmarks/depth_noise.py's notes).
     double depth_noise = 0.0;
+    /// With depth_noise: how much of a keypoint's depth spread (the range of depths in its 5x5
+    /// neighbourhood) counts as depth noise as well, sigma_z^2 = (depth_noise z^2)^2 +
+    /// (depth_spread_noise spread)^2. Near a depth edge the reading may come from either side
+    /// (depth resampled into colour, or not registered exactly); on a flat surface it is 0.
+    double depth_spread_noise = 0.0;
 
     /// No RGB-D sensor comes near this; larger sizes are typos (and overflow pixel counts).
     static constexpr int kMaxImageSide = 16384;
@@ -29,8 +38,13 @@ struct PinholeCamera {
     void validate() const;
     bool has_distortion() const;
     double bf() const { return baseline * fx; }
-    /// Sigma of the disparity bf / z in pixels, 0 without a depth noise model.
-    double disparity_sigma() const { return bf() * depth_noise; }
+    /// Sigma of the disparity bf / z in pixels of a keypoint at depth z (m) with depth spread
+    /// `spread` (m); 0 without a depth noise model.
+    double disparity_sigma(double z, double spread) const {
+        if (!(depth_noise > 0) || !(z > 0)) return 0.0;
+        const double sigma_z = std::hypot(depth_noise * z * z, depth_spread_noise * spread);
+        return bf() * sigma_z / (z * z);
+    }
 
     Vec2 project(const Vec3& p_c) const { return {fx * p_c.x() / p_c.z() + cx, fy * p_c.y() / p_c.z() + cy}; }
     Vec3 unproject(double u, double v, double depth) const {

@@ -20,7 +20,9 @@ struct MapFileInfo {
 /// Changes whenever a saved map's pixels, depths or pyramid levels would mean something else.
 uint64_t camera_fingerprint(const PinholeCamera& camera, const OrbConfig& orb);
 
-constexpr uint32_t kMapFormatVersion = 1;
+/// 2: keypoints carry their depth spread (version 1 maps are read with none).
+constexpr uint32_t kMapFormatVersion = 2;
+constexpr uint32_t kOldestMapFormatVersion = 1;
 
 /// Writes every good keyframe (features, pose, map, parent, label votes) and point (position,
 /// observations, counters) of `map`: a header with magic, version, fingerprints, counts,

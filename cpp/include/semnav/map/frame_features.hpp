@@ -34,6 +34,14 @@ struct FrameFeatures {
     cv::Mat descriptors;                  ///< N x 32, CV_8U
     std::vector<float> depth;             ///< metres, 0 where unknown
     std::vector<float> u_right;           ///< virtual right-camera u (ORB-SLAM RGB-D), <0 unknown
+    /// Range of the valid depths in the keypoint's 5x5 neighbourhood (m), 0 without depth:
+    /// how far the reading may be from the surface the keypoint is on (near a depth edge).
+    std::vector<float> depth_spread;
+
+    /// Sigma of keypoint i's disparity under the camera's depth noise model (0: none).
+    double disparity_sigma(size_t i, const PinholeCamera& camera) const {
+        return camera.disparity_sigma(depth[i], i < depth_spread.size() ? depth_spread[i] : 0.0);
+    }
 
     static constexpr int kGridCols = 64;
     static constexpr int kGridRows = 48;
