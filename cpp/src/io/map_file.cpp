@@ -86,7 +86,10 @@ uint64_t camera_fingerprint(const PinholeCamera& camera, const OrbConfig& orb) {
     return fnv1a(bytes.data(), bytes.size());
 }
 
-MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabulary_fingerprint, uint64_t camera) {
+MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabulary_fingerprint, uint64_t camera,
+                     uint32_t version) {
+    if (version < kOldestMapFormatVersion || version > kMapFormatVersion)
+        throw InputError("map format version " + std::to_string(version) + " cannot be written");
     std::string payload;
     const auto keyframes = map.keyframes();
     const auto points = map.points();
@@ -116,7 +119,7 @@ MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabular
             put(kf_bytes, f.raw_pixels[i].y);
             put(kf_bytes, f.depth[i]);
             put(kf_bytes, f.u_right[i]);
-            put(kf_bytes, i < f.depth_spread.size() ? f.depth_spread[i] : 0.0f);
+            if (version >= 2) put(kf_bytes, i < f.depth_spread.size() ? f.depth_spread[i] : 0.0f);
             kf_bytes.append(reinterpret_cast<const char*>(f.descriptor(i)), 32);
             if (labelled) {
                 const LabelVote vote = kf->label_vote(i);
@@ -147,13 +150,13 @@ MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabular
     payload += point_bytes;
 
     MapFileInfo info;
-    info.version = kMapFormatVersion;
+    info.version = version;
     info.vocabulary = vocabulary_fingerprint;
     info.camera = camera;
     info.keyframes = kept_keyframes;
     info.points = kept_points;
     std::string header(kMagic, 8);
-    put(header, kMapFormatVersion);
+    put(header, version);
     put(header, uint32_t{0});
     put(header, info.vocabulary);
     put(header, info.camera);

@@ -181,6 +181,20 @@ TEST(MapFile, SaveLoadRoundTripThenLocaliseWithoutChangingTheMap) {
             EXPECT_EQ(before[k]->connections().size(), after[k]->connections().size());
             EXPECT_EQ(before[k]->bow(), after[k]->bow());
         }
+        // A map saved by a build before depth spreads (format 1) still loads, with none.
+        const std::string old_path = ::testing::TempDir() + "wall_v1.map";
+        {
+            std::shared_lock<std::shared_mutex> lock(system.map()->update_mutex());
+            EXPECT_EQ(save_map(*system.map(), old_path, saved.vocabulary, saved.camera, 1).version, 1u);
+        }
+        System from_old(config);
+        EXPECT_EQ(from_old.load_map(old_path).keyframes, saved.keyframes);
+        const auto old_keyframes = from_old.map()->keyframes();
+        ASSERT_EQ(old_keyframes.size(), before.size());
+        for (size_t k = 0; k < before.size(); ++k) {
+            EXPECT_EQ(old_keyframes[k]->features().depth, before[k]->features().depth);
+            for (float spread : old_keyframes[k]->features().depth_spread) EXPECT_EQ(spread, 0.0f);
+        }
         const auto points_before = system.map()->points();
         const auto points_after = reloaded.map()->points();
         ASSERT_EQ(points_before.size(), points_after.size());

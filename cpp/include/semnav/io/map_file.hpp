@@ -28,9 +28,10 @@ constexpr uint32_t kOldestMapFormatVersion = 1;
 /// observations, counters) of `map`: a header with magic, version, fingerprints, counts,
 /// payload size and checksum, then the payload. Atomic: a temporary file, fsync, rename, so
 /// a save killed midway leaves the previous file as it was. The caller holds the map's lock
-/// shared. Returns the header written.
+/// shared. Returns the header written. `version`: an older format (for tests of reading
+/// maps saved by earlier builds).
 MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabulary_fingerprint,
-                     uint64_t camera_fingerprint);
+                     uint64_t camera_fingerprint, uint32_t version = kMapFormatVersion);
 
 /// Reads the header only (cheap; for refusing a file before loading it).
 MapFileInfo read_map_info(const std::string& path);
