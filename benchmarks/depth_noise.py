@@ -113,7 +113,8 @@ def main() -> None:
                 f"| {results[0]['track_ms']:.1f} |"
             )
             print(rows[-1], flush=True)
-        # Sparse frames (3 Hz), threaded as a wearer's run is: the case that keeps the default.
+        # Sparse frames (3 Hz), threaded as a wearer's run is: the case whose failures on a
+        # loaded machine (benchmarks/atlas.py's every10, README) keep the default.
         sparse_folder = subsequence(folder, 10, 0, Path(tmp) / "every 10th")
         for setting in args.settings.split(","):
             noise, spread = (float(v) for v in setting.split(":"))

@@ -101,7 +101,7 @@ def main() -> None:
         "each run.",
         "",
         "| model | recipe | epochs | held-out mIoU % | held-out pixel acc. % | val folder mIoU % "
-        "| gap (held-out - val) |",
+        "(frames every model here trained on) | gap (held-out - val) |",
         "|---|---|---|---|---|---|---|",
     ]
     for label, info, epochs, h, v in rows:

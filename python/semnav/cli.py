@@ -777,7 +777,12 @@ def eval_seg(
 
     from semnav.errors import SourceError
     from semnav.segmentation.classes import load_class_table
-    from semnav.segmentation.datasets import sequence_of, split_by_sequence, train_and_val
+    from semnav.segmentation.datasets import (
+        SEQUENCE_LAYOUTS,
+        sequence_of,
+        split_by_sequence,
+        train_and_val,
+    )
     from semnav.segmentation.metrics import plot_confusion
     from semnav.segmentation.segmenter import OnnxSegmenter
 
@@ -801,12 +806,15 @@ def eval_seg(
             f"{data}: no labelled pixel in the {split} split (are the label ids those of the "
             f"class table '{classes.name}' {classes.classes}?)"
         )
-    folder_sequences = sorted({sequence_of(samples[i].name) for i in range(len(samples))})
-    seen = [s for s in folder_sequences if s not in segmenter.held_out]
+    where = f"{split} split"
+    if dataset in SEQUENCE_LAYOUTS:
+        folder_sequences = sorted({sequence_of(image.stem) for image, _ in samples.pairs})
+        seen = [s for s in folder_sequences if s not in segmenter.held_out]
+        trained = "sequences the model was trained on: " + ", ".join(seen) if seen else "held out"
+        where = f"{split} folder ({', '.join(folder_sequences)}; {trained})"
     typer.echo(
-        f"{split} folder ({', '.join(folder_sequences)}; "
-        f"{'sequences the model was trained on: ' + ', '.join(seen) if seen else 'held out'}): "
-        f"mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  ({len(samples)} images)"
+        f"{where}: mIoU {m.mean_iou:.1%}  pixel accuracy {m.pixel_accuracy:.1%}  "
+        f"({len(samples)} images)"
     )
     typer.echo(m.table(classes.classes))
     report: dict = {

@@ -476,3 +476,31 @@ def test_sequence_held_out_training_and_evaluation(tmp_path: Path):
         ["train-seg", "--data", str(root), "--out", str(tmp_path / "bad"), "--scale-min", "2"],
     )
     assert bad.exit_code == 2 and "scale range" in bad.output
+
+
+def test_basic_augmentation_draws_the_same_numbers_whatever_the_rare_classes():
+    from semnav.segmentation.augment import Augmentation, augment
+
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 255, (60, 80, 3), dtype=np.uint8)
+    label = rng.integers(0, 11, (60, 80), dtype=np.uint8)
+    plain = augment(image, label, (32, 40), np.random.default_rng(5))
+    with_rare = augment(
+        image, label, (32, 40), np.random.default_rng(5), augmentation=Augmentation(rare=(2,))
+    )
+    np.testing.assert_array_equal(plain[0], with_rare[0])
+    np.testing.assert_array_equal(plain[1], with_rare[1])
+
+
+def test_resuming_with_other_run_settings_is_refused(tmp_path: Path):
+    from semnav.segmentation.train import TrainConfig, train
+
+    root = _sequence_fixture(tmp_path / "camvid")
+    common = dict(data=root, out=tmp_path / "run", epochs=1, batch_size=1, crop=(16, 24),
+                  repeated_stages=0, channels=(8, 16, 32), workers=0)  # fmt: skip
+    train(TrainConfig(**common, hold_out=("A",)))
+    with pytest.raises(ConfigError, match="hold_out = \\['A'\\], not \\['B'\\]"):
+        train(TrainConfig(**{**common, "epochs": 2}, hold_out=("B",)))
+    with pytest.raises(ConfigError, match="strong_augmentation"):
+        train(TrainConfig(**{**common, "epochs": 2}, hold_out=("A",), strong_augmentation=True))
+    assert train(TrainConfig(**{**common, "epochs": 2}, hold_out=("A",)))["epoch"] == 1

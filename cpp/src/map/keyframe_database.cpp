@@ -32,25 +32,24 @@ size_t KeyFrameDatabase::size() const {
 std::vector<KeyFrameDatabase::Candidate> KeyFrameDatabase::query(
     const BowVector& bow, const std::function<bool(const KeyFrame&)>& accept, double min_score,
     size_t max_candidates) const {
-    // Ordered by keyframe id, not by address: which group a keyframe's score counts in (and
-    // so the candidates and their order) must not depend on where the heap put it.
+    // Counted by address (a pointer that may dangle is never dereferenced), then the live
+    // keyframes ordered by id: which group a keyframe's score counts in (and so the
+    // candidates and their order) must not depend on where the heap put it.
     std::map<KeyFrame*, int, KeyFrameIdLess> shared_words;
     std::map<KeyFrame*, std::shared_ptr<KeyFrame>, KeyFrameIdLess> alive;
     {
         std::lock_guard<std::mutex> lock(mutex_);
+        std::unordered_map<const KeyFrame*, int> counts;
         for (const auto& [word, weight] : bow) {
             const auto it = index_.find(word);
             if (it == index_.end()) continue;
-            for (KeyFrame* kf : it->second) ++shared_words[kf];
+            for (KeyFrame* kf : it->second) ++counts[kf];
         }
-        for (auto it = shared_words.begin(); it != shared_words.end();) {
-            std::shared_ptr<KeyFrame> kf = keyframes_.at(it->first).lock();
-            if (!kf || kf->is_bad() || !accept(*kf)) {
-                it = shared_words.erase(it);
-                continue;
-            }
-            alive.emplace(it->first, std::move(kf));
-            ++it;
+        for (const auto& [address, n] : counts) {
+            std::shared_ptr<KeyFrame> kf = keyframes_.at(address).lock();
+            if (!kf || kf->is_bad() || !accept(*kf)) continue;
+            shared_words.emplace(kf.get(), n);
+            alive.emplace(kf.get(), std::move(kf));
         }
     }
     if (shared_words.empty()) return {};

@@ -111,6 +111,7 @@ size_t Map::points_created() const {
 
 void Map::clear() {
     std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& [id, keyframe] : keyframes_) places_.erase(keyframe.get());
     keyframes_.clear();
     points_.clear();
 }

@@ -78,14 +78,17 @@ SE3 from_block(const std::array<double, 6>& b) {
     return T;
 }
 
+double depth_in_camera(const Observation& o) {
+    double R[9];
+    ceres::AngleAxisToRotationMatrix(o.pose, R);  // column-major
+    return R[2] * o.position[0] + R[5] * o.position[1] + R[8] * o.position[2] + o.pose[5];
+}
+
 bool is_outlier(ceres::Problem& problem, const Observation& o) {
     double residuals[3];
     double cost = 0;
     problem.EvaluateResidualBlock(o.block, false, &cost, residuals, nullptr);
-    double R[9];
-    ceres::AngleAxisToRotationMatrix(o.pose, R);  // column-major
-    const double z = R[2] * o.position[0] + R[5] * o.position[1] + R[8] * o.position[2] + o.pose[5];
-    return z <= 0 || 2.0 * cost > (o.stereo ? kChi2Stereo : kChi2Mono);
+    return depth_in_camera(o) <= 0 || 2.0 * cost > (o.stereo ? kChi2Stereo : kChi2Mono);
 }
 
 }  // namespace
@@ -168,6 +171,7 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
     };
     const auto only_depth_disagrees = [&](const Observation& o) {
         if (!o.stereo || !(o.keyframe->features().disparity_sigma(o.index, camera) > 0)) return false;
+        if (depth_in_camera(o) <= 0) return false;  // behind the camera: a mirrored pixel may agree
         double r[3];
         double cost = 0;
         problem.EvaluateResidualBlock(o.block, false, &cost, r, nullptr);

@@ -34,7 +34,7 @@ class Augmentation:
 def _crop_origin(label: np.ndarray, crop: tuple[int, int], rng, augmentation) -> tuple[int, int]:
     ch, cw = crop
     max_y, max_x = label.shape[0] - ch, label.shape[1] - cw
-    if augmentation.rare and rng.random() < augmentation.rare_crop:
+    if augmentation.rare_crop > 0 and augmentation.rare and rng.random() < augmentation.rare_crop:
         ys, xs = np.nonzero(np.isin(label, augmentation.rare))
         if len(ys):
             k = rng.integers(len(ys))

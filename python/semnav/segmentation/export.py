@@ -100,7 +100,9 @@ def export_onnx(
         "semnav.class_table": ckpt.get("class_table", ""),
         "semnav.repeated_stages": str(ckpt["repeated_stages"]),
         "semnav.channels": json.dumps(list(ckpt.get("channels", [16, 64, 128]))),
-        "semnav.validation_miou": f"{ckpt.get('best_miou', float('nan')):.4f}",
+        # This checkpoint's own epoch, not the best over epochs (with --hold-out that best was
+        # picked on the held-out sequence).
+        "semnav.validation_miou": f"{ckpt.get('val_miou', ckpt.get('best_miou', float('nan'))):.4f}",
         "semnav.parameters": str(count_parameters(model)),
         "semnav.gflops": f"{count_flops(model, height, width) / 1e9:.2f}",
         METADATA_HELD_OUT: json.dumps(list(ckpt.get("config", {}).get("hold_out", []))),

@@ -73,11 +73,12 @@ class OnnxSegmenter:
             raise SourceError(f"{path}: no '{METADATA_CLASSES}' metadata (not exported by semnav)")
         self.class_names: list[str] = json.loads(meta[METADATA_CLASSES])
         try:
-            self.held_out: list[str] = list(json.loads(meta.get(METADATA_HELD_OUT, "[]")))
-        except (json.JSONDecodeError, TypeError):
-            raise SourceError(
-                f"{path}: '{METADATA_HELD_OUT}' metadata is not a JSON list"
-            ) from None
+            held_out = json.loads(meta.get(METADATA_HELD_OUT, "[]"))
+        except json.JSONDecodeError:
+            held_out = None
+        if not isinstance(held_out, list) or not all(isinstance(s, str) for s in held_out):
+            raise SourceError(f"{path}: '{METADATA_HELD_OUT}' metadata is not a list of sequences")
+        self.held_out: list[str] = held_out
         if classes is not None and classes.classes != self.class_names:
             raise ConfigError(
                 f"{path}: model classes {self.class_names} do not match the class table "

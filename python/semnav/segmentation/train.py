@@ -20,7 +20,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from semnav.errors import SourceError
+from semnav.errors import ConfigError, SourceError
 from semnav.segmentation.augment import Augmentation, augment, resize
 from semnav.segmentation.classes import UNCLASSIFIED, load_class_table
 from semnav.segmentation.datasets import enet_class_weights, split_by_sequence, train_and_val
@@ -131,6 +131,24 @@ def rare_classes(weights: np.ndarray, c: float = 1.02) -> tuple[int, ...]:
     return tuple(int(k) for k in np.nonzero(shares < RARE_SHARE)[0])
 
 
+# What a run was trained on and how: resuming with other values would mix two runs (and a
+# held-out sequence the first half trained on would be reported as never seen).
+RUN_IDENTITY = ("dataset", "class_table", "hold_out", "scale_range", "strong_augmentation",
+                "rare_crop", "crop", "base_scale", "channels", "repeated_stages")  # fmt: skip
+
+
+def _check_same_run(path: Path, saved: dict, config: TrainConfig) -> None:
+    current = json.loads(config.model_dump_json())
+    defaults = json.loads(TrainConfig(data=config.data, out=config.out).model_dump_json())
+    for key in RUN_IDENTITY:
+        was = saved.get(key, defaults[key])  # older checkpoints lack the newer settings
+        if was != current[key]:
+            raise ConfigError(
+                f"{path}: this run was trained with {key} = {was}, not {current[key]}; "
+                "continue it with its own settings, or start afresh (--no-resume, or another --out)"
+            )
+
+
 def evaluate(model, loader, num_classes: int, device) -> tuple[float, float]:
     import torch
 
@@ -189,9 +207,12 @@ def train(
     if resume and last.is_file():
         try:
             checkpoint = torch.load(last, map_location=device, weights_only=True)
+            _check_same_run(last, checkpoint.get("config", {}), config)
             model.load_state_dict(checkpoint["model"])
             optimizer.load_state_dict(checkpoint["optimizer"])
             start_epoch, best = checkpoint["epoch"] + 1, checkpoint.get("best_miou", -1.0)
+        except ConfigError:
+            raise
         except Exception as error:  # noqa: BLE001 - pickle, zip and torch each raise their own
             raise SourceError(
                 f"{last}: cannot resume from this checkpoint ({type(error).__name__}); "
@@ -252,6 +273,7 @@ def train(
                 "optimizer": optimizer.state_dict(),
                 "epoch": epoch,
                 "best_miou": max(best, miou),
+                "val_miou": miou,  # this epoch's (the held-out split's, with --hold-out)
                 "classes": classes.classes,
                 "class_table": classes.name,
                 "repeated_stages": config.repeated_stages,

@@ -22,8 +22,8 @@ struct PinholeCamera {
     /// the depth residual of pose optimisation and BA. 0: ORB-SLAM's virtual right-image
     /// residual, whitened like a keypoint (about a pixel: ten times what RGB-D depth gives),
     /// under which turning on the spot drifts (benchmarks/head_turns.py); still the default:
-    /// with the model, redkitchen at 3 Hz was sometimes posed 5-20 cm off
-    /// (benchmarks/depth_noise.py's notes).
+    /// with 0.0025 and a spread of 3, every 10th redkitchen frame (benchmarks/atlas.py's
+    /// every10 case, on a loaded machine) was posed 5-20 cm off in 3 runs (README).
     double depth_noise = 0.0;
     /// With depth_noise: how much of a keypoint's depth spread (the range of depths in its 5x5
     /// neighbourhood) counts as depth noise as well, sigma_z^2 = (depth_noise z^2)^2 +
