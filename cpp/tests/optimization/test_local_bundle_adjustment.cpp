@@ -23,7 +23,8 @@ struct BaScene {
     std::shared_ptr<MapPoint> corrupted;
 };
 
-void build(BaScene& s, bool with_depth, double pixel_noise, int corrupt_point = -1, int corrupt_keyframe = -1) {
+void build(BaScene& s, bool with_depth, double pixel_noise, int corrupt_point = -1, int corrupt_keyframe = -1,
+           int bad_depth_keyframe = -1) {
     s.camera.fx = s.camera.fy = 525;
     s.camera.cx = 319.5;
     s.camera.cy = 239.5;
@@ -56,8 +57,10 @@ void build(BaScene& s, bool with_depth, double pixel_noise, int corrupt_point = 
             const double gross = (i == corrupt_point && k == corrupt_keyframe) ? 30.0 : 0.0;
             const double u = uv.x() + noise(rng) + gross, v = uv.y() + noise(rng);
             f->keypoints.emplace_back(cv::Point2f(u, v), 31, 0, 1, 0);
-            f->depth.push_back(with_depth ? static_cast<float>(p.z()) : 0.0f);
-            const double u_right = uv.x() - s.camera.bf() / p.z() + noise(rng);  // independent noise
+            // Every 5th depth of `bad_depth_keyframe` read 30 cm off (an edge's other side).
+            const double z = p.z() + ((k == bad_depth_keyframe && i % 5 == 0) ? 0.3 : 0.0);
+            f->depth.push_back(with_depth ? static_cast<float>(z) : 0.0f);
+            const double u_right = uv.x() - s.camera.bf() / z + noise(rng);  // independent noise
             f->u_right.push_back(with_depth ? static_cast<float>(u_right) : -1.0f);
         }
         f->descriptors = cv::Mat::zeros(static_cast<int>(f->keypoints.size()), 32, CV_8U);
@@ -148,4 +151,18 @@ TEST(LocalBundleAdjustment, AbortFlagStopsEarly) {
     std::atomic<bool> abort{true};
     const auto result = local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid, &abort);
     EXPECT_TRUE(result.aborted);
+}
+
+TEST(LocalBundleAdjustment, AWrongDepthUnderTheNoiseModelKeepsItsPixel) {
+    // Under the depth noise model, keyframe 2's depths of every 5th point are 30 cm off: those
+    // observations fail the 3-dof test by far but their pixels agree, so they stay in the map
+    // as 2D observations (nothing removed) and the poses still converge to the truth.
+    BaScene s;
+    build(s, true, 0.0, -1, -1, 2);
+    s.camera.depth_noise = 0.0014;
+    perturb(s, 0.003, 0.005);
+    const auto result = local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid);
+    EXPECT_FALSE(result.aborted);
+    EXPECT_EQ(result.outliers_removed, 0);
+    expect_poses_within(s, 2e-3, 1e-3);
 }
