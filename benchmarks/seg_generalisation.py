@@ -26,17 +26,8 @@ from slam import cpu_model  # noqa: E402
 from semnav.segmentation.classes import load_class_table  # noqa: E402
 from semnav.segmentation.datasets import split_by_sequence, train_and_val  # noqa: E402
 from semnav.segmentation.export import export_onnx  # noqa: E402
-from semnav.segmentation.metrics import ConfusionMatrix  # noqa: E402
+from semnav.segmentation.metrics import score_segmenter  # noqa: E402
 from semnav.segmentation.segmenter import OnnxSegmenter  # noqa: E402
-
-
-def score(model: Path, samples, num_classes: int):
-    segmenter = OnnxSegmenter(model, threads=2)
-    confusion = ConfusionMatrix(num_classes)
-    for i in range(len(samples)):
-        sample = samples[i]
-        confusion.update(sample.label, segmenter.segment_resized(sample.image))
-    return confusion.metrics()
 
 
 def recipe(config: dict) -> str:
@@ -86,8 +77,9 @@ def main() -> None:
                 epochs = f"{ckpt['epoch'] + 1}/{config['epochs']}"
                 model = Path(tmp) / f"{folder.name}.onnx"
                 export_onnx(checkpoint, model, height=360, width=480)
-            h = score(model, held, classes.num_classes)
-            v = score(model, val, classes.num_classes)
+            segmenter = OnnxSegmenter(model, threads=2)
+            h = score_segmenter(segmenter, held, classes.num_classes)
+            v = score_segmenter(segmenter, val, classes.num_classes)
             rows.append((label, info, epochs, h, v))
             print(label, f"held-out {h.mean_iou:.3f} val {v.mean_iou:.3f}", flush=True)
     names = classes.classes

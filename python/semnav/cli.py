@@ -73,6 +73,11 @@ def main(
     )
 
 
+def _names(text: str) -> list[str]:
+    """A comma-separated option as its non-empty, stripped parts."""
+    return [part.strip() for part in text.split(",") if part.strip()]
+
+
 def _channels(text: str) -> tuple[int, int, int]:
     try:
         values = tuple(int(v) for v in text.split(","))
@@ -654,35 +659,35 @@ def train_seg(
     ] = 0.0,
 ) -> None:
     """Train the segmentation network (resumable; torchrun for several GPUs)."""
+    from pydantic import ValidationError
     from rich.progress import BarColumn, Progress, TextColumn
 
+    from semnav.config import format_validation_error
     from semnav.segmentation.train import TrainConfig, train
 
-    if not 0 < scale_min <= scale_max:
-        raise ConfigError(
-            f"--scale-min {scale_min} --scale-max {scale_max}: the random scale range needs "
-            "0 < min <= max"
+    try:
+        config = TrainConfig(
+            data=data,
+            out=out,
+            dataset=dataset,
+            class_table=class_table,
+            epochs=epochs,
+            batch_size=batch_size,
+            learning_rate=learning_rate,
+            crop=(crop_height, crop_width),
+            base_scale=scale,
+            repeated_stages=repeated_stages,
+            channels=_channels(channels),
+            device=device,
+            workers=workers,
+            seed=seed,
+            hold_out=tuple(_names(hold_out)),
+            scale_range=(scale_min, scale_max),
+            strong_augmentation=strong_augmentation,
+            rare_crop=rare_crop,
         )
-    config = TrainConfig(
-        data=data,
-        out=out,
-        dataset=dataset,
-        class_table=class_table,
-        epochs=epochs,
-        batch_size=batch_size,
-        learning_rate=learning_rate,
-        crop=(crop_height, crop_width),
-        base_scale=scale,
-        repeated_stages=repeated_stages,
-        channels=_channels(channels),
-        device=device,
-        workers=workers,
-        seed=seed,
-        hold_out=tuple(part.strip() for part in hold_out.split(",") if part.strip()),
-        scale_range=(scale_min, scale_max),
-        strong_augmentation=strong_augmentation,
-        rare_crop=rare_crop,
-    )
+    except ValidationError as error:
+        raise ConfigError(f"train-seg: {format_validation_error(error)}") from None
     with Progress(
         TextColumn("[bold]epoch"),
         BarColumn(),
@@ -735,16 +740,6 @@ def export_seg(
         typer.echo(f"ONNX Runtime and PyTorch agree on {share:.4%} of pixels")
 
 
-def _segmentation_metrics(segmenter, samples, num_classes: int):
-    from semnav.segmentation.metrics import ConfusionMatrix
-
-    confusion = ConfusionMatrix(num_classes)
-    for i in range(len(samples)):
-        sample = samples[i]
-        confusion.update(sample.label, segmenter.segment_resized(sample.image))
-    return confusion.metrics()
-
-
 def _iou_by_class(metrics, names: list[str]) -> dict[str, float | None]:
     """Per-class IoU for JSON: None for a class that never occurs (nan)."""
     return {name: float(v) if math.isfinite(v) else None for name, v in zip(names, metrics.iou)}
@@ -783,7 +778,7 @@ def eval_seg(
         split_by_sequence,
         train_and_val,
     )
-    from semnav.segmentation.metrics import plot_confusion
+    from semnav.segmentation.metrics import plot_confusion, score_segmenter
     from semnav.segmentation.segmenter import OnnxSegmenter
 
     if split not in ("train", "val"):
@@ -795,12 +790,8 @@ def eval_seg(
     classes = load_class_table(class_table)
     samples = train_and_val(dataset, data, classes)[split == "val"]
     segmenter = OnnxSegmenter(model, classes, threads=threads)
-    held = (
-        segmenter.held_out
-        if hold_out is None
-        else [part.strip() for part in hold_out.split(",") if part.strip()]
-    )
-    m = _segmentation_metrics(segmenter, samples, classes.num_classes)
+    held = segmenter.held_out if hold_out is None else _names(hold_out)
+    m = score_segmenter(segmenter, samples, classes.num_classes)
     if not np.isfinite(m.pixel_accuracy):
         raise SourceError(
             f"{data}: no labelled pixel in the {split} split (are the label ids those of the "
@@ -826,7 +817,7 @@ def eval_seg(
     }
     if held:
         _, held_samples = split_by_sequence(dataset, data, classes, held)
-        h = _segmentation_metrics(segmenter, held_samples, classes.num_classes)
+        h = score_segmenter(segmenter, held_samples, classes.num_classes)
         never_seen = set(held) <= set(segmenter.held_out)
         typer.echo(
             f"held-out sequences {', '.join(held)} "

@@ -298,12 +298,6 @@ def sequence_of(name: str) -> str:
     return name.split("_", 1)[0]
 
 
-def _folder_samples(kind: str, root: str | Path, classes: ClassTable) -> list:
-    if kind == "camvid":
-        return [CamVid(root, split, classes) for split in ("train", "val")]
-    return [Cityscapes(root, split, classes) for split in ("train", "val")]
-
-
 class _Concat:
     """Samples of several sets, one after another, picked by image name."""
 
@@ -334,7 +328,7 @@ def split_by_sequence(kind: str, root: str | Path, classes: ClassTable, held_out
             f"(only {', '.join(SEQUENCE_LAYOUTS)})"
         )
     held = set(held_out)
-    parts = _folder_samples(kind, root, classes)
+    parts = list(train_and_val(kind, root, classes))  # both folders, pooled
     found = {sequence_of(image.stem) for part in parts for image, _ in part.pairs}
     unknown = sorted(held - found)
     if unknown:

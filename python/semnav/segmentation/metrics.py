@@ -13,6 +13,16 @@ from pathlib import Path
 import numpy as np
 
 
+def score_segmenter(segmenter, samples, num_classes: int) -> SegmentationMetrics:
+    """Metrics of `segmenter` (an OnnxSegmenter) over every sample of a data set, each image
+    segmented at the model's size and the labels resized back (`segment_resized`)."""
+    confusion = ConfusionMatrix(num_classes)
+    for i in range(len(samples)):
+        sample = samples[i]
+        confusion.update(sample.label, segmenter.segment_resized(sample.image))
+    return confusion.metrics()
+
+
 class ConfusionMatrix:
     """Counts (true class, predicted class); an extra last column holds pixels predicted as
     unclassified or out of range, which count as misses of their true class."""
