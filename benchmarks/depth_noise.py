@@ -48,29 +48,50 @@ def subsequence(folder: Path, stride: int, offset: int, out: Path) -> Path:
 
 
 def run(
-    folder: Path, camera_of: Path, noise: float, spread: float, work: Path, threaded: bool = False
+    folder: Path,
+    camera: Path,
+    work: Path,
+    camera_extra: str = "",
+    config_extra: str = "",
+    threaded: bool = False,
 ) -> dict:
-    camera = camera_file(camera_of, CALIBRATED, work)
-    camera.write_text(camera.read_text() + f"depth_noise: {noise}\ndepth_spread_noise: {spread}\n")
+    """One `semnav run` of `folder` (segmentation and guidance off) with `camera` plus
+    `camera_extra` YAML lines and `config_extra` config lines; ATE against both references."""
+    camera_yaml = work / "camera_run.yaml"
+    camera_yaml.write_text(camera.read_text() + camera_extra)
     config = work / "config.yaml"
     config.write_text(
         ("" if threaded else "deterministic: true\n")
         + "semantics: {segment: false}\nguidance: {enabled: false}\n"
+        + config_extra
     )
     out = work / "out"
     command = [sys.executable, "-m", "semnav.cli", "run", str(folder), "--out", str(out),
-               "--camera", str(camera), "--config", str(config), "--overwrite"]  # fmt: skip
+               "--camera", str(camera_yaml), "--config", str(config), "--overwrite"]  # fmt: skip
     subprocess.run(command, check=True, capture_output=True, timeout=900)
     report = json.loads((out / "report.json").read_text())
-    sfm = evaluate_trajectory(folder / "groundtruth_sfm.txt", out / "trajectory.txt")
+    sfm = (
+        evaluate_trajectory(folder / "groundtruth_sfm.txt", out / "trajectory.txt")
+        if (folder / "groundtruth_sfm.txt").is_file()
+        else None
+    )
+    timings = report["timings"]
     return {
         "tracked": report["tracked"],
         "frames": report["frames"],
         "keyframes": report["keyframes"],
         "gt": 100 * report["evaluation"]["ate_rmse"],
-        "sfm": 100 * sfm.ate_rmse,
-        "track_ms": report["timings"]["track_total"]["median_ms"],
+        "gt_max": 100 * report["evaluation"]["ate_max"],
+        "sfm": 100 * sfm.ate_rmse if sfm else None,
+        "track_ms": timings["track_total"]["median_ms"],
+        "track_p95_ms": timings["track_total"]["p95_ms"],
+        "orb_ms": timings["orb"]["median_ms"],
+        "out": out,
     }
+
+
+def noise_lines(noise: float, spread: float) -> str:
+    return f"depth_noise: {noise}\ndepth_spread_noise: {spread}\n"
 
 
 def main() -> None:
@@ -101,7 +122,8 @@ def main() -> None:
             for k, (_, sequence) in enumerate(sequences):
                 work = Path(tmp) / f"run-{setting}-{k}"
                 work.mkdir()
-                results.append(run(sequence, folder, noise, spread, work))
+                camera = camera_file(folder, CALIBRATED, work)
+                results.append(run(sequence, camera, work, noise_lines(noise, spread)))
             sfm = [r["sfm"] for r in results]
             gt = [r["gt"] for r in results]
             rows.append(
@@ -121,7 +143,8 @@ def main() -> None:
             for k in range(args.sparse_rounds):
                 work = Path(tmp) / f"sparse-{setting}-{k}"
                 work.mkdir()
-                r = run(sparse_folder, folder, noise, spread, work, threaded=True)
+                camera = camera_file(folder, CALIBRATED, work)
+                r = run(sparse_folder, camera, work, noise_lines(noise, spread), threaded=True)
                 sparse.append(
                     f"| {noise:g} | {spread:g} | {k + 1} | {r['tracked']}/{r['frames']} "
                     f"| {r['sfm']:.2f} | {r['gt']:.2f} |"

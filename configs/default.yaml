@@ -4,7 +4,7 @@ orb:
   num_levels: 8
   scale_factor: 1.2
   fast_threshold: 20
-  fast_min_threshold: 7
+  fast_min_threshold: 3  # ORB-SLAM: 7; see benchmarks/results/fast_threshold.md
 depth:
   min_depth: 0.2
   max_depth: 6.0

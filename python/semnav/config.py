@@ -136,7 +136,7 @@ class OrbSettings(_Strict):
     num_levels: int = Field(default=8, ge=1, le=16)
     scale_factor: float = Field(default=1.2, gt=1.0, lt=2.0)
     fast_threshold: int = Field(default=20, ge=1, le=254)  # grey-level differences
-    fast_min_threshold: int = Field(default=7, ge=1, le=254)
+    fast_min_threshold: int = Field(default=3, ge=1, le=254)  # fallback; ORB-SLAM: 7
 
     @model_validator(mode="after")
     def _thresholds_ordered(self) -> OrbSettings:

@@ -90,6 +90,23 @@ TEST(OrbExtractor, BlankImageGivesNoFeatures) {
     EXPECT_EQ(desc.rows, 0);
 }
 
+
+TEST(OrbExtractor, FaintTextureStillGivesEnoughFeaturesToStartAMap) {
+    // A plain cabinet or a white cupboard: the texture at 1/24 of full contrast. ORB-SLAM's
+    // fallback threshold (7) finds too few corners to start a map (500 with depth); the
+    // default (3) fills the image (benchmarks/results/fast_threshold.md).
+    cv::Mat image = test::make_texture(640, 480, 7);
+    image.convertTo(image, CV_8U, 1.0 / 24, 120);
+    std::vector<cv::KeyPoint> kps;
+    cv::Mat desc;
+    OrbExtractor().extract(image, kps, desc);
+    EXPECT_GE(kps.size(), 900u) << kps.size();
+    OrbConfig orb_slam;
+    orb_slam.fast_min_threshold = 7;
+    std::vector<cv::KeyPoint> few;
+    OrbExtractor(orb_slam).extract(image, few, desc);
+    EXPECT_LT(few.size(), 500u) << few.size();
+}
 TEST(KeypointDistribution, KeepsTargetAndPrefersSpreadOverStrength) {
     // 900 strong corners in one corner, 100 weak ones spread elsewhere: the spread wins.
     std::vector<cv::KeyPoint> kps;

@@ -3,13 +3,16 @@
 
 namespace semnav {
 
-/// Parameters of the ORB front end (defaults as in ORB-SLAM).
+/// Parameters of the ORB front end (defaults as in ORB-SLAM, except the fallback threshold).
 struct OrbConfig {
     int num_features = 1000;
     int num_levels = 8;
     double scale_factor = 1.2;
     int fast_threshold = 20;      ///< initial FAST threshold per grid cell
-    int fast_min_threshold = 7;   ///< fallback where a cell has no corner at the initial one
+    /// Fallback where a cell has no corner at the initial one. ORB-SLAM's 7 leaves weakly
+    /// textured cells empty; 3 gives them corners: redkitchen SfM ATE 0.73 -> 0.65 cm, a plain
+    /// cabinet starts its map at once (benchmarks/results/fast_threshold.md).
+    int fast_min_threshold = 3;
 
     void validate() const;
     /// Also checks that the top pyramid level of a width x height image keeps room for
