@@ -28,7 +28,7 @@ KITCHEN = DATA / "7scenes-redkitchen"
 CABINET = DATA / "tum-fr3-cabinet-kf"
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from slam import camera_file, cpu_model  # noqa: E402
+from slam import camera_file, cpu_model, load_note  # noqa: E402
 
 from semnav.config import SystemConfig, resolve_camera  # noqa: E402
 from semnav.eval import evaluate_trajectory  # noqa: E402
@@ -220,7 +220,7 @@ def write_table(
         "# Never lost for good: blackout, jump, sparse frames, return (benchmarks/atlas.py)",
         "",
         f"{datetime.date.today()}, {cpu_model()}, Python {platform.python_version()}, "
-        f"{seconds:.0f} s. Threaded system (tracking + local mapping with place recognition "
+        f"{seconds:.0f} s.{load_note()} Threaded system (tracking + local mapping with place recognition "
         "on its thread), segmentation off, 7scenes camera preset with the folder's depth units. "
         "`places.vocabulary: none` turns place recognition off: relocalisation tries the 8 most "
         "recent keyframes only (as before this change) and maps are never merged; new maps still "

@@ -284,7 +284,9 @@ NB_MODULE(_core, m) {
         .def_rw("min_found_ratio", &MappingConfig::min_found_ratio)
         .def_rw("min_observations", &MappingConfig::min_observations)
         .def_rw("redundant_ratio", &MappingConfig::redundant_ratio)
-        .def_rw("close_depth", &MappingConfig::close_depth);
+        .def_rw("close_depth", &MappingConfig::close_depth)
+        .def_rw("wait_for_mapper_gap_s", &MappingConfig::wait_for_mapper_gap_s)
+        .def_rw("wait_for_mapper_max_s", &MappingConfig::wait_for_mapper_max_s);
 
     nb::class_<LabelFusionConfig>(m, "LabelFusionConfig")
         .def(nb::init<>())

@@ -192,6 +192,10 @@ class MappingSettings(_Strict):
     min_observations: int = Field(default=3, ge=1)
     redundant_ratio: float = Field(default=0.9, gt=0, le=1)
     close_depth: float = Field(default=3.2, gt=0)
+    # Frames further apart than this wait (at most wait_for_mapper_max_s) for local mapping to
+    # finish its keyframes before they are tracked: a far-moved frame needs a current map.
+    wait_for_mapper_gap_s: float = Field(default=0.15, ge=0)
+    wait_for_mapper_max_s: float = Field(default=0.5, ge=0)
 
 
 class PlaceSettings(_Strict):

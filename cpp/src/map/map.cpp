@@ -99,6 +99,12 @@ size_t Map::num_keyframes() const {
     return keyframes_.size();
 }
 
+size_t Map::num_keyframes_of(uint32_t map_id) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return static_cast<size_t>(std::count_if(keyframes_.begin(), keyframes_.end(),
+                                             [map_id](const auto& entry) { return entry.second->map_id() == map_id; }));
+}
+
 size_t Map::num_points() const {
     std::lock_guard<std::mutex> lock(mutex_);
     return points_.size();

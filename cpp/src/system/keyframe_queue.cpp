@@ -33,6 +33,11 @@ void KeyFrameQueue::wait_idle() {
     idle_.wait(lock, [this] { return queue_.empty() && !busy_; });
 }
 
+bool KeyFrameQueue::wait_idle_for(std::chrono::duration<double> timeout) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return idle_.wait_for(lock, timeout, [this] { return queue_.empty() && !busy_; });
+}
+
 void KeyFrameQueue::close() {
     {
         std::lock_guard<std::mutex> lock(mutex_);

@@ -218,7 +218,13 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
                          " but colour is " + std::to_string(rgb.cols) + "x" + std::to_string(rgb.rows));
     if (config_.localization_only && !map_loaded_)
         throw InputError("localisation-only mode needs a saved map to track against (load one first)");
+    const double gap = timestamp - last_timestamp_;
     last_timestamp_ = timestamp;
+    if (mapping_thread_.joinable() && gap > config_.mapping.wait_for_mapper_gap_s && !queue_.idle()) {
+        // Outside track_total: this is the mapper's time, not tracking's (timed as its own stage).
+        ScopedTimer wait(timings_, "wait_for_mapper");
+        queue_.wait_idle_for(std::chrono::duration<double>(config_.mapping.wait_for_mapper_max_s));
+    }
 
     ScopedTimer total(timings_, "track_total");
     std::shared_ptr<const FrameFeatures> features;

@@ -48,6 +48,45 @@ TEST(MappingSystem, ThreadedMappingTracksAccurately) {
     EXPECT_EQ(stats.lost, 0u);
 }
 
+TEST(MappingSystem, FarApartFramesAreTrackedOnlyAfterTheMapperCaughtUp) {
+    // A sweep along the wall, 4 cm a frame, at 3 Hz and fed as fast as it renders: before each
+    // frame the keyframes made so far have all been through local mapping (the gap exceeds
+    // wait_for_mapper_gap_s). The same frames stamped at 30 Hz never wait.
+    Scene scene;
+    scene.config.deterministic = false;
+    std::vector<cv::Mat> rgbs(30), depths(30);
+    std::vector<SE3> T_w_c(30);
+    for (int i = 0; i < 30; ++i) {
+        Vec6 xi;
+        xi << 0.04 * i - 0.6, 0.0, 0.0, 0.0, 0.0, 0.0;
+        T_w_c[i] = se3_exp(xi);
+        test::render_plane(scene.texture, 500.0, 2.0, scene.config.camera, T_w_c[i].inverse(), rgbs[i], depths[i]);
+    }
+    for (const double rate : {3.0, 30.0}) {
+        System system(scene.config);
+        for (int i = 0; i < 30; ++i) {
+            const size_t made_before = system.stats().keyframes_created;
+            system.track(i / rate, rgbs[i], depths[i]);
+            if (rate < 10) EXPECT_GE(system.stats().mapping.keyframes_processed, made_before) << "frame " << i;
+        }
+        system.finish();
+        const RunStats stats = system.stats();
+        EXPECT_EQ(stats.lost, 0u);
+        EXPECT_GT(stats.keyframes_created, 3u) << rate << " Hz";
+        const auto waits = stats.timings_ms.find("wait_for_mapper");
+        const size_t waited = waits == stats.timings_ms.end() ? 0 : waits->second.size();
+        if (rate < 10) EXPECT_GT(waited, 0u);
+        else EXPECT_EQ(waited, 0u);
+        const auto trajectory = system.trajectory();
+        ASSERT_EQ(trajectory.size(), 30u);
+        for (size_t i = 0; i < trajectory.size(); ++i) {
+            const Vec3 truth = (T_w_c[0].inverse() * T_w_c[i]).translation();  // the map's world: the first camera
+            EXPECT_LT((truth - trajectory[i].T_w_c.translation()).norm(), 0.01)
+                << rate << " Hz, frame " << i;
+        }
+    }
+}
+
 TEST(MappingSystem, MapStopsGrowingWhenTheSameGroundIsCovered) {
     // The same 60-frame loop four times: after the first pass the map must not keep growing.
     Scene scene;

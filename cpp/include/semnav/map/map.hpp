@@ -62,6 +62,8 @@ public:
     std::shared_ptr<KeyFrame> keyframe(uint64_t id) const;
     std::vector<std::shared_ptr<MapPoint>> points() const;
     size_t num_keyframes() const;
+    /// Keyframes of one map of the atlas (a young map after being lost counts its own).
+    size_t num_keyframes_of(uint32_t map_id) const;
     size_t num_points() const;
     /// Points ever created (culled and fused ones included).
     size_t points_created() const;

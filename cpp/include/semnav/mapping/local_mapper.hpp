@@ -26,6 +26,12 @@ struct MappingConfig {
     int min_observations = 3;
     double redundant_ratio = 0.9;       ///< keyframes whose points are this much seen elsewhere are culled
     double close_depth = 3.2;           ///< metres; only close points count for keyframe redundancy
+    /// A frame further than this (s) from the one before waits, before it is tracked, for local
+    /// mapping to finish the keyframes it was given: each such frame moved far, and tracking it
+    /// against a map the mapper has not caught up with drifted 1-40 cm on every 10th redkitchen
+    /// frame fed faster than 3 Hz (1.1 cm when waiting). At 30 Hz (or 10 Hz) it never waits.
+    double wait_for_mapper_gap_s = 0.15;
+    double wait_for_mapper_max_s = 0.5;  ///< the longest such wait
 
     void validate() const;
 };

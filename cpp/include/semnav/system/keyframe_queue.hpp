@@ -1,4 +1,5 @@
 #pragma once
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <memory>
@@ -21,6 +22,8 @@ public:
     void done();
     /// Blocks until the queue is empty and the consumer idle.
     void wait_idle();
+    /// The same, for at most `timeout`; whether it became idle.
+    bool wait_idle_for(std::chrono::duration<double> timeout);
     void close();
 
     size_t size() const;
