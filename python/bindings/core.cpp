@@ -85,6 +85,7 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["points_fused"] = s.mapping.points_fused;
     d["ba_outliers"] = s.mapping.ba_outliers;
     d["max_mapper_queue"] = s.max_queue;
+    d["mapper_wait_timeouts"] = s.mapper_wait_timeouts;
     d["keyframes_labelled"] = s.keyframes_labelled;
     d["label_votes"] = s.label_votes;
     d["labelled_points"] = s.labelled_points;

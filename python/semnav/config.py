@@ -195,7 +195,7 @@ class MappingSettings(_Strict):
     # Frames further apart than this wait (at most wait_for_mapper_max_s) for local mapping to
     # finish its keyframes before they are tracked: a far-moved frame needs a current map.
     wait_for_mapper_gap_s: float = Field(default=0.15, ge=0)
-    wait_for_mapper_max_s: float = Field(default=0.5, ge=0)
+    wait_for_mapper_max_s: float = Field(default=0.5, ge=0, le=5)  # 0: never (live cameras)
 
 
 class PlaceSettings(_Strict):

@@ -170,9 +170,14 @@ def run_sequence(
     if map_out is not None:
         check_output_file(map_out)
     groundtruth = _groundtruth_file(source, folder, poses) if evaluate else None
+    live_source = bool(getattr(source, "live", False))  # a camera: frames come at their pace
+    if live_source and config.mapping.wait_for_mapper_max_s > 0:
+        # A camera keeps only its newest frame: frames far apart mean semnav is slow, and
+        # waiting for the mapper would delay the guidance's safety warnings further.
+        config = config.model_copy(deep=True)
+        config.mapping.wait_for_mapper_max_s = 0.0
     system = System(source.camera, config)
     loaded = system.load_map(map_in) if map_in is not None else None
-    live_source = bool(getattr(source, "live", False))  # a camera: frames come at their pace
     realtime = realtime or live_source
     known = len(source)  # 0: a live camera's frame count is unknown
     total = (max_frames or 0) if not known else min(max_frames or known, known)
@@ -377,6 +382,7 @@ class _RunState:
             "points_fused": stats["points_fused"],
             "ba_outliers": stats["ba_outliers"],
             "max_mapper_queue": stats["max_mapper_queue"],
+            "mapper_wait_timeouts": stats["mapper_wait_timeouts"],
             "atlas": _atlas(system, stats),
             "wall_time_s": wall,
             "frames_per_second": self.done / wall if wall > 0 else 0.0,

@@ -152,6 +152,22 @@ def test_a_live_camera_drops_old_frames_so_the_pose_stays_current(folder_run, tm
     assert out.summary["frames"] == stream["delivered"] and out.summary["tracked"] > 0
 
 
+def test_a_slow_run_on_a_live_camera_never_waits_for_the_mapper(folder_run, tmp_path):
+    # Frames 0.2 s apart would wait for local mapping in a replay (mapping.wait_for_mapper_gap_s);
+    # from a camera they mean semnav is slow, and a wait would delay the safety warnings.
+    seq, _ = folder_run
+    camera = ReplayCamera(semnav.open_source(seq))
+    cfg = _quick_config()
+    cfg.deterministic = False
+    out = run_sequence(camera, tmp_path / "run", cfg, evaluate=False, viewer=SlowViewer(0.2))
+    report = json.loads((out.folder / "report.json").read_text())
+    assert out.summary["source_stream"]["dropped"] > 0  # the delivered frames are far apart
+    assert "wait_for_mapper" not in report["timings"]
+    assert report["mapper_wait_timeouts"] == 0
+    assert "wait_for_mapper_max_s: 0.0" in (out.folder / "config.yaml").read_text()
+    assert cfg.mapping.wait_for_mapper_max_s == 0.5  # the caller's config is left as it was
+
+
 def test_an_unplugged_camera_ends_the_run_with_a_message_and_valid_outputs(folder_run, tmp_path):
     seq, _ = folder_run
     camera = ReplayCamera(semnav.open_source(seq), disconnect_after=25, speed=4.0)

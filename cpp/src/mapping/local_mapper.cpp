@@ -17,7 +17,8 @@ void MappingConfig::validate() const {
     if (!(close_depth > 0)) throw InputError("mapping.close_depth must be positive");
     if (ba_extra_keyframes < 0) throw InputError("mapping.ba_extra_keyframes must be >= 0");
     if (!(wait_for_mapper_gap_s >= 0)) throw InputError("mapping.wait_for_mapper_gap_s must be >= 0");
-    if (!(wait_for_mapper_max_s >= 0)) throw InputError("mapping.wait_for_mapper_max_s must be >= 0");
+    if (!(wait_for_mapper_max_s >= 0 && wait_for_mapper_max_s <= 5))
+        throw InputError("mapping.wait_for_mapper_max_s must be in [0, 5]");
 }
 
 LocalMapper::LocalMapper(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,

@@ -220,10 +220,12 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         throw InputError("localisation-only mode needs a saved map to track against (load one first)");
     const double gap = timestamp - last_timestamp_;
     last_timestamp_ = timestamp;
-    if (mapping_thread_.joinable() && gap > config_.mapping.wait_for_mapper_gap_s && !queue_.idle()) {
+    if (mapping_thread_.joinable() && config_.mapping.wait_for_mapper_max_s > 0 &&
+        gap > config_.mapping.wait_for_mapper_gap_s && !queue_.idle()) {
         // Outside track_total: this is the mapper's time, not tracking's (timed as its own stage).
         ScopedTimer wait(timings_, "wait_for_mapper");
-        queue_.wait_idle_for(std::chrono::duration<double>(config_.mapping.wait_for_mapper_max_s));
+        if (!queue_.wait_idle_for(std::chrono::duration<double>(config_.mapping.wait_for_mapper_max_s)))
+            ++mapper_wait_timeouts_;
     }
 
     ScopedTimer total(timings_, "track_total");
@@ -447,6 +449,7 @@ RunStats System::stats() const {
     RunStats s;
     s.frames = records_.size() + skipped_;
     s.skipped = skipped_;
+    s.mapper_wait_timeouts = mapper_wait_timeouts_;
     for (const FrameRecord& r : records_) {
         if (r.state == TrackingState::Ok) ++s.tracked;
         else if (r.state == TrackingState::Lost) ++s.lost;

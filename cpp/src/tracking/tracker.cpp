@@ -427,7 +427,7 @@ bool Tracker::track_local_map(Frame& frame, int min_inliers) {
 bool Tracker::need_keyframe(const Frame& frame, const MapperStatus& mapper) const {
     // The current map's keyframes, not the atlas's: a map started after being lost is young
     // (its first keyframe's points have one observation) whatever the older maps hold.
-    const size_t keyframes = map_->num_keyframes_of(map_id_);
+    const size_t keyframes = map_->num_keyframes_of(reference_ ? reference_->map_id() : map_id_);  // after relocalising into another map too
     if (last_relocalization_frame_ > 0 &&
         frame.id < last_relocalization_frame_ + config_.max_frames_between_keyframes &&
         keyframes > static_cast<size_t>(config_.max_frames_between_keyframes))

@@ -31,7 +31,7 @@ struct MappingConfig {
     /// against a map the mapper has not caught up with drifted 1-40 cm on every 10th redkitchen
     /// frame fed faster than 3 Hz (1.1 cm when waiting). At 30 Hz (or 10 Hz) it never waits.
     double wait_for_mapper_gap_s = 0.15;
-    double wait_for_mapper_max_s = 0.5;  ///< the longest such wait
+    double wait_for_mapper_max_s = 0.5;  ///< the longest such wait (0: never; live cameras)
 
     void validate() const;
 };

@@ -90,6 +90,7 @@ struct RunStats {
     size_t keyframes_created = 0, points_created = 0;
     MappingStats mapping;
     size_t max_queue = 0;
+    size_t mapper_wait_timeouts = 0;  ///< far-apart frames tracked before the mapper caught up
     size_t keyframes_labelled = 0, label_votes = 0, labelled_points = 0;
     size_t maps_created = 0, maps_merged = 0, relocalisations = 0, times_lost = 0, loops_closed = 0;
     bool vocabulary = false;
@@ -174,6 +175,7 @@ private:
     StageTimings timings_;
     uint64_t next_frame_id_ = 0;
     size_t skipped_ = 0, keyframes_created_ = 0, max_queue_ = 0;
+    size_t mapper_wait_timeouts_ = 0;  ///< waits for the mapper that ran out (frame tracked anyway)
     std::atomic<size_t> keyframes_labelled_{0}, label_votes_{0};
     mutable std::mutex label_timing_mutex_;
     StageTimings label_timings_;  // written by the labelling thread, not tracking
