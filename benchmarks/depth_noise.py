@@ -1,6 +1,7 @@
 """How much to believe depth: the camera's `depth_noise` (sigma_z / z^2) weighs the depth
 residual of pose optimisation and bundle adjustment (0 keeps ORB-SLAM's virtual right-image
-residual, whitened like a keypoint: about 1 px of disparity, ten times a Kinect's), and
+residual, whitened like a keypoint: about 1 px of disparity, ten times a Kinect's; the default
+is 0.0025 with a spread of 3), and
 `depth_spread_noise` adds the keypoint's 5x5 depth range to sigma_z (near depth edges a reading
 may come from either side). Scored on 7-Scenes redkitchen (Kinect depth resampled onto the
 colour camera) as four sequences: all 1000 frames, every 2nd frame from frame 0 and from frame
@@ -9,7 +10,7 @@ preset with the folder's depth units, segmentation and guidance off. ATE against
 reference and the dataset's ground truth. The rendered head turns are in
 benchmarks/head_turns.py. Writes benchmarks/results/depth_noise.md.
 
-    .venv/bin/python benchmarks/depth_noise.py [--settings 0:0,0.0014:0,0.0025:3]
+    .venv/bin/python benchmarks/depth_noise.py [--settings 0:0,0.0025:3,0.0025:2]
 """
 
 from __future__ import annotations
@@ -98,7 +99,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--settings", default="0:0,0.0014:0,0.0014:2,0.0025:3")
+    parser.add_argument("--settings", default="0:0,0.0025:3,0.0025:2")
     parser.add_argument(
         "--sparse-rounds", type=int, default=3, help="threaded runs of every 10th frame each"
     )
@@ -135,8 +136,8 @@ def main() -> None:
                 f"| {results[0]['track_ms']:.1f} |"
             )
             print(rows[-1], flush=True)
-        # Sparse frames (3 Hz), threaded as a wearer's run is: the case whose failures on a
-        # loaded machine (benchmarks/atlas.py's every10, README) keep the default.
+        # Sparse frames (3 Hz), threaded as a wearer's run is: the case that failed on a loaded
+        # machine (benchmarks/atlas.py's every10, README) before frames waited for the mapper.
         sparse_folder = subsequence(folder, 10, 0, Path(tmp) / "every 10th")
         for setting in args.settings.split(","):
             noise, spread = (float(v) for v in setting.split(":"))

@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from slam import cpu_model  # noqa: E402
 from synthetic_room import write_sequence  # noqa: E402
 
-from semnav.config import SystemConfig  # noqa: E402
+from semnav.config import CameraConfig, SystemConfig  # noqa: E402
 from semnav.eval import evaluate_trajectory  # noqa: E402
 from semnav.sources import open_source  # noqa: E402
 from semnav.system import System  # noqa: E402
@@ -49,7 +49,8 @@ def head(step_deg: float):
 
 
 DEPTH_NOISE = 0.0014  # sigma_z / z^2 of a Kinect-class sensor (Khoshelham & Elberink 2012)
-DEPTH_SPREAD_NOISE = 3.0
+DEFAULT_NOISE = CameraConfig.model_fields["depth_noise"].default
+DEFAULT_SPREAD = CameraConfig.model_fields["depth_spread_noise"].default
 
 
 def run(
@@ -57,8 +58,8 @@ def run(
     step_deg: float,
     loop_closing: bool,
     work: Path,
-    depth_noise: float = 0.0,
-    depth_spread_noise: float = 0.0,
+    depth_noise: float = DEFAULT_NOISE,
+    depth_spread_noise: float = DEFAULT_SPREAD,
 ) -> dict:
     camera = (folder / "camera.yaml").read_text().split("depth_noise")[0]
     (folder / "camera.yaml").write_text(
@@ -98,7 +99,12 @@ def _residual(r: dict) -> str:
     if not r["depth_noise"]:
         return "ORB-SLAM"
     spread = r.get("depth_spread_noise", 0.0)
-    return f"noise {r['depth_noise']:g}" + (f", spread x{spread:g}" if spread else "")
+    default = (r["depth_noise"], spread) == (DEFAULT_NOISE, DEFAULT_SPREAD)
+    return (
+        f"noise {r['depth_noise']:g}"
+        + (f", spread x{spread:g}" if spread else "")
+        + (" (the default)" if default else "")
+    )
 
 
 def main() -> None:
@@ -107,7 +113,7 @@ def main() -> None:
     parser.add_argument("--steps", default="5,10,15")
     parser.add_argument(
         "--depth",
-        default=f"0:0,{DEPTH_NOISE}:0,{DEPTH_NOISE}:{DEPTH_SPREAD_NOISE}",
+        default=f"0:0,{DEPTH_NOISE}:0,{DEFAULT_NOISE}:{DEFAULT_SPREAD}",
         help="depth_noise:depth_spread_noise pairs to run, comma-separated",
     )
     args = parser.parse_args()
@@ -131,9 +137,10 @@ def main() -> None:
         f"{EXPOSURE * 1000:.0f} ms exposure blur, threaded system with the shipped vocabulary, "
         "segmentation off. ATE over the main map's frames after SE3 alignment. Depth residual: "
         "ORB-SLAM's virtual right-image coordinate whitened like a keypoint (camera "
-        "`depth_noise: 0`, the default), or the disparity bf/z with the noise of a Kinect-class "
+        "`depth_noise: 0`), or the disparity bf/z with the noise of a Kinect-class "
         f"sensor (`depth_noise: {DEPTH_NOISE}`, sigma_z = {DEPTH_NOISE} z^2: "
-        f"{DEPTH_NOISE * 0.08 * 520:.3f} px of disparity here); 'spread xK': "
+        f"{DEPTH_NOISE * 0.08 * 520:.3f} px of disparity here) or the default "
+        f"(`depth_noise: {DEFAULT_NOISE}`, {DEFAULT_NOISE * 0.08 * 520:.3f} px); 'spread xK': "
         "`depth_spread_noise: K`, K times the keypoint's 5x5 depth range added to sigma_z.",
         "",
         "| degrees per frame | deg/s | depth residual | loop closing | frames | posed (any map) | lost | main map frames | maps made / merged | loops closed | relocalisations | ATE cm | max error cm |",

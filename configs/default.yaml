@@ -36,7 +36,7 @@ mapping:
   min_observations: 3
   redundant_ratio: 0.9
   close_depth: 3.2
-  wait_for_mapper_gap_s: 0.15  # frames further apart wait for local mapping first...
+  wait_for_mapper_gap_s: 0.05  # frames further apart wait for local mapping first...
   wait_for_mapper_max_s: 0.5   # ...at most this long
 places:
   vocabulary: shipped

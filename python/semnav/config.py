@@ -75,11 +75,12 @@ class CameraConfig(_Strict):
     invalid_depth: list[int] = Field(default_factory=lambda: [0])
     baseline: float = Field(default=0.08, gt=0)
     # Depth noise sigma_z / z^2 (1/m): weighs depth against pixels in pose optimisation and
-    # BA. 0: ORB-SLAM's virtual-stereo residual (about 1 px of disparity noise).
-    depth_noise: float = Field(default=0.0, ge=0, lt=1)
+    # BA. 0: ORB-SLAM's virtual-stereo residual (about 1 px of disparity noise), which drifts
+    # when the head turns on the spot (benchmarks/head_turns.py).
+    depth_noise: float = Field(default=0.0025, ge=0, lt=1)
     # With depth_noise: the share of a keypoint's 5x5 depth range taken as depth noise too
     # (near depth edges the reading may come from either side).
-    depth_spread_noise: float = Field(default=0.0, ge=0, le=10)
+    depth_spread_noise: float = Field(default=3.0, ge=0, le=10)
     depth_camera: DepthCameraConfig | None = None
 
     # The file it was read from, for error messages (not a setting).
@@ -194,7 +195,7 @@ class MappingSettings(_Strict):
     close_depth: float = Field(default=3.2, gt=0)
     # Frames further apart than this wait (at most wait_for_mapper_max_s) for local mapping to
     # finish its keyframes before they are tracked: a far-moved frame needs a current map.
-    wait_for_mapper_gap_s: float = Field(default=0.15, ge=0)
+    wait_for_mapper_gap_s: float = Field(default=0.05, ge=0)
     wait_for_mapper_max_s: float = Field(default=0.5, ge=0, le=5)  # 0: never (live cameras)
 
 

@@ -32,3 +32,23 @@ def test_system_validates_config(tum_folder):
     config = SystemConfig()
     with pytest.raises(ValueError, match="min_depth"):
         config.depth.max_depth = 0.1  # below min_depth
+
+
+def test_a_fast_head_turn_is_tracked_and_every_pose_is_trustworthy(tmp_path):
+    """A head turning on the spot at 100 deg/s (10 degrees a frame at 10 Hz, 30 ms motion blur),
+    rendered with exact depth, default camera settings: every frame is posed in one map and no
+    pose is more than 10 cm off (under ORB-SLAM's virtual-stereo residual, `depth_noise: 0`,
+    the same turn drifted 19-27 cm: benchmarks/results/head_turns.md)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    from head_turns import EXPOSURE, RATE, head, run
+    from synthetic_room import write_sequence
+
+    folder = tmp_path / "turn"
+    write_sequence(folder, 37, 520.0, head(10.0), RATE, EXPOSURE, 3)  # one full turn
+    r = run(folder, 10.0, True, tmp_path)
+    assert r["posed"] == r["frames"] == 37
+    assert r["main"] == 37
+    assert r["max_cm"] < 10.0

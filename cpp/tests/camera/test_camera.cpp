@@ -100,8 +100,10 @@ TEST(PinholeCamera, ValidateRefusesAbsurdImageSizesWithoutOverflow) {
 TEST(PinholeCamera, DisparitySigmaGrowsWithTheDepthSpread) {
     PinholeCamera cam;
     cam.fx = 525;
+    cam.depth_noise = 0.0;
     EXPECT_EQ(cam.disparity_sigma(2.0, 0.0), 0.0);  // no noise model: ORB-SLAM's residual
     cam.depth_noise = 0.0014;
+    cam.depth_spread_noise = 0.0;
     EXPECT_NEAR(cam.disparity_sigma(2.0, 0.0), cam.bf() * 0.0014, 1e-12);  // constant in z
     EXPECT_NEAR(cam.disparity_sigma(4.0, 0.0), cam.bf() * 0.0014, 1e-12);
     EXPECT_NEAR(cam.disparity_sigma(2.0, 0.05), cam.bf() * 0.0014, 1e-12);  // spread unused at 0

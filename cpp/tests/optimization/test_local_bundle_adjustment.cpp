@@ -28,6 +28,8 @@ void build(BaScene& s, bool with_depth, double pixel_noise, int corrupt_point = 
     s.camera.fx = s.camera.fy = 525;
     s.camera.cx = 319.5;
     s.camera.cy = 239.5;
+    // The scene's right-image coordinates carry the keypoints' pixel noise: ORB-SLAM's model.
+    s.camera.depth_noise = 0.0;
     std::mt19937 rng(5);
     std::uniform_real_distribution<double> ux(-1.5, 1.5), uz(2.0, 4.0);
     std::normal_distribution<double> noise(0, std::max(pixel_noise, 1e-12));

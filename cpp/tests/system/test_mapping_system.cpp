@@ -49,9 +49,9 @@ TEST(MappingSystem, ThreadedMappingTracksAccurately) {
 }
 
 TEST(MappingSystem, FarApartFramesAreTrackedOnlyAfterTheMapperCaughtUp) {
-    // A sweep along the wall, 4 cm a frame, at 3 Hz and fed as fast as it renders: before each
-    // frame the keyframes made so far have all been through local mapping (the gap exceeds
-    // wait_for_mapper_gap_s). The same frames stamped at 30 Hz never wait.
+    // A sweep along the wall, 4 cm a frame, at 3 and 10 Hz and fed as fast as it renders:
+    // before each frame the keyframes made so far have all been through local mapping (the gap
+    // exceeds wait_for_mapper_gap_s). The same frames stamped at 30 Hz never wait.
     Scene scene;
     scene.config.deterministic = false;
     std::vector<cv::Mat> rgbs(30), depths(30);
@@ -62,12 +62,12 @@ TEST(MappingSystem, FarApartFramesAreTrackedOnlyAfterTheMapperCaughtUp) {
         T_w_c[i] = se3_exp(xi);
         test::render_plane(scene.texture, 500.0, 2.0, scene.config.camera, T_w_c[i].inverse(), rgbs[i], depths[i]);
     }
-    for (const double rate : {3.0, 30.0}) {
+    for (const double rate : {3.0, 10.0, 30.0}) {
         System system(scene.config);
         for (int i = 0; i < 30; ++i) {
             const size_t made_before = system.stats().keyframes_created;
             system.track(i / rate, rgbs[i], depths[i]);
-            if (rate < 10) EXPECT_GE(system.stats().mapping.keyframes_processed, made_before) << "frame " << i;
+            if (rate < 20) EXPECT_GE(system.stats().mapping.keyframes_processed, made_before) << "frame " << i;
         }
         system.finish();
         const RunStats stats = system.stats();
@@ -75,7 +75,7 @@ TEST(MappingSystem, FarApartFramesAreTrackedOnlyAfterTheMapperCaughtUp) {
         EXPECT_GT(stats.keyframes_created, 3u) << rate << " Hz";
         const auto waits = stats.timings_ms.find("wait_for_mapper");
         const size_t waited = waits == stats.timings_ms.end() ? 0 : waits->second.size();
-        if (rate < 10) EXPECT_GT(waited, 0u);
+        if (rate < 20) EXPECT_GT(waited, 0u);
         else EXPECT_EQ(waited, 0u);
         const auto trajectory = system.trajectory();
         ASSERT_EQ(trajectory.size(), 30u);

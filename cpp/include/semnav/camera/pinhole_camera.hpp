@@ -17,19 +17,19 @@ struct PinholeCamera {
     /// Virtual stereo baseline (m) used to turn a depth into a right-image coordinate, as
     /// ORB-SLAM does for RGB-D; ~8 cm for Kinect-like sensors.
     double baseline = 0.08;
-    /// Depth noise as the sensor's sigma_z / z^2 (1/m; Kinect ~0.0014, Khoshelham 2012). It is
-    /// a constant noise on the disparity bf / z: sigma = bf * depth_noise pixels, which weighs
-    /// the depth residual of pose optimisation and BA. 0: ORB-SLAM's virtual right-image
-    /// residual, whitened like a keypoint (about a pixel: ten times what RGB-D depth gives),
-    /// under which turning on the spot drifts (benchmarks/head_turns.py); still the default:
-    /// with 0.0025 and a spread of 3, every 10th redkitchen frame (benchmarks/atlas.py's
-    /// every10 case, on a loaded machine) was posed 5-20 cm off in 3 runs (README).
-    double depth_noise = 0.0;
+    /// Depth noise as the sensor's sigma_z / z^2 (1/m; Kinect ~0.0014, Khoshelham 2012; a
+    /// stereo camera sigma_d / (f b): 0.0025 at 0.08 px, f = 640 px, b = 5 cm). It is a constant noise on the
+    /// disparity bf / z: sigma = bf * depth_noise pixels, which weighs the depth residual of
+    /// pose optimisation and BA. 0: ORB-SLAM's virtual right-image residual, whitened like a
+    /// keypoint (about a pixel: ten times what RGB-D depth gives), under which turning on the
+    /// spot drifts 8-23 cm (benchmarks/head_turns.py); the default 0.0025 with a spread of 3
+    /// keeps it within 6 cm, as accurate on redkitchen threaded (README, "How much depth").
+    double depth_noise = 0.0025;
     /// With depth_noise: how much of a keypoint's depth spread (the range of depths in its 5x5
     /// neighbourhood) counts as depth noise as well, sigma_z^2 = (depth_noise z^2)^2 +
     /// (depth_spread_noise spread)^2. Near a depth edge the reading may come from either side
     /// (depth resampled into colour, or not registered exactly); on a flat surface it is 0.
-    double depth_spread_noise = 0.0;
+    double depth_spread_noise = 3.0;
 
     /// No RGB-D sensor comes near this; larger sizes are typos (and overflow pixel counts).
     static constexpr int kMaxImageSide = 16384;

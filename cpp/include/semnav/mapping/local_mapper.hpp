@@ -29,8 +29,9 @@ struct MappingConfig {
     /// A frame further than this (s) from the one before waits, before it is tracked, for local
     /// mapping to finish the keyframes it was given: each such frame moved far, and tracking it
     /// against a map the mapper has not caught up with drifted 1-40 cm on every 10th redkitchen
-    /// frame fed faster than 3 Hz (1.1 cm when waiting). At 30 Hz (or 10 Hz) it never waits.
-    double wait_for_mapper_gap_s = 0.15;
+    /// frame fed faster than 3 Hz (1.1 cm when waiting), and a head turning 10 degrees a frame
+    /// at 10 Hz 3.6-31 cm (max error; 3.5 cm when waiting). At 30 Hz it never waits.
+    double wait_for_mapper_gap_s = 0.05;
     double wait_for_mapper_max_s = 0.5;  ///< the longest such wait (0: never; live cameras)
 
     void validate() const;
