@@ -10,7 +10,7 @@ preset with the folder's depth units, segmentation and guidance off. ATE against
 reference and the dataset's ground truth. The rendered head turns are in
 benchmarks/head_turns.py. Writes benchmarks/results/depth_noise.md.
 
-    .venv/bin/python benchmarks/depth_noise.py [--settings 0:0,0.0025:3,0.0025:2]
+    .venv/bin/python benchmarks/depth_noise.py [--settings 0:0,0.0025:3,0.0025:2] [--threaded-only]
 """
 
 from __future__ import annotations
@@ -95,6 +95,49 @@ def noise_lines(noise: float, spread: float) -> str:
     return f"depth_noise: {noise}\ndepth_spread_noise: {spread}\n"
 
 
+def run_setting(
+    sequence: Path, folder: Path, setting: str, work: Path, threaded: bool = False
+) -> tuple[float, float, dict]:
+    """`run` of `sequence` (frames of redkitchen `folder`) with "noise:spread" `setting`."""
+    noise, spread = (float(v) for v in setting.split(":"))
+    work.mkdir()
+    camera = camera_file(folder, CALIBRATED, work)
+    return noise, spread, run(sequence, camera, work, noise_lines(noise, spread), threaded)
+
+
+def threaded_rounds(folder: Path, settings: list[str], rounds: int, out: Path) -> None:
+    """All frames threaded (as semnav runs), the settings alternated round by round so that a
+    change in the machine's load hits each alike; writes its own table to `out`."""
+    start = time.perf_counter()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(rounds):
+            for setting in settings:
+                work = Path(tmp) / f"threaded-{setting}-{k}"
+                noise, spread, r = run_setting(folder, folder, setting, work, threaded=True)
+                rows.append(
+                    f"| {noise:g} | {spread:g} | {k + 1} | {r['tracked']}/{r['frames']} "
+                    f"| {r['keyframes']} | {r['sfm']:.3f} | {r['gt']:.2f} | {r['track_ms']:.1f} |"
+                )
+                print(rows[-1], flush=True)
+    lines = [
+        "# Depth weighting, threaded runs of all 1000 redkitchen frames",
+        "",
+        f"{datetime.date.today().isoformat()}, {cpu_model()}, {time.perf_counter() - start:.0f} s; "
+        "frames fed as fast as they decode, settings alternated round by round."
+        + load_note()
+        + " Command: `.venv/bin/python benchmarks/depth_noise.py --threaded-only`",
+        "",
+        "| depth_noise | depth_spread_noise | round | tracked | keyframes | ATE vs SfM cm "
+        "| ATE vs gt cm | tracking ms median |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
+    out.write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -104,12 +147,22 @@ def main() -> None:
         "--sparse-rounds", type=int, default=3, help="threaded runs of every 10th frame each"
     )
     parser.add_argument(
-        "--out", type=Path, default=ROOT / "benchmarks" / "results" / "depth_noise.md"
+        "--threaded-only",
+        action="store_true",
+        help="only threaded runs of all frames (--rounds each), to depth_noise_threaded.md",
     )
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     folder = DATA / "7scenes-redkitchen"
     if not folder.is_dir():
         sys.exit(f"{folder} absent")
+    results_dir = ROOT / "benchmarks" / "results"
+    if args.threaded_only:
+        out = args.out or results_dir / "depth_noise_threaded.md"
+        threaded_rounds(folder, args.settings.split(","), args.rounds, out)
+        return
+    args.out = args.out or results_dir / "depth_noise.md"
     start = time.perf_counter()
     rows, sparse = [], []
     with tempfile.TemporaryDirectory() as tmp:
@@ -119,12 +172,10 @@ def main() -> None:
         ]
         for setting in args.settings.split(","):
             noise, spread = (float(v) for v in setting.split(":"))
-            results = []
-            for k, (_, sequence) in enumerate(sequences):
-                work = Path(tmp) / f"run-{setting}-{k}"
-                work.mkdir()
-                camera = camera_file(folder, CALIBRATED, work)
-                results.append(run(sequence, camera, work, noise_lines(noise, spread)))
+            results = [
+                run_setting(sequence, folder, setting, Path(tmp) / f"run-{setting}-{k}")[2]
+                for k, (_, sequence) in enumerate(sequences)
+            ]
             sfm = [r["sfm"] for r in results]
             gt = [r["gt"] for r in results]
             rows.append(
@@ -140,12 +191,9 @@ def main() -> None:
         # machine (benchmarks/atlas.py's every10, README) before frames waited for the mapper.
         sparse_folder = subsequence(folder, 10, 0, Path(tmp) / "every 10th")
         for setting in args.settings.split(","):
-            noise, spread = (float(v) for v in setting.split(":"))
             for k in range(args.sparse_rounds):
                 work = Path(tmp) / f"sparse-{setting}-{k}"
-                work.mkdir()
-                camera = camera_file(folder, CALIBRATED, work)
-                r = run(sparse_folder, camera, work, noise_lines(noise, spread), threaded=True)
+                noise, spread, r = run_setting(sparse_folder, folder, setting, work, threaded=True)
                 sparse.append(
                     f"| {noise:g} | {spread:g} | {k + 1} | {r['tracked']}/{r['frames']} "
                     f"| {r['sfm']:.2f} | {r['gt']:.2f} |"

@@ -60,13 +60,14 @@ def run(
     work: Path,
     depth_noise: float = DEFAULT_NOISE,
     depth_spread_noise: float = DEFAULT_SPREAD,
+    config: SystemConfig | None = None,
 ) -> dict:
     camera = (folder / "camera.yaml").read_text().split("depth_noise")[0]
     (folder / "camera.yaml").write_text(
         camera + f"depth_noise: {depth_noise}\ndepth_spread_noise: {depth_spread_noise}\n"
     )
     source = open_source(folder)
-    config = SystemConfig()
+    config = config.model_copy(deep=True) if config is not None else SystemConfig()
     config.semantics.segment = False
     config.places.loop_closing = loop_closing
     system = System(source.camera, config)
@@ -87,6 +88,7 @@ def run(
         "maps": stats["maps_created"],
         "merged": stats["maps_merged"],
         "relocalisations": stats["relocalisations"],
+        "wait_timeouts": stats.get("mapper_wait_timeouts", 0),
     }
     if out["main"] >= 3:
         metrics = evaluate_trajectory(folder / "groundtruth.txt", work / "estimate.txt")
@@ -116,9 +118,15 @@ def main() -> None:
         default=f"0:0,{DEPTH_NOISE}:0,{DEFAULT_NOISE}:{DEFAULT_SPREAD}",
         help="depth_noise:depth_spread_noise pairs to run, comma-separated",
     )
+    parser.add_argument(
+        "--repeat-gaps",
+        default="0.15,0.05",
+        help="mapping.wait_for_mapper_gap_s values for the repeated 10-degree runs ('' skips)",
+    )
+    parser.add_argument("--rounds", type=int, default=3, help="repeated runs per gap")
     args = parser.parse_args()
     start = time.perf_counter()
-    rows = []
+    rows, repeats = [], []
     for step in [float(s) for s in args.steps.split(",")]:
         with tempfile.TemporaryDirectory() as work:
             folder = Path(work) / "turn"
@@ -129,6 +137,16 @@ def main() -> None:
                 r = run(folder, step, True, Path(work), noise, spread)
                 print(r, flush=True)
                 rows.append(r)
+            if step == 10.0 and args.repeat_gaps:
+                # Threaded runs differ by timing: how much, with and without the wait.
+                for k in range(args.rounds):
+                    for gap in (float(g) for g in args.repeat_gaps.split(",")):
+                        config = SystemConfig()
+                        config.mapping.wait_for_mapper_gap_s = gap
+                        r = run(folder, step, True, Path(work), config=config)
+                        r.update(gap=gap, round=k + 1)
+                        print(r, flush=True)
+                        repeats.append(r)
     lines = [
         "# Head turns at 10 Hz with motion blur (benchmarks/head_turns.py)",
         "",
@@ -154,6 +172,23 @@ def main() -> None:
             f"| {'on' if r['loop_closing'] else 'off'} | {r['frames']} | {r['posed']} | {r['lost']} "
             f"| {r['main']} | {r['maps']} / {r['merged']} | {r['loops']} | {r['relocalisations']} | {ate} |"
         )
+    if repeats:
+        lines += [
+            "",
+            "The 10-degree sequence again, default depth residual, run after run (threaded: the "
+            "results depend on how far tracking runs ahead of local mapping). Frames more than "
+            "`mapping.wait_for_mapper_gap_s` apart wait for the mapper (at most 0.5 s); 0.05 s "
+            "is the default, 0.15 s was.",
+            "",
+            "| wait_for_mapper_gap_s | run | posed | loops closed | waits timed out | ATE cm | max error cm |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in sorted(repeats, key=lambda r: (-r["gap"], r["round"])):
+            ate = f"{r['ate_cm']:.2f} | {r['max_cm']:.2f}" if "ate_cm" in r else "- | -"
+            lines.append(
+                f"| {r['gap']:g} | {r['round']} | {r['posed']}/{r['frames']} | {r['loops']} "
+                f"| {r['wait_timeouts']} | {ate} |"
+            )
     out = ROOT / "benchmarks" / "results" / "head_turns.md"
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")

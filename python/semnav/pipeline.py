@@ -171,9 +171,11 @@ def run_sequence(
         check_output_file(map_out)
     groundtruth = _groundtruth_file(source, folder, poses) if evaluate else None
     live_source = bool(getattr(source, "live", False))  # a camera: frames come at their pace
-    if live_source and config.mapping.wait_for_mapper_max_s > 0:
+    if (live_source or realtime) and config.mapping.wait_for_mapper_max_s > 0:
         # A camera keeps only its newest frame: frames far apart mean semnav is slow, and
-        # waiting for the mapper would delay the guidance's safety warnings further.
+        # waiting for the mapper would delay the guidance's safety warnings further. A replay
+        # at the recorded pace (--realtime) stands for a camera, and gives the mapper the
+        # frames' own time.
         config = config.model_copy(deep=True)
         config.mapping.wait_for_mapper_max_s = 0.0
     system = System(source.camera, config)

@@ -114,6 +114,41 @@ def test_semnav_record_writes_a_tum_folder_that_runs_the_same(folder_run, tmp_pa
     assert again.exit_code == 2 and "--overwrite" in again.output
 
 
+def test_a_realtime_replay_of_far_apart_frames_never_waits_for_the_mapper(tmp_path):
+    # At the recorded pace the mapper has the frames' own time; a replay fed as fast as it
+    # decodes waits for it instead (mapping.wait_for_mapper_gap_s).
+    seq = sample_copy(tmp_path / "seq", 40)
+    lines = (seq / "associations.txt").read_text().splitlines()
+    (seq / "associations.txt").write_text("\n".join(lines[::4]) + "\n")  # 7.5 Hz
+    cfg = _quick_config()
+    cfg.deterministic = False
+    timings = {}
+    for realtime in (True, False):
+        out = run_sequence(
+            semnav.open_source(seq), tmp_path / f"run-{realtime}", cfg, evaluate=False,
+            realtime=realtime,
+        )  # fmt: skip
+        timings[realtime] = json.loads((out.folder / "report.json").read_text())["timings"]
+    assert "wait_for_mapper" not in timings[True]
+    assert "wait_for_mapper" in timings[False]
+
+
+def test_a_recording_keeps_how_far_its_camera_believes_depth():
+    """A replay must weigh depth as the source's camera did (not fall back to the defaults)."""
+    import yaml
+    from semnav.config import CameraConfig
+    from semnav.sources.recorder import camera_yaml
+
+    camera = CameraConfig(
+        width=640, height=480, fx=500, fy=500, cx=320, cy=240,
+        baseline=0.05, depth_noise=0.0, depth_spread_noise=1.5,
+    )  # fmt: skip
+    written = yaml.safe_load(camera_yaml(camera))
+    again = CameraConfig(**written)
+    for key in ("baseline", "depth_noise", "depth_spread_noise", "fx", "cx"):
+        assert getattr(again, key) == getattr(camera, key), key
+
+
 def test_a_realsense_recording_can_be_recorded_as_a_folder(folder_run, tmp_path):
     pytest.importorskip("pyrealsense2")
     from tests.unit.realsense_recording import write_recording

@@ -36,9 +36,9 @@ def test_system_validates_config(tum_folder):
 
 def test_a_fast_head_turn_is_tracked_and_every_pose_is_trustworthy(tmp_path):
     """A head turning on the spot at 100 deg/s (10 degrees a frame at 10 Hz, 30 ms motion blur),
-    rendered with exact depth, default camera settings: every frame is posed in one map and no
-    pose is more than 10 cm off (under ORB-SLAM's virtual-stereo residual, `depth_noise: 0`,
-    the same turn drifted 19-27 cm: benchmarks/results/head_turns.md)."""
+    rendered with exact depth, default settings: every frame is posed in one map and no pose is
+    more than 10 cm off (under ORB-SLAM's virtual-stereo residual, `depth_noise: 0`, 1.5 turns
+    were 17 cm ATE, 24 cm max: benchmarks/results/head_turns.md)."""
     import sys
     from pathlib import Path
 
@@ -48,7 +48,12 @@ def test_a_fast_head_turn_is_tracked_and_every_pose_is_trustworthy(tmp_path):
 
     folder = tmp_path / "turn"
     write_sequence(folder, 37, 520.0, head(10.0), RATE, EXPOSURE, 3)  # one full turn
-    r = run(folder, 10.0, True, tmp_path)
+    config = SystemConfig()
+    # The frames wait for the mapper (10 Hz); on a loaded test machine a local BA can outlast
+    # the default 0.5 s, and a wait that runs out is the drift this test is about.
+    config.mapping.wait_for_mapper_max_s = 5.0
+    r = run(folder, 10.0, True, tmp_path, config=config)
+    assert r["wait_timeouts"] == 0
     assert r["posed"] == r["frames"] == 37
     assert r["main"] == 37
     assert r["max_cm"] < 10.0

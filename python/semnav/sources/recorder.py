@@ -74,6 +74,10 @@ def camera_yaml(camera: CameraConfig) -> str:
         "distortion": list(camera.distortion),
         "depth_scale": DEPTH_SCALE,
         "invalid_depth": [0],
+        # How far depth is believed: a replay must track as the source did.
+        "baseline": camera.baseline,
+        "depth_noise": camera.depth_noise,
+        "depth_spread_noise": camera.depth_spread_noise,
     }
     header = "# written by semnav record; depth registered to colour, 16-bit PNG\n"
     return header + yaml.safe_dump(data, sort_keys=False)
