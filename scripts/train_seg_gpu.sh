@@ -1,23 +1,59 @@
 #!/usr/bin/env bash
-# One prepared GPU training run of the segmentation network on CamVid at full resolution,
-# for a session that is lent a GPU machine (device tool): sets up a venv with the CUDA build of
-# torch, trains with checkpoints under $OUT (so a timeout still leaves the best model), then
-# exports and evaluates. Usage: scripts/train_seg_gpu.sh [CAMVID_DIR] [EPOCHS]
+# One prepared GPU run for issue 12 (segmentation that holds up on streets it has never seen), for
+# a session that is lent a GPU machine (device tool). With sequence 0006R0 held out, it trains the
+# shipped width (8,32,64) and the paper's width (16,64,128, a teacher for distillation or a wider
+# model) at full resolution, each checkpointed under $OUT (a timeout still leaves last.pt), then
+# scores the last epochs on the held-out sequence (benchmarks/seg_generalisation.py, ONNX Runtime).
+#
+#   scripts/train_seg_gpu.sh [CAMVID_DIR] [EPOCHS]        # EPOCHS defaults to 100
+#
+# The device image has torch, onnx, onnxruntime, typer, rich, pillow, scipy and pyyaml, but no
+# pydantic and no network, and the working tree that travels is limited to 64 MiB (the tracked
+# files are ~37 MB, CamVid 37 MB). Prepare here, before the one call:
+#   echo /.whl/ >> .git/info/exclude; echo /.camvid/ >> .git/info/exclude
+#   python3 -m pip download --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
+#     --platform manylinux_2_17_x86_64 -d .whl pydantic pydantic-core annotated-types typing-inspection
+#   # CamVid recompressed to fit (JPEG quality 85; labels copied as they are; score here on the
+#   # originals afterwards with benchmarks/seg_generalisation.py):
+#   .venv/bin/python -c "from pathlib import Path; from PIL import Image; import shutil
+#   for p in Path('../shared/data/camvid').rglob('*.*'):
+#       q = Path('.camvid') / p.relative_to('../shared/data/camvid'); q.parent.mkdir(parents=True, exist_ok=True)
+#       Image.open(p).save(q, quality=85) if p.suffix == '.jpg' else shutil.copy(p, q)"
+# and run with carry [".whl", ".camvid"] and the command
+#   OUT=$OUT/runs scripts/train_seg_gpu.sh .camvid 100
+# (bring back $OUT/runs/*/last.pt and train_log.jsonl; about 10 min of device time in all).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${1:-}
-for candidate in "$DATA" shared/data/camvid ../shared/data/camvid; do
+for candidate in "$DATA" .camvid shared/data/camvid ../shared/data/camvid; do
   if [ -n "$candidate" ] && [ -d "$candidate/train" ]; then DATA=$candidate; break; fi
 done
-[ -d "$DATA/train" ] || { echo "CamVid folder not found" >&2; exit 2; }
-EPOCHS=${2:-200}
+[ -d "$DATA/train" ] || { echo "CamVid folder not found (give it as the first argument)" >&2; exit 2; }
+EPOCHS=${2:-100}
 OUT=${OUT:-runs}
-python3 -m venv .venv-gpu
-.venv-gpu/bin/pip install -q numpy pydantic pyyaml typer rich pillow scipy onnx onnxscript onnxruntime torch
+DEVICE=${DEVICE:-cuda}
+PY=${PY:-python3}  # the device image's python holds torch
+if ! "$PY" -c "import torch" 2>/dev/null; then  # not the device image: a venv of our own
+  python3 -m venv .venv-gpu
+  .venv-gpu/bin/pip install -q numpy pydantic pyyaml typer rich pillow scipy onnx onnxscript onnxruntime torch
+  PY=.venv-gpu/bin/python
+fi
 export PYTHONPATH=python
-mkdir -p "$OUT/camvid-gpu"
-.venv-gpu/bin/python -c "import torch; print('cuda', torch.cuda.is_available(), torch.__version__)"
-.venv-gpu/bin/python -m semnav.cli train-seg --data "$DATA" --out "$OUT/camvid-gpu" --epochs "$EPOCHS" \
-  --batch-size 16 --crop-height 360 --crop-width 480 --scale 1.0 --workers 8 --device cuda 2>&1 \
-  | tail -n 5
-tail -n 3 "$OUT/camvid-gpu/train_log.jsonl"
+if ! "$PY" -c "import pydantic" 2>/dev/null; then
+  ls .whl/*.whl > /dev/null 2>&1 || { echo "pydantic missing: carry its wheels in .whl (see above)" >&2; exit 2; }
+  "$PY" -m pip install -q --no-index --no-deps --no-compile --target /tmp/site .whl/*.whl
+  export PYTHONPATH=/tmp/site:python
+fi
+"$PY" -c "import torch; print('torch', torch.__version__, 'cuda', torch.cuda.is_available())"
+COMMON=(--data "$DATA" --epochs "$EPOCHS" --batch-size 16 --learning-rate 1e-3 --crop-height 288
+  --crop-width 384 --scale 1.0 --workers 8 --device "$DEVICE" --hold-out 0006R0)
+for run in "student 8,32,64" "teacher 16,64,128"; do
+  read -r name channels <<< "$run"
+  mkdir -p "$OUT/seq-$name"
+  # Held-out mIoU per epoch is in train_log.jsonl (val_miou); resumes from last.pt if present.
+  "$PY" -m semnav.cli train-seg "${COMMON[@]}" --channels "$channels" --out "$OUT/seq-$name" 2>&1 \
+    | tail -n 3
+  tail -n 1 "$OUT/seq-$name/train_log.jsonl"
+done
+"$PY" benchmarks/seg_generalisation.py --data "$DATA" --out "$OUT/seg_generalisation_gpu.md" \
+  --run "student, GPU=$OUT/seq-student" --run "teacher (paper width), GPU=$OUT/seq-teacher"
