@@ -117,9 +117,9 @@ def test_semnav_record_writes_a_tum_folder_that_runs_the_same(folder_run, tmp_pa
 def test_a_realtime_replay_of_far_apart_frames_never_waits_for_the_mapper(tmp_path):
     # At the recorded pace the mapper has the frames' own time; a replay fed as fast as it
     # decodes waits for it instead (mapping.wait_for_mapper_gap_s).
-    seq = sample_copy(tmp_path / "seq", 40)
+    seq = sample_copy(tmp_path / "seq", 80)
     lines = (seq / "associations.txt").read_text().splitlines()
-    (seq / "associations.txt").write_text("\n".join(lines[::4]) + "\n")  # 7.5 Hz
+    (seq / "associations.txt").write_text("\n".join(lines[::4]) + "\n")  # 20 frames at 7.5 Hz
     cfg = _quick_config()
     cfg.deterministic = False
     timings = {}
