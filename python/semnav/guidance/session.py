@@ -197,6 +197,7 @@ class GuidanceSession:
         self.failed: str | None = None
         self._queue: queue.Queue[GuidanceFrame | None] | None = None
         self._thread: threading.Thread | None = None
+        self._stopping = threading.Event()
         if threaded:
             self._queue = queue.Queue(maxsize=3)
             self._thread = threading.Thread(target=self._loop, name="semnav-guide", daemon=True)
@@ -219,7 +220,18 @@ class GuidanceSession:
 
     def _loop(self) -> None:
         assert self._queue is not None
-        while (frame := self._queue.get()) is not None:
+        while True:
+            # Polled, not a bare get(): a stop signal raised in the main thread in the middle
+            # of submit() once left this thread waiting for a wake-up that never came, and
+            # close() joining it for ever (a `semnav serve` that ignored SIGTERM).
+            try:
+                frame = self._queue.get(timeout=0.2)
+            except queue.Empty:
+                if self._stopping.is_set():
+                    return
+                continue
+            if frame is None:
+                return
             try:
                 self.process(frame)
             except Exception as error:  # noqa: BLE001 - one bad frame must not end guidance
@@ -317,7 +329,11 @@ class GuidanceSession:
         if self._closed is not None:
             return self._closed
         if self._thread is not None and self._queue is not None:
-            self._queue.put(None)
+            self._stopping.set()  # the frames still queued are spoken first
+            try:
+                self._queue.put(None, timeout=1.0)
+            except queue.Full:
+                pass
             self._thread.join()
         if self._player is not None:
             self._player.close()
