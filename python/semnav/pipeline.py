@@ -171,7 +171,8 @@ def run_sequence(
         check_output_file(map_out)
     groundtruth = _groundtruth_file(source, folder, poses) if evaluate else None
     live_source = bool(getattr(source, "live", False))  # a camera: frames come at their pace
-    if (live_source or realtime) and config.mapping.wait_for_mapper_max_s > 0:
+    realtime = realtime or live_source
+    if realtime and config.mapping.wait_for_mapper_max_s > 0:
         # A camera keeps only its newest frame: frames far apart mean semnav is slow, and
         # waiting for the mapper would delay the guidance's safety warnings further. A replay
         # at the recorded pace (--realtime) stands for a camera, and gives the mapper the
@@ -180,7 +181,6 @@ def run_sequence(
         config.mapping.wait_for_mapper_max_s = 0.0
     system = System(source.camera, config)
     loaded = system.load_map(map_in) if map_in is not None else None
-    realtime = realtime or live_source
     known = len(source)  # 0: a live camera's frame count is unknown
     total = (max_frames or 0) if not known else min(max_frames or known, known)
     paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
