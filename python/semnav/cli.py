@@ -476,13 +476,13 @@ def record(
 ) -> None:
     """Record a source as a TUM RGB-D folder (rgb/, depth/, rgb.txt, depth.txt,
     associations.txt, camera.yaml) that `semnav run` reads back; Ctrl-C ends it cleanly."""
-    from semnav.pipeline import stop_on_signals
     from semnav.sources import open_source
     from semnav.sources.recorder import record as record_source
+    from semnav.stopping import stop_requests
 
     src = open_source(source, camera)
-    with stop_on_signals():
-        rec = record_source(src, out, max_frames=max_frames, overwrite=overwrite)
+    with stop_requests(src) as stop:
+        rec = record_source(src, out, max_frames=max_frames, overwrite=overwrite, stop=stop)
     if rec.stopped:
         typer.secho(f"recording stopped by {rec.stopped}", fg=typer.colors.YELLOW, err=True)
     stream = getattr(src, "stats", None)

@@ -19,14 +19,6 @@ class OutputError(SemnavError, OSError):
     """An output folder or file cannot be written, or holds an earlier run."""
 
 
-class Interrupted(SemnavError):
-    """SIGINT or SIGTERM arrived; the run stops and writes what it has."""
-
-    def __init__(self, signal_name: str) -> None:
-        super().__init__(f"interrupted by {signal_name}")
-        self.signal_name = signal_name
-
-
 def expected(error: BaseException) -> bool:
     """Whether `error` is one semnav raises on purpose for bad input (or the system's
     refusal of a file); anything else reaching the user is a bug in semnav."""

@@ -5,11 +5,9 @@ from __future__ import annotations
 import logging
 import platform
 import resource
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import closing, contextmanager
+from collections.abc import Callable
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,7 +16,7 @@ import numpy as np
 
 from semnav._version import __version__
 from semnav.config import SystemConfig, dump_config
-from semnav.errors import ConfigError, Interrupted, SemnavError, describe
+from semnav.errors import ConfigError, SemnavError, describe
 from semnav.guidance.session import GuidanceFrame, GuidanceSession, open_guidance
 from semnav.navigation import (
     KeyframeClouds,
@@ -37,6 +35,7 @@ from semnav.semantic_map import (
     write_semantic_ply,
 )
 from semnav.sources.frame import FrameError, Source
+from semnav.stopping import StopRequest, ignoring_signals, stop_requests
 from semnav.system import System
 from semnav.viz import NullViewer, object_boxes
 
@@ -76,30 +75,6 @@ def summarize_timings(samples: dict[str, list[float]]) -> dict[str, dict[str, fl
             "max_ms": float(v.max()),
         }
     return out
-
-
-@contextmanager
-def _on_stop_signals(handler: Any) -> Iterator[None]:
-    """`handler` for SIGINT and SIGTERM while inside, the previous ones restored after;
-    outside the main thread (which alone may set handlers) nothing changes."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
-
-
-def _raise_interrupted(number: int, _frame: object) -> None:
-    raise Interrupted(signal.Signals(number).name)
-
-
-def stop_on_signals() -> Any:
-    """SIGINT and SIGTERM raise `Interrupted`, so the run can write what it has."""
-    return _on_stop_signals(_raise_interrupted)
 
 
 def diagnose(stats: dict[str, Any], reasons: dict[str, int], skipped: int) -> str | None:
@@ -237,7 +212,7 @@ def run_sequence(
             live_scene = scene
             guidance.known_objects = lambda: (live_scene.latest() or {}).get("objects", [])
     try:
-        with stop_on_signals():
+        with stop_requests(source) as stop:
             try:
                 _track_all(
                     system,
@@ -254,13 +229,13 @@ def run_sequence(
                     viewer,
                     scene,
                     guidance,
+                    stop,
                 )
-            except Interrupted as stop:
-                run.interrupted_by = stop.signal_name
-            except KeyboardInterrupt:
+            except KeyboardInterrupt:  # a SIGINT before the handler was in place
                 run.interrupted_by = "SIGINT"
+            run.interrupted_by = run.interrupted_by or stop.signal_name
             # The rest is written even if a second signal arrives meanwhile.
-            with _on_stop_signals(signal.SIG_IGN):
+            with ignoring_signals():
                 live.close()
                 guided = (
                     guidance.close()
@@ -429,7 +404,11 @@ def _track_all(
     viewer: NullViewer,
     scene: SceneWorker | None = None,
     guidance: GuidanceSession | None = None,
+    stop: StopRequest | None = None,
 ) -> None:
+    """Tracks frame after frame until the source ends or `stop` is requested (looked at
+    between frames, so every worker is left in a consistent state)."""
+    stop = stop or StopRequest()
     live_source = bool(getattr(source, "live", False))
     state = "not_initialized"
     clock_offset = 0.0  # seconds of recording skipped over by capped gaps
@@ -437,6 +416,8 @@ def _track_all(
     # closing(): a camera's capture stops when the run does, not when collected
     with closing(source.frames(max_frames=max_frames)) as frames:
         for item in frames:
+            if stop.requested:
+                break
             if realtime and not live_source:
                 first_stamp = item.timestamp if first_stamp is None else first_stamp
                 wait = (item.timestamp - first_stamp - clock_offset) - (
@@ -452,8 +433,8 @@ def _track_all(
                     run.gaps.append({"index": item.index, "gap_s": wait})
                     clock_offset += wait - MAX_REALTIME_WAIT_S
                     wait = MAX_REALTIME_WAIT_S
-                if wait > 0:
-                    time.sleep(wait)
+                if wait > 0 and stop.sleep(wait):
+                    break
             arrival = time.perf_counter()  # the frame is semnav's from here (guidance latency)
             if isinstance(item, FrameError):
                 log.warning("skipping frame %d: %s", item.index, item.message)

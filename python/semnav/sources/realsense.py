@@ -184,7 +184,7 @@ class RealSenseSource(StreamSource):
         playback = self._playback
         deadline = time.monotonic() + NO_FRAME_S
         while True:
-            if self._stop.is_set() or self._pipe is None:
+            if self.stopping or self._pipe is None:
                 return None
             if playback is None and time.monotonic() > deadline:
                 # Framesets come but never a colour image with its depth: as good as gone.

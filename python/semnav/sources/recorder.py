@@ -21,9 +21,10 @@ import numpy as np
 import yaml
 
 from semnav.config import CameraConfig
-from semnav.errors import Interrupted, OutputError
+from semnav.errors import OutputError
 from semnav.outputs import write_text_atomically
 from semnav.sources.frame import FrameError
+from semnav.stopping import StopRequest
 
 log = logging.getLogger("semnav.sources")
 
@@ -97,10 +98,12 @@ def record(
     max_frames: int | None = None,
     overwrite: bool = False,
     progress: Callable[[int], None] | None = None,
+    stop: StopRequest | None = None,
 ) -> Recording:
     """Writes every frame of `source` to `folder`. Stops at the source's end, after
-    `max_frames`, on SIGINT / SIGTERM (inside `stop_on_signals`: `stopped` says which) or on
-    an error, always leaving a valid folder of the frames written."""
+    `max_frames`, once `stop` is requested (SIGINT / SIGTERM inside `stop_requests`: `stopped`
+    says which; looked at between frames) or on an error, always leaving a valid folder of the
+    frames written."""
     folder = Path(folder)
     prepare_recording_folder(folder, overwrite)
     rec = Recording(folder)
@@ -109,6 +112,9 @@ def record(
     last_lists = time.perf_counter()
     try:
         for item in source.frames(max_frames=max_frames):
+            if stop is not None and stop.requested:
+                rec.stopped = stop.signal_name
+                break
             if isinstance(item, FrameError):
                 rec.skipped += 1
                 log.warning("frame %d not recorded: %s", item.index, item.message)
@@ -133,10 +139,10 @@ def record(
             if time.perf_counter() - last_lists >= LISTS_EVERY_S:
                 _write_lists(folder, rec.stamps)
                 last_lists = time.perf_counter()
-    except Interrupted as stop:
-        rec.stopped = stop.signal_name
     finally:
         _write_lists(folder, rec.stamps)
+    if stop is not None and stop.requested:  # also when it came while the source waited
+        rec.stopped = stop.signal_name
     return rec
 
 

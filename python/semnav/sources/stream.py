@@ -13,13 +13,14 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from semnav.config import CameraConfig
 from semnav.errors import SourceError
 from semnav.sources.frame import FrameError, RGBDFrame
+from semnav.stopping import SLICE_S
 
 log = logging.getLogger("semnav.sources")
 
@@ -62,7 +63,7 @@ class StreamSource:
         self.reconnect = reconnect
         self.reconnect_wait_s = reconnect_wait_s
         self.stats = StreamStats(live=self.live)
-        self._stop = threading.Event()
+        self._stopping = False  # a plain flag: stop() may be called from a signal handler
         self._last_frame_number: int | None = None
         self._last_stamp: float | None = None
         self._clock_offset = 0.0
@@ -91,8 +92,23 @@ class StreamSource:
         self._last_frame_number = number
 
     def stop(self) -> None:
-        """Ends frames() at the next frame (from another thread or a signal handler)."""
-        self._stop.set()
+        """Ends frames() at the next frame (from another thread or a signal handler: it only
+        sets a flag, which every wait here looks at within `SLICE_S`)."""
+        self._stopping = True
+
+    @property
+    def stopping(self) -> bool:
+        return self._stopping
+
+    def _wait(self, seconds: float) -> bool:
+        """Sleeps up to `seconds`, less once stopped; True if stopped."""
+        end = time.monotonic() + seconds
+        while not self._stopping:
+            left = end - time.monotonic()
+            if left <= 0:
+                return False
+            time.sleep(min(SLICE_S, left))
+        return True
 
     def behind(self, index: int) -> int:
         """Frames captured after frame `index` (a live run's lag, in frames)."""
@@ -118,7 +134,7 @@ class StreamSource:
 
     def _pulled(self, max_frames: int | None) -> Iterator[RGBDFrame | FrameError]:
         while max_frames is None or self.stats.delivered < max_frames:
-            if self._stop.is_set():
+            if self._stopping:
                 self.stats.ended = "stopped"
                 return
             frame = self._read_or_reconnect()
@@ -160,7 +176,7 @@ class StreamSource:
         return RGBDFrame(frame.index, stamp, frame.rgb, frame.depth)
 
     def _wait_and_reopen(self) -> bool:
-        while not self._stop.wait(self.reconnect_wait_s):
+        while not self._wait(self.reconnect_wait_s):
             try:
                 self._close()
                 camera = self.open()
@@ -184,7 +200,7 @@ class StreamSource:
 
         def capture() -> None:
             try:
-                while not self._stop.is_set():
+                while not self._stopping:
                     frame = self._read_or_reconnect()
                     if frame is None:
                         break
@@ -201,7 +217,7 @@ class StreamSource:
         thread.start()
         try:
             while max_frames is None or self.stats.delivered < max_frames:
-                frame = newest.take()
+                frame = newest.take(lambda: self._stopping)
                 if frame is None:
                     break
                 waiting = self.stats.captured - 1 - frame.index
@@ -211,7 +227,7 @@ class StreamSource:
             if self.stats.ended is None and max_frames is not None:
                 self.stats.ended = f"stopped after {max_frames} frames"
         finally:
-            self._stop.set()
+            self._stopping = True
             thread.join(timeout=5.0)
             if thread.is_alive():  # stuck in the SDK: closing under it would crash it
                 log.warning("%s: the capture thread did not stop; left to exit", self.root)
@@ -235,10 +251,14 @@ class NewestFrame:
             self._ready.notify()
             return dropped
 
-    def take(self) -> RGBDFrame | None:
+    def take(self, stopping: Callable[[], bool] = lambda: False) -> RGBDFrame | None:
+        """The newest frame, waiting for one; None once closed and empty or once `stopping()`
+        (looked at every `SLICE_S`: a capture stuck in a driver cannot hold the run)."""
         with self._ready:
             while self._frame is None and not self._closed:
-                self._ready.wait()
+                if stopping():
+                    return None
+                self._ready.wait(SLICE_S)
             frame, self._frame = self._frame, None
             return frame
 
@@ -289,7 +309,7 @@ class ReplayCamera(StreamSource):
                 self._start, self._first_stamp = time.perf_counter(), item.timestamp
             due = self._start + (item.timestamp - self._first_stamp) / self.speed
             wait = due - time.perf_counter()
-            if wait > 0 and self._stop.wait(wait):
+            if wait > 0 and self._wait(wait):
                 return None
             self._given += 1
             return item

@@ -1,0 +1,143 @@
+"""Stopping on SIGINT / SIGTERM (semnav.stopping): the signal sets a flag, the run stops between
+frames with every worker consistent, and nothing waits for ever."""
+
+from __future__ import annotations
+
+import faulthandler
+import json
+import os
+import random
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import semnav
+from semnav.config import SystemConfig
+from semnav.pipeline import run_sequence
+from semnav.semantic_map import open_segmentation
+from semnav.sources.recorder import record
+from semnav.sources.stream import NewestFrame, ReplayCamera
+from semnav.stopping import StopRequest, stop_requests
+
+from tests.unit.test_bad_input import sample_copy
+
+
+def _deliver(sig: signal.Signals) -> None:
+    """Sends `sig` to this process and waits until Python has run its handler."""
+    os.kill(os.getpid(), sig)
+    time.sleep(0.05)  # the handler runs in the main thread at its next bytecode
+
+
+def test_a_signal_sets_the_request_and_raises_nowhere():
+    before = signal.getsignal(signal.SIGTERM)
+    woken: list[bool] = []
+
+    class Camera:
+        def stop(self) -> None:
+            woken.append(True)
+
+    with stop_requests(Camera()) as stop:
+        assert not stop.requested
+        _deliver(signal.SIGTERM)
+        _deliver(signal.SIGINT)  # a second signal does not rename the stop
+        assert stop.signal_name == "SIGTERM" and woken == [True, True]
+        assert stop.sleep(10.0)  # returns at once: already requested
+    assert signal.getsignal(signal.SIGTERM) is before  # restored
+
+
+def test_a_requested_stop_cuts_a_sleep_short():
+    stop = StopRequest()
+    threading.Timer(0.1, stop.request, args=("SIGTERM",)).start()
+    started = time.monotonic()
+    assert stop.sleep(10.0)
+    assert time.monotonic() - started < 2.0
+    assert not StopRequest().sleep(0.01)  # nobody asked: the whole sleep, False
+
+
+def test_waiting_for_a_frame_that_never_comes_ends_on_stop():
+    # A capture thread stuck in a driver never closes the slot: the run must not wait on it.
+    slot = NewestFrame()
+    stopping = threading.Event()
+    threading.Timer(0.1, stopping.set).start()
+    started = time.monotonic()
+    assert slot.take(stopping.is_set) is None
+    assert time.monotonic() - started < 2.0
+
+
+def test_a_recording_stops_between_frames_with_valid_lists(tmp_path: Path):
+    seq = sample_copy(tmp_path / "seq", frames=12)
+    stop = StopRequest()
+    rec = record(
+        semnav.open_source(seq),
+        tmp_path / "rec",
+        progress=lambda n: stop.request("SIGINT") if n == 5 else None,
+        stop=stop,
+    )
+    assert rec.stopped == "SIGINT" and rec.frames == 5
+    listed = [line for line in (tmp_path / "rec" / "rgb.txt").read_text().splitlines()]
+    assert len([line for line in listed if not line.startswith("#")]) == 5
+    assert len(semnav.open_source(tmp_path / "rec")) == 5  # a folder semnav reads back
+
+
+def test_a_live_camera_run_stops_on_request_from_its_source(tmp_path: Path):
+    seq = sample_copy(tmp_path / "seq", frames=40)
+    camera = ReplayCamera(semnav.open_source(seq))
+    cfg = SystemConfig()
+    cfg.semantics.segment = False
+    cfg.guidance.speak = "none"
+    threading.Timer(0.6, camera.stop).start()  # what the signal handler calls
+    out = run_sequence(camera, tmp_path / "run", cfg, evaluate=False)
+    assert out.summary["source_stream"]["delivered"] < 40
+    assert json.loads(out.report.read_text())["status"] == "complete"
+
+
+@pytest.fixture
+def sigterm_ignored_outside_runs():
+    """A signal landing after a run (handlers restored) must not end pytest."""
+    previous = signal.signal(signal.SIGTERM, lambda *_: None)
+    faulthandler.dump_traceback_later(120, exit=True)  # a hang shows its stacks, not a timeout
+    yield
+    faulthandler.cancel_dump_traceback_later()
+    signal.signal(signal.SIGTERM, previous)
+
+
+def test_sigterm_at_any_moment_ends_a_run_with_all_its_workers(
+    tmp_path: Path, sigterm_ignored_outside_runs
+):
+    # Tracking, keyframe segmentation, the live navigation scene and threaded guidance all run;
+    # the signal comes at a random moment of the run (once raised in the middle of a queue's
+    # put, it left a worker waiting for ever). Every run must end, with consistent outputs.
+    seq = sample_copy(tmp_path / "seq", frames=45)
+    cfg = SystemConfig()
+    cfg.guidance.speak = "wav"
+    draw = random.Random(1536)
+    interrupted = 0
+    for attempt in range(5):
+        main = threading.main_thread().ident
+        assert main is not None
+        timer = threading.Timer(
+            draw.uniform(0.3, 1.6), signal.pthread_kill, args=(main, signal.SIGTERM)
+        )
+        timer.start()
+        source = semnav.open_source(seq)
+        segmentation, off = open_segmentation(cfg.semantics, source.camera)
+        assert segmentation is not None, off
+        out = run_sequence(
+            source,
+            tmp_path / f"run{attempt}",
+            cfg,
+            evaluate=False,
+            realtime=True,
+            segmentation=segmentation,
+        )
+        timer.join()
+        report = json.loads(out.report.read_text())
+        assert report["interrupted_by"] in (None, "SIGTERM")
+        interrupted += report["interrupted_by"] == "SIGTERM"
+        poses = [line for line in out.trajectory.read_text().splitlines() if line[:1].isdigit()]
+        assert len(poses) == report["tracked"]
+        assert (out.folder / "guidance.jsonl").is_file()
+        assert report["semantics"]["enabled"] and report["navigation"]["live"]
+    assert interrupted >= 3  # most signals land while tracking (1.5 s of frames)
