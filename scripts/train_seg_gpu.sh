@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # One prepared GPU run for issue 12 (segmentation that holds up on streets it has never seen), for
 # a session that is lent a GPU machine (device tool). With sequence 0006R0 held out, it trains the
-# shipped width (8,32,64) and the paper's width (16,64,128, a teacher for distillation or a wider
-# model) at full resolution, each checkpointed under $OUT (a timeout still leaves last.pt), then
-# scores the last epochs on the held-out sequence (benchmarks/seg_generalisation.py, ONNX Runtime).
+# shipped width (8,32,64), the paper's width (16,64,128, a teacher or a wider model) and the
+# shipped width distilled from that teacher (train-seg --teacher), each checkpointed under $OUT
+# (a timeout still leaves last.pt), then scores the last epochs on the held-out sequence
+# (benchmarks/seg_generalisation.py, ONNX Runtime).
 #
 #   scripts/train_seg_gpu.sh [CAMVID_DIR] [EPOCHS]        # EPOCHS defaults to 100
 #
@@ -21,7 +22,11 @@
 #       Image.open(p).save(q, quality=85) if p.suffix == '.jpg' else shutil.copy(p, q)"
 # and run with carry [".whl", ".camvid"] and the command
 #   OUT=$OUT/runs scripts/train_seg_gpu.sh .camvid 100
-# (bring back $OUT/runs/*/last.pt and train_log.jsonl; about 10 min of device time in all).
+# (bring back $OUT/runs/*/last.pt and train_log.jsonl). Not yet timed on a GPU. If the runs
+# outlast one call, copy the returned runs folder to runs/gpu here and call again with carry
+# [".whl", ".camvid", "runs/gpu"] and
+#   mkdir -p $OUT/runs && cp -r runs/gpu/. $OUT/runs/ && OUT=$OUT/runs scripts/train_seg_gpu.sh .camvid 100
+# (each run resumes from its last.pt; finished ones pass at once).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${1:-}
@@ -47,13 +52,16 @@ fi
 "$PY" -c "import torch; print('torch', torch.__version__, 'cuda', torch.cuda.is_available())"
 COMMON=(--data "$DATA" --epochs "$EPOCHS" --batch-size 16 --learning-rate 1e-3 --crop-height 288
   --crop-width 384 --scale 1.0 --workers 8 --device "$DEVICE" --hold-out 0006R0)
-for run in "student 8,32,64" "teacher 16,64,128"; do
-  read -r name channels <<< "$run"
+# The student distilled from the teacher comes last: it needs the teacher's final checkpoint.
+for run in "student 8,32,64" "teacher 16,64,128" "distilled 8,32,64 --teacher $OUT/seq-teacher/last.pt"; do
+  read -r name channels extra <<< "$run"
   mkdir -p "$OUT/seq-$name"
   # Held-out mIoU per epoch is in train_log.jsonl (val_miou); resumes from last.pt if present.
-  "$PY" -m semnav.cli train-seg "${COMMON[@]}" --channels "$channels" --out "$OUT/seq-$name" 2>&1 \
-    | tail -n 3
+  # shellcheck disable=SC2086  # $extra is options, split on purpose
+  "$PY" -m semnav.cli train-seg "${COMMON[@]}" --channels "$channels" $extra \
+    --out "$OUT/seq-$name" 2>&1 | tail -n 3
   tail -n 1 "$OUT/seq-$name/train_log.jsonl"
 done
 "$PY" benchmarks/seg_generalisation.py --data "$DATA" --out "$OUT/seg_generalisation_gpu.md" \
-  --run "student, GPU=$OUT/seq-student" --run "teacher (paper width), GPU=$OUT/seq-teacher"
+  --run "student, GPU=$OUT/seq-student" --run "teacher (paper width), GPU=$OUT/seq-teacher" \
+  --run "student distilled from the teacher, GPU=$OUT/seq-distilled"

@@ -657,6 +657,19 @@ def train_seg(
         float,
         typer.Option(min=0.0, max=1.0, help="Chance a crop is centred on a rare class's pixel."),
     ] = 0.0,
+    teacher: Annotated[
+        Path | None,
+        typer.Option(
+            help="Distil from this checkpoint (or run folder): a wider network trained with "
+            "the same classes and --hold-out."
+        ),
+    ] = None,
+    distill_weight: Annotated[
+        float, typer.Option(min=0.0, max=0.99, help="The teacher's share of the loss.")
+    ] = 0.5,
+    distill_temperature: Annotated[
+        float, typer.Option(min=0.1, help="Softens both networks' class scores.")
+    ] = 2.0,
 ) -> None:
     """Train the segmentation network (resumable; torchrun for several GPUs)."""
     from pydantic import ValidationError
@@ -685,6 +698,9 @@ def train_seg(
             scale_range=(scale_min, scale_max),
             strong_augmentation=strong_augmentation,
             rare_crop=rare_crop,
+            teacher=teacher,
+            distill_weight=distill_weight,
+            distill_temperature=distill_temperature,
         )
     except ValidationError as error:
         raise ConfigError(f"train-seg: {format_validation_error(error)}") from None

@@ -504,3 +504,43 @@ def test_resuming_with_other_run_settings_is_refused(tmp_path: Path):
     with pytest.raises(ConfigError, match="strong_augmentation"):
         train(TrainConfig(**{**common, "epochs": 2}, hold_out=("A",), strong_augmentation=True))
     assert train(TrainConfig(**{**common, "epochs": 2}, hold_out=("A",)))["epoch"] == 1
+
+
+def test_distillation_loss_is_zero_at_the_teacher_and_pulls_a_student_to_it():
+    torch = pytest.importorskip("torch")
+    from semnav.segmentation.train import distillation_loss
+
+    teacher = torch.randn(2, 11, 4, 5, generator=torch.Generator().manual_seed(0)) * 3
+    assert float(distillation_loss(teacher, teacher, 2.0)) == pytest.approx(0.0, abs=1e-6)
+    assert float(distillation_loss(teacher + 7.0, teacher, 2.0)) == pytest.approx(0.0, abs=1e-5)
+    student = torch.zeros_like(teacher, requires_grad=True)
+    first = float(distillation_loss(student, teacher, 2.0).detach())
+    optimiser = torch.optim.Adam([student], lr=0.1)
+    for _ in range(400):
+        optimiser.zero_grad()
+        distillation_loss(student, teacher, 2.0).backward()
+        optimiser.step()
+    assert float(distillation_loss(student, teacher, 2.0).detach()) < 0.01 * first
+    assert bool((student.argmax(1) == teacher.argmax(1)).all())
+
+
+def test_a_student_distils_from_a_teacher_held_out_alike(tmp_path: Path):
+    from semnav.segmentation.train import TrainConfig, train
+
+    root = _sequence_fixture(tmp_path / "camvid")
+    common = {"data": root, "epochs": 1, "batch_size": 1, "crop": (16, 24), "repeated_stages": 0,
+              "workers": 0, "channels": (8, 16, 32)}  # fmt: skip
+    wide = {**common, "channels": (16, 32, 64)}
+    train(TrainConfig(**wide, out=tmp_path / "teacher", hold_out=("A",)))
+    student = TrainConfig(**common, out=tmp_path / "student", hold_out=("A",),
+                          teacher=tmp_path / "teacher", distill_weight=0.7)  # fmt: skip
+    record = train(student)
+    assert np.isfinite(record["loss"]) and 0 <= record["val_miou"] <= 1
+    # A teacher that saw the held-out sequence would leak it into the student's "unseen" figure.
+    train(TrainConfig(**wide, out=tmp_path / "plain"))
+    leaky = TrainConfig(**common, out=tmp_path / "leaky", hold_out=("A",),
+                        teacher=tmp_path / "plain" / "last.pt")  # fmt: skip
+    with pytest.raises(ConfigError, match="teacher trained on A, which this run holds out"):
+        train(leaky)
+    with pytest.raises(SourceError, match="checkpoint not found"):
+        train(TrainConfig(**common, out=tmp_path / "s2", teacher=tmp_path / "none.pt"))

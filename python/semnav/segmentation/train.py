@@ -6,6 +6,10 @@
 Checkpoints (`last.pt` every epoch, `best.pt` on the best validation mIoU) hold model,
 optimiser, epoch and random state, so a stopped run continues where it was with `--resume`
 (the default). Learning rate follows the poly schedule lr (1 - it / its)^0.9.
+
+With `teacher` (a wider network's checkpoint), the loss is Hinton et al.'s distillation:
+(1 - w) * cross-entropy + w * T^2 * KL(softmax(teacher / T) || softmax(student / T)) per pixel,
+so the small network learns the teacher's soft class scores as well as the labels.
 """
 
 from __future__ import annotations
@@ -55,6 +59,9 @@ class TrainConfig(BaseModel):
     scale_range: tuple[float, float] = (0.75, 1.5)  # random scale on top of base_scale
     strong_augmentation: bool = False  # rotation, white balance, gamma, blur, noise
     rare_crop: float = Field(default=0.0, ge=0, le=1)  # crops centred on a rare class's pixel
+    teacher: Path | None = None  # a checkpoint (or run folder: its last.pt) to distil from
+    distill_weight: float = Field(default=0.5, ge=0, lt=1)  # the teacher's share of the loss
+    distill_temperature: float = Field(default=2.0, gt=0)  # T: softens both score maps
 
     @model_validator(mode="after")
     def _scale_range_ordered(self) -> TrainConfig:
@@ -134,7 +141,8 @@ def rare_classes(weights: np.ndarray, c: float = 1.02) -> tuple[int, ...]:
 # What a run was trained on and how: resuming with other values would mix two runs (and a
 # held-out sequence the first half trained on would be reported as never seen).
 RUN_IDENTITY = ("dataset", "class_table", "hold_out", "scale_range", "strong_augmentation",
-                "rare_crop", "crop", "base_scale", "channels", "repeated_stages")  # fmt: skip
+                "rare_crop", "crop", "base_scale", "channels", "repeated_stages", "teacher",
+                "distill_weight", "distill_temperature")  # fmt: skip
 
 
 def _check_same_run(path: Path, saved: dict, config: TrainConfig) -> None:
@@ -147,6 +155,43 @@ def _check_same_run(path: Path, saved: dict, config: TrainConfig) -> None:
                 f"{path}: this run was trained with {key} = {was}, not {current[key]}; "
                 "continue it with its own settings, or start afresh (--no-resume, or another --out)"
             )
+
+
+def distillation_loss(student, teacher, temperature: float):
+    """T^2 * KL(softmax(teacher / T) || softmax(student / T)), summed over classes and averaged
+    over pixels (Hinton et al. 2015; T^2 keeps the gradient's size independent of T)."""
+    import torch.nn.functional as F
+
+    taught = F.softmax(teacher / temperature, dim=1)
+    learnt = F.log_softmax(student / temperature, dim=1)
+    per_pixel = F.kl_div(learnt, taught, reduction="none").sum(dim=1)
+    return temperature**2 * per_pixel.mean()
+
+
+def load_teacher(config: TrainConfig, classes, device):
+    """The teacher network (eval mode, frozen), refused when its classes differ or when it
+    trained on a sequence this run holds out (the held-out figure would no longer be unseen)."""
+    from semnav.segmentation.export import load_checkpoint
+
+    assert config.teacher is not None
+    path = config.teacher / "last.pt" if config.teacher.is_dir() else config.teacher
+    model, checkpoint = load_checkpoint(path)
+    if list(checkpoint["classes"]) != list(classes.classes):
+        raise ConfigError(
+            f"{path}: the teacher's classes {checkpoint['classes']} are not the class table "
+            f"{classes.name}'s {classes.classes}"
+        )
+    taught_without = set(checkpoint.get("config", {}).get("hold_out", ()))
+    leaked = sorted(set(config.hold_out) - taught_without)
+    if leaked:
+        raise ConfigError(
+            f"{path}: the teacher trained on {', '.join(leaked)}, which this run holds out; "
+            "distilling it would teach the student the held-out sequence (train the teacher "
+            "with the same --hold-out)"
+        )
+    for parameter in model.parameters():
+        parameter.requires_grad_(False)
+    return model.to(device)
 
 
 def evaluate(model, loader, num_classes: int, device) -> tuple[float, float]:
@@ -243,6 +288,7 @@ def train(
     criterion = nn.CrossEntropyLoss(
         weight=torch.from_numpy(weights).to(device), ignore_index=UNCLASSIFIED
     )
+    teacher = load_teacher(config, classes, device) if config.teacher is not None else None
     iterations = config.epochs * max(1, len(loader))
     record: dict = {}
     for epoch in range(start_epoch, config.epochs):
@@ -254,7 +300,16 @@ def train(
             it = epoch * len(loader) + step
             for group in optimizer.param_groups:
                 group["lr"] = config.learning_rate * (1 - it / iterations) ** 0.9
-            loss = criterion(net(x.to(device)), y.to(device))
+            x = x.to(device)
+            logits = net(x)
+            loss = criterion(logits, y.to(device))
+            if teacher is not None:
+                with torch.no_grad():
+                    taught = teacher(x)
+                w = config.distill_weight
+                loss = (1 - w) * loss + w * distillation_loss(
+                    logits, taught, config.distill_temperature
+                )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
