@@ -80,6 +80,21 @@ def test_a_realsense_recording_plays_back_with_the_folders_trajectory(folder_run
     assert _largest_difference(reference, tmp_path / "run") <= 0.001  # metres
 
 
+def test_a_slow_run_gets_every_frame_of_a_recording(folder_run, tmp_path):
+    # Non-real-time playback waits for the run: a run slower than the recording loses nothing.
+    pytest.importorskip("pyrealsense2")
+    from tests.unit.realsense_recording import write_recording
+
+    seq, _ = folder_run
+    source = open_source(write_recording(semnav.open_source(seq), tmp_path / "w.db3", 20))
+    stamps = []
+    for frame in source.frames():
+        stamps.append(frame.timestamp)
+        time.sleep(0.1)  # three frame periods of work per frame
+    assert len(stamps) == 20 and source.stats.missing == 0
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+
+
 def test_unregistered_depth_is_aligned_by_the_sdk(folder_run, tmp_path):
     # The sample's depth as its own camera (focal 585) took it: rs.align puts it on the colour
     # pixels (semnav's own registration does that for the folder, by nearest pixel).

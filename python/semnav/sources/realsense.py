@@ -4,8 +4,9 @@ librealsense's Python binding (pyrealsense2, `pip install semnav[realsense]`).
 Depth is aligned to colour by the SDK's own `rs.align`; the intrinsics come from the colour
 stream and the depth units from the depth sensor, never typed in. Timestamps are the device's
 (hardware clock, milliseconds) in seconds. A recording (.bag from older SDKs, .db3 / rosbag2
-from librealsense 2.59, which writes only that) is played back frame by frame, paused while
-the run works, so no frame is dropped; a live camera keeps only its newest frame.
+from librealsense 2.59, which writes only that) is played back frame by frame in the SDK's
+non-real-time mode, which waits for the run, so no frame is dropped; a live camera keeps only
+its newest frame.
 """
 
 from __future__ import annotations
@@ -138,9 +139,12 @@ class RealSenseSource(StreamSource):
         device = profile.get_device()
         self._playback = device.as_playback() if self.path is not None else None
         if self._playback is not None:
-            # Paused at once and between frames, played as fast as the run takes it: the
-            # SDK's own one-frameset queue would otherwise drop frames (the first ones too)
-            # while the run works on one.
+            # Paused at once (playing starts with the pipeline, in real time, and would drop
+            # the first frames), then resumed in non-real-time mode on the first read: the
+            # SDK then waits for the run to take each frameset. Pausing between frames as well
+            # (done before) is not needed, and pause() in this mode can wait for an internal
+            # timeout (librealsense #12518): a 60-frame replay took up to 450 s on a busy
+            # machine instead of 3 s, and once hung in resume().
             self._playback.pause()
             self._playback.set_real_time(False)
         streams = {s.stream_type(): s for s in profile.get_streams()}
@@ -192,8 +196,6 @@ class RealSenseSource(StreamSource):
             if playback is not None and playback.current_status() == rs.playback_status.paused:
                 playback.resume()
             ok, frames = self._pipe.try_wait_for_frames(int(NO_FRAME_S * 1000))
-            if playback is not None and playback.current_status() == rs.playback_status.playing:
-                playback.pause()
             if not ok:
                 if playback is not None:
                     if playback.current_status() == rs.playback_status.stopped:
