@@ -43,13 +43,18 @@ class StopRequest:
 
     def sleep(self, seconds: float) -> bool:
         """Sleeps up to `seconds`, less once a stop is requested; True if one was."""
-        end = time.monotonic() + seconds
-        while not self.requested:
-            left = end - time.monotonic()
-            if left <= 0:
-                return False
-            time.sleep(min(SLICE_S, left))
-        return True
+        return sleep_unless(lambda: self.requested, seconds)
+
+
+def sleep_unless(stopped: Callable[[], bool], seconds: float) -> bool:
+    """Sleeps up to `seconds`, looking at `stopped()` every SLICE_S; True once it is."""
+    end = time.monotonic() + seconds
+    while not stopped():
+        left = end - time.monotonic()
+        if left <= 0:
+            return False
+        time.sleep(min(SLICE_S, left))
+    return True
 
 
 @contextmanager

@@ -20,7 +20,7 @@ from pathlib import Path
 from semnav.config import CameraConfig
 from semnav.errors import SourceError
 from semnav.sources.frame import FrameError, RGBDFrame
-from semnav.stopping import SLICE_S
+from semnav.stopping import SLICE_S, sleep_unless
 
 log = logging.getLogger("semnav.sources")
 
@@ -102,13 +102,7 @@ class StreamSource:
 
     def _wait(self, seconds: float) -> bool:
         """Sleeps up to `seconds`, less once stopped; True if stopped."""
-        end = time.monotonic() + seconds
-        while not self._stopping:
-            left = end - time.monotonic()
-            if left <= 0:
-                return False
-            time.sleep(min(SLICE_S, left))
-        return True
+        return sleep_unless(lambda: self._stopping, seconds)
 
     def behind(self, index: int) -> int:
         """Frames captured after frame `index` (a live run's lag, in frames)."""
