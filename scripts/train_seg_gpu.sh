@@ -61,6 +61,9 @@ for run in "student 8,32,64" "teacher 16,64,128" "distilled 8,32,64 --teacher $O
   "$PY" -m semnav.cli train-seg "${COMMON[@]}" --channels "$channels" $extra \
     --out "$OUT/seq-$name" 2>&1 | tail -n 3
   tail -n 1 "$OUT/seq-$name/train_log.jsonl"
+  # The device returns at most 8 files: keep last.pt and the log of each run (best.pt is chosen on
+  # the held-out sequence and not used; the class weights are recomputed on resume).
+  rm -f "$OUT/seq-$name/best.pt" "$OUT/seq-$name/class_weights.json"
 done
 "$PY" benchmarks/seg_generalisation.py --data "$DATA" --out "$OUT/seg_generalisation_gpu.md" \
   --run "student, GPU=$OUT/seq-student" --run "teacher (paper width), GPU=$OUT/seq-teacher" \

@@ -213,27 +213,24 @@ def run_sequence(
             guidance.known_objects = lambda: (live_scene.latest() or {}).get("objects", [])
     try:
         with stop_requests(source) as stop:
-            try:
-                _track_all(
-                    system,
-                    source,
-                    max_frames,
-                    total,
-                    progress,
-                    realtime,
-                    live,
-                    run,
-                    labeller,
-                    clouds,
-                    config.depth.max_depth,
-                    viewer,
-                    scene,
-                    guidance,
-                    stop,
-                )
-            except KeyboardInterrupt:  # a SIGINT before the handler was in place
-                run.interrupted_by = "SIGINT"
-            run.interrupted_by = run.interrupted_by or stop.signal_name
+            _track_all(
+                system,
+                source,
+                max_frames,
+                total,
+                progress,
+                realtime,
+                live,
+                run,
+                labeller,
+                clouds,
+                config.depth.max_depth,
+                viewer,
+                scene,
+                guidance,
+                stop,
+            )
+            run.interrupted_by = stop.signal_name
             # The rest is written even if a second signal arrives meanwhile.
             with ignoring_signals():
                 live.close()

@@ -542,5 +542,17 @@ def test_a_student_distils_from_a_teacher_held_out_alike(tmp_path: Path):
                         teacher=tmp_path / "plain" / "last.pt")  # fmt: skip
     with pytest.raises(ConfigError, match="teacher trained on A, which this run holds out"):
         train(leaky)
+    # ...and one that held out A, for a student validated on the val folder, trained on it.
+    no_hold_out = TrainConfig(**common, out=tmp_path / "s3", teacher=tmp_path / "teacher")
+    with pytest.raises(ConfigError, match="would include this run's validation images"):
+        train(no_hold_out)
     with pytest.raises(SourceError, match="checkpoint not found"):
         train(TrainConfig(**common, out=tmp_path / "s2", teacher=tmp_path / "none.pt"))
+    # Resuming: the teacher is known by its file, however the path is spelled; another is refused.
+    again = student.model_copy(update={"epochs": 2, "teacher": tmp_path / "teacher" / "last.pt"})
+    assert train(again)["epoch"] == 1
+    train(TrainConfig(**wide, out=tmp_path / "teacher2", hold_out=("A",), seed=1))
+    with pytest.raises(ConfigError, match="trained with another teacher file"):
+        train(again.model_copy(update={"epochs": 3, "teacher": tmp_path / "teacher2"}))
+    with pytest.raises(ConfigError, match="trained with another teacher file, not with no"):
+        train(again.model_copy(update={"epochs": 3, "teacher": None}))

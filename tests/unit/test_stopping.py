@@ -90,6 +90,7 @@ def test_a_live_camera_run_stops_on_request_from_its_source(tmp_path: Path):
     threading.Timer(0.6, camera.stop).start()  # what the signal handler calls
     out = run_sequence(camera, tmp_path / "run", cfg, evaluate=False)
     assert out.summary["source_stream"]["delivered"] < 40
+    assert out.summary["source_stream"]["ended"] == "stopped"
     assert json.loads(out.report.read_text())["status"] == "complete"
 
 
@@ -97,7 +98,7 @@ def test_a_live_camera_run_stops_on_request_from_its_source(tmp_path: Path):
 def sigterm_ignored_outside_runs():
     """A signal landing after a run (handlers restored) must not end pytest."""
     previous = signal.signal(signal.SIGTERM, lambda *_: None)
-    faulthandler.dump_traceback_later(120, exit=True)  # a hang shows its stacks, not a timeout
+    faulthandler.dump_traceback_later(300, exit=True)  # a hang shows its stacks, not a timeout
     yield
     faulthandler.cancel_dump_traceback_later()
     signal.signal(signal.SIGTERM, previous)
@@ -107,37 +108,51 @@ def test_sigterm_at_any_moment_ends_a_run_with_all_its_workers(
     tmp_path: Path, sigterm_ignored_outside_runs
 ):
     # Tracking, keyframe segmentation, the live navigation scene and threaded guidance all run;
-    # the signal comes at a random moment of the run (once raised in the middle of a queue's
-    # put, it left a worker waiting for ever). Every run must end, with consistent outputs.
+    # the signal comes at a random moment inside a random frame's work (once raised in the
+    # middle of a queue's put, it left a worker waiting for ever). Every run must end soon after,
+    # with consistent outputs.
     seq = sample_copy(tmp_path / "seq", frames=45)
     cfg = SystemConfig()
     cfg.guidance.speak = "wav"
     draw = random.Random(1536)
     interrupted = 0
+    main = threading.main_thread().ident
+    assert main is not None
     for attempt in range(5):
-        main = threading.main_thread().ident
-        assert main is not None
-        timer = threading.Timer(
-            draw.uniform(0.3, 1.6), signal.pthread_kill, args=(main, signal.SIGTERM)
-        )
-        timer.start()
+        at_frame, delay = draw.randrange(3, 40), draw.uniform(0.0, 0.06)
+        timers: list[threading.Timer] = []
+
+        def progress(done: int, *_: object, at_frame=at_frame, delay=delay, timers=timers) -> None:
+            # From a tracked frame on (the handler is in place), somewhere inside a frame's work.
+            if done == at_frame:
+                timer = threading.Timer(delay, signal.pthread_kill, (main, signal.SIGTERM))
+                timers.append(timer)
+                timer.start()
+
         source = semnav.open_source(seq)
         segmentation, off = open_segmentation(cfg.semantics, source.camera)
         assert segmentation is not None, off
-        out = run_sequence(
-            source,
-            tmp_path / f"run{attempt}",
-            cfg,
-            evaluate=False,
-            realtime=True,
-            segmentation=segmentation,
-        )
-        timer.join()
+        try:
+            out = run_sequence(
+                source,
+                tmp_path / f"run{attempt}",
+                cfg,
+                evaluate=False,
+                realtime=True,
+                segmentation=segmentation,
+                progress=progress,
+            )
+        finally:
+            for timer in timers:
+                timer.cancel()
+                timer.join()
         report = json.loads(out.report.read_text())
         assert report["interrupted_by"] in (None, "SIGTERM")
         interrupted += report["interrupted_by"] == "SIGTERM"
+        if report["interrupted_by"]:
+            assert report["frames"] <= at_frame + 3  # stopped within a frame or two
         poses = [line for line in out.trajectory.read_text().splitlines() if line[:1].isdigit()]
         assert len(poses) == report["tracked"]
         assert (out.folder / "guidance.jsonl").is_file()
         assert report["semantics"]["enabled"] and report["navigation"]["live"]
-    assert interrupted >= 3  # most signals land while tracking (1.5 s of frames)
+    assert interrupted == 5  # every signal came while tracking

@@ -141,14 +141,29 @@ def rare_classes(weights: np.ndarray, c: float = 1.02) -> tuple[int, ...]:
 # What a run was trained on and how: resuming with other values would mix two runs (and a
 # held-out sequence the first half trained on would be reported as never seen).
 RUN_IDENTITY = ("dataset", "class_table", "hold_out", "scale_range", "strong_augmentation",
-                "rare_crop", "crop", "base_scale", "channels", "repeated_stages", "teacher",
-                "distill_weight", "distill_temperature")  # fmt: skip
+                "rare_crop", "crop", "base_scale", "channels", "repeated_stages")  # fmt: skip
+# Compared only for a distilled run; the teacher itself by its file's digest, not its path (a
+# device call's folder may be spelled differently the next time).
+DISTILL_IDENTITY = ("distill_weight", "distill_temperature")
 
 
-def _check_same_run(path: Path, saved: dict, config: TrainConfig) -> None:
+def _check_same_run(
+    path: Path,
+    saved: dict,
+    config: TrainConfig,
+    teacher_digest: str | None,
+    saved_digest: str | None,
+) -> None:
     current = json.loads(config.model_dump_json())
     defaults = json.loads(TrainConfig(data=config.data, out=config.out).model_dump_json())
-    for key in RUN_IDENTITY:
+    if teacher_digest != saved_digest:
+        was = "without a teacher" if saved_digest is None else "with another teacher file"
+        now = f"--teacher {config.teacher}" if config.teacher is not None else "no --teacher"
+        raise ConfigError(
+            f"{path}: this run was trained {was}, not with {now}; continue it with its own "
+            "teacher, or start afresh (--no-resume, or another --out)"
+        )
+    for key in RUN_IDENTITY + (DISTILL_IDENTITY if teacher_digest is not None else ()):
         was = saved.get(key, defaults[key])  # older checkpoints lack the newer settings
         if was != current[key]:
             raise ConfigError(
@@ -169,8 +184,12 @@ def distillation_loss(student, teacher, temperature: float):
 
 
 def load_teacher(config: TrainConfig, classes, device):
-    """The teacher network (eval mode, frozen), refused when its classes differ or when it
-    trained on a sequence this run holds out (the held-out figure would no longer be unseen)."""
+    """(the teacher network, frozen in eval mode; its file's digest). Refused when its classes
+    differ, or when it was not trained with this run's data set and hold-out: a teacher that saw
+    a held-out sequence would teach it to the student, and one that held out a sequence the
+    student validates on with the val folder pooled into training has seen that folder."""
+    import hashlib
+
     from semnav.segmentation.export import load_checkpoint
 
     assert config.teacher is not None
@@ -181,17 +200,27 @@ def load_teacher(config: TrainConfig, classes, device):
             f"{path}: the teacher's classes {checkpoint['classes']} are not the class table "
             f"{classes.name}'s {classes.classes}"
         )
-    taught_without = set(checkpoint.get("config", {}).get("hold_out", ()))
-    leaked = sorted(set(config.hold_out) - taught_without)
+    taught = checkpoint.get("config", {})
+    leaked = sorted(set(config.hold_out) - set(taught.get("hold_out", ())))
     if leaked:
         raise ConfigError(
             f"{path}: the teacher trained on {', '.join(leaked)}, which this run holds out; "
             "distilling it would teach the student the held-out sequence (train the teacher "
             "with the same --hold-out)"
         )
+    if (
+        sorted(taught.get("hold_out", ())) != sorted(config.hold_out)
+        or taught.get("dataset", "camvid") != config.dataset
+    ):
+        raise ConfigError(
+            f"{path}: the teacher was trained on {taught.get('dataset', 'camvid')} with hold_out "
+            f"{list(taught.get('hold_out', []))}, this run on {config.dataset} with "
+            f"{list(config.hold_out)}: its training images would include this run's validation "
+            "images; train both with the same --hold-out"
+        )
     for parameter in model.parameters():
         parameter.requires_grad_(False)
-    return model.to(device)
+    return model.to(device), hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
 def evaluate(model, loader, num_classes: int, device) -> tuple[float, float]:
@@ -247,12 +276,21 @@ def train(
     optimizer = torch.optim.Adam(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
+    teacher, teacher_digest = (
+        load_teacher(config, classes, device) if config.teacher is not None else (None, None)
+    )
     start_epoch, best = 0, -1.0
     last = out / "last.pt"
     if resume and last.is_file():
         try:
             checkpoint = torch.load(last, map_location=device, weights_only=True)
-            _check_same_run(last, checkpoint.get("config", {}), config)
+            _check_same_run(
+                last,
+                checkpoint.get("config", {}),
+                config,
+                teacher_digest,
+                checkpoint.get("teacher_digest"),
+            )
             model.load_state_dict(checkpoint["model"])
             optimizer.load_state_dict(checkpoint["optimizer"])
             start_epoch, best = checkpoint["epoch"] + 1, checkpoint.get("best_miou", -1.0)
@@ -288,7 +326,6 @@ def train(
     criterion = nn.CrossEntropyLoss(
         weight=torch.from_numpy(weights).to(device), ignore_index=UNCLASSIFIED
     )
-    teacher = load_teacher(config, classes, device) if config.teacher is not None else None
     iterations = config.epochs * max(1, len(loader))
     record: dict = {}
     for epoch in range(start_epoch, config.epochs):
@@ -334,6 +371,7 @@ def train(
                 "repeated_stages": config.repeated_stages,
                 "channels": list(config.channels),
                 "config": json.loads(config.model_dump_json()),
+                "teacher_digest": teacher_digest,
             }
             tmp = out / "last.pt.tmp"
             torch.save(checkpoint, tmp)

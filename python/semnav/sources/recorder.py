@@ -141,8 +141,9 @@ def record(
                 last_lists = time.perf_counter()
     finally:
         _write_lists(folder, rec.stamps)
-    if stop is not None and stop.requested:  # also when it came while the source waited
-        rec.stopped = stop.signal_name
+    stream = getattr(source, "stats", None)
+    if stop is not None and getattr(stream, "ended", None) == "stopped":
+        rec.stopped = stop.signal_name  # it came while the source waited for a frame
     return rec
 
 

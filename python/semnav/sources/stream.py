@@ -64,6 +64,7 @@ class StreamSource:
         self.reconnect_wait_s = reconnect_wait_s
         self.stats = StreamStats(live=self.live)
         self._stopping = False  # a plain flag: stop() may be called from a signal handler
+        self._stop_asked = False  # stop() was called (not just the end of the stream)
         self._last_frame_number: int | None = None
         self._last_stamp: float | None = None
         self._clock_offset = 0.0
@@ -94,6 +95,7 @@ class StreamSource:
     def stop(self) -> None:
         """Ends frames() at the next frame (from another thread or a signal handler: it only
         sets a flag, which every wait here looks at within `SLICE_S`)."""
+        self._stop_asked = True
         self._stopping = True
 
     @property
@@ -124,6 +126,8 @@ class StreamSource:
             else:
                 yield from self._pulled(max_frames)
         finally:
+            if self._stop_asked:  # not "end of the recording" or a disconnect seen while stopping
+                self.stats.ended = "stopped"
             self._close()
 
     def _pulled(self, max_frames: int | None) -> Iterator[RGBDFrame | FrameError]:
