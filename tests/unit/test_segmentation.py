@@ -546,6 +546,12 @@ def test_a_student_distils_from_a_teacher_held_out_alike(tmp_path: Path):
     no_hold_out = TrainConfig(**common, out=tmp_path / "s3", teacher=tmp_path / "teacher")
     with pytest.raises(ConfigError, match="would include this run's validation images"):
         train(no_hold_out)
+    assert not no_hold_out.out.exists()  # refused before anything was written
+    # Class weights left by another run in a folder without a checkpoint are not reused.
+    no_hold_out.out.mkdir()
+    (no_hold_out.out / "class_weights.json").write_text(json.dumps([9.0] * 11))
+    train(no_hold_out.model_copy(update={"teacher": None}))
+    assert json.loads((no_hold_out.out / "class_weights.json").read_text()) != [9.0] * 11
     with pytest.raises(SourceError, match="checkpoint not found"):
         train(TrainConfig(**common, out=tmp_path / "s2", teacher=tmp_path / "none.pt"))
     # Resuming: the teacher is known by its file, however the path is spelled; another is refused.

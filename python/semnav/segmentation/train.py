@@ -262,10 +262,17 @@ def train(
         if config.hold_out
         else train_and_val(config.dataset, config.data, classes)
     )
+    # The teacher is checked before anything is written: a refused run leaves no folder behind.
+    teacher, teacher_digest = (
+        load_teacher(config, classes, device) if config.teacher is not None else (None, None)
+    )
     out = config.out
     out.mkdir(parents=True, exist_ok=True)
     weights_path = out / "class_weights.json"
-    if weights_path.is_file():
+    last = out / "last.pt"
+    # Reused only by the run that wrote them (a resume): a fresh run in the folder of a refused
+    # or deleted one computes its own, from its own training set.
+    if resume and last.is_file() and weights_path.is_file():
         weights = np.array(json.loads(weights_path.read_text()), dtype=np.float32)
     else:
         weights = enet_class_weights(train_set, classes.num_classes)
@@ -276,11 +283,7 @@ def train(
     optimizer = torch.optim.Adam(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
-    teacher, teacher_digest = (
-        load_teacher(config, classes, device) if config.teacher is not None else (None, None)
-    )
     start_epoch, best = 0, -1.0
-    last = out / "last.pt"
     if resume and last.is_file():
         try:
             checkpoint = torch.load(last, map_location=device, weights_only=True)
