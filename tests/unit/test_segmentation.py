@@ -536,6 +536,8 @@ def test_a_student_distils_from_a_teacher_held_out_alike(tmp_path: Path):
                           teacher=tmp_path / "teacher", distill_weight=0.7)  # fmt: skip
     record = train(student)
     assert np.isfinite(record["loss"]) and 0 <= record["val_miou"] <= 1
+    alone = train(student.model_copy(update={"teacher": None, "out": tmp_path / "alone"}))
+    assert record["loss"] != pytest.approx(alone["loss"], rel=1e-3)  # the teacher's term counts
     # A teacher that saw the held-out sequence would leak it into the student's "unseen" figure.
     train(TrainConfig(**wide, out=tmp_path / "plain"))
     leaky = TrainConfig(**common, out=tmp_path / "leaky", hold_out=("A",),
