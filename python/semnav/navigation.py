@@ -21,6 +21,7 @@ import numpy as np
 
 from semnav.config import CameraConfig
 from semnav.outputs import write_bytes_atomically, write_json, write_ply
+from semnav.stopping import join_or_leave
 from semnav.wearer import WearerFrame
 
 log = logging.getLogger("semnav")
@@ -498,7 +499,7 @@ class SceneWorker:
         with self._lock:
             self._closed = True
             self._lock.notify()
-        self._thread.join()
+        join_or_leave(self._thread, "the navigation scene")
 
     def _loop(self) -> None:
         import time

@@ -9,6 +9,7 @@ stop: between two frames, with every worker in a consistent state.
 
 from __future__ import annotations
 
+import logging
 import signal
 import threading
 import time
@@ -16,6 +17,12 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 SLICE_S = 0.05  # how often a sleeping loop looks at the flag
+# How long the write-out waits for a worker (segmentation, the navigation scene, guidance) to
+# finish: far beyond their normal work (a few keyframes or sentences), short of systemd's 90 s
+# stop timeout, after which the map would be lost with the process.
+WORKER_STOP_S = 20.0
+
+log = logging.getLogger("semnav")
 
 
 class StopRequest:
@@ -92,3 +99,15 @@ def stop_requests(source: object = None) -> Iterator[StopRequest]:
 def ignoring_signals() -> Iterator[None]:
     """SIGINT and SIGTERM ignored inside: what a run has must be written out whole."""
     return handling_signals(signal.SIG_IGN)  # type: ignore[return-value]
+
+
+def join_or_leave(thread: threading.Thread, what: str, seconds: float | None = None) -> bool:
+    """Waits up to `seconds` (WORKER_STOP_S) for a worker thread; True if it ended. A worker
+    stuck in a library call is left to exit with the process (the threads are daemons), so
+    the run's map and outputs are still written."""
+    thread.join(WORKER_STOP_S if seconds is None else seconds)
+    if thread.is_alive():
+        log.warning("%s did not stop within %.0f s; the run is written without it", what,
+                    WORKER_STOP_S if seconds is None else seconds)  # fmt: skip
+        return False
+    return True

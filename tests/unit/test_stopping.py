@@ -156,3 +156,28 @@ def test_sigterm_at_any_moment_ends_a_run_with_all_its_workers(
         assert (out.folder / "guidance.jsonl").is_file()
         assert report["semantics"]["enabled"] and report["navigation"]["live"]
     assert interrupted == 5  # every signal came while tracking
+
+
+def test_a_stuck_worker_does_not_hold_the_write_out(monkeypatch, caplog):
+    # A segmenter stuck in a library call: closing the labeller gives up after the bound, so
+    # the run still finishes and saves the map (under systemd, before its stop timeout).
+    import numpy as np
+    from semnav import stopping
+    from semnav.segmentation.keyframes import KeyframeSegmentation
+
+    monkeypatch.setattr(stopping, "WORKER_STOP_S", 0.3)
+    release = threading.Event()
+
+    class StuckSegmenter:
+        def segment(self, rgb):
+            release.wait()  # until the test ends
+            return np.zeros(rgb.shape[:2], np.uint8), None
+
+    labeller = KeyframeSegmentation(StuckSegmenter(), lambda *_: True)
+    labeller.submit(0, np.zeros((8, 8, 3), np.uint8))
+    time.sleep(0.1)  # the worker is inside segment()
+    started = time.monotonic()
+    labeller.close(wait=True)
+    assert time.monotonic() - started < 2.0
+    assert "did not stop" in caplog.text and labeller.stats.errors
+    release.set()

@@ -31,6 +31,7 @@ from semnav.guidance.motion import MotionSettings, MotionTracker
 from semnav.guidance.phrases import PhraseTable
 from semnav.guidance.speech import SAMPLE_RATE, LivePlayer, Speech, Voice, earcon, pan, write_wav
 from semnav.navigation import ObjectTracks
+from semnav.stopping import join_or_leave
 from semnav.wearer import WearerFrame
 
 log = logging.getLogger("semnav")
@@ -334,10 +335,12 @@ class GuidanceSession:
                 self._queue.put(None, timeout=1.0)
             except queue.Full:
                 pass
-            self._thread.join()
+            stuck = not join_or_leave(self._thread, "guidance")
+        else:
+            stuck = False
         if self._player is not None:
             self._player.close()
-        if self._transcript is not None:
+        if self._transcript is not None and not stuck:  # a stuck worker may still write to it
             self._transcript.close()
         outputs = ["guidance.jsonl"] if self.folder is not None else []
         wav_s = None

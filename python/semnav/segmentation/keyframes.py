@@ -20,6 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from semnav.errors import SemnavError, describe
+from semnav.stopping import join_or_leave
 
 log = logging.getLogger("semnav.segmentation")
 
@@ -117,7 +118,8 @@ class KeyframeSegmentation:
                 self._queue.clear()
             self._closed = True
             self._lock.notify_all()
-        self._thread.join()
+        if not join_or_leave(self._thread, "keyframe segmentation"):
+            self.stats.errors.append("the worker did not stop; later keyframes are unlabelled")
 
     def _loop(self) -> None:
         from semnav.navigation import background_priority
