@@ -720,7 +720,18 @@ def train_seg(
                 miou=record.get("val_miou", 0.0),
             )
 
-        train(config, resume=resume, progress=progress)
+        try:
+            train(config, resume=resume, progress=progress)
+        except RuntimeError as error:
+            if "DataLoader worker" not in str(error):
+                raise
+            # Killed from outside (the kernel's OOM killer, a signal): not a bug, and resumable.
+            last = out / "last.pt"
+            where = f"from {last}" if last.is_file() else "from the start (no epoch was finished)"
+            raise SourceError(
+                f"train-seg: {error}; run the same command again to go on {where} (fewer "
+                "--workers or a smaller --batch-size use less memory)"
+            ) from None
 
 
 @app.command("export-seg")

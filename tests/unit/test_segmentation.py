@@ -564,3 +564,21 @@ def test_a_student_distils_from_a_teacher_held_out_alike(tmp_path: Path):
         train(again.model_copy(update={"epochs": 3, "teacher": tmp_path / "teacher2"}))
     with pytest.raises(ConfigError, match="trained with another teacher file, not with no"):
         train(again.model_copy(update={"epochs": 3, "teacher": None}))
+
+
+def test_a_killed_data_loader_is_reported_as_resumable_not_as_a_bug(tmp_path: Path, monkeypatch):
+    # The kernel's OOM killer (or a signal) ending a loader worker is not a semnav bug.
+    from semnav.segmentation import train as train_module
+
+    from tests.unit.test_bad_input import assert_clear_error, cli
+
+    def killed(*_args, **_kwargs):
+        raise RuntimeError("DataLoader worker (pid 4242) is killed by signal: Killed. ")
+
+    monkeypatch.setattr(train_module, "train", killed)
+    root = _sequence_fixture(tmp_path / "camvid")
+    result = cli("train-seg", "--data", root, "--out", tmp_path / "run", "--epochs", "1")
+    assert_clear_error(
+        result, "is killed by signal", "run the same command again", "from the start"
+    )
+    assert "semnav bug" not in result.output
