@@ -101,13 +101,13 @@ def ignoring_signals() -> Iterator[None]:
     return handling_signals(signal.SIG_IGN)  # type: ignore[return-value]
 
 
-def join_or_leave(thread: threading.Thread, what: str, seconds: float | None = None) -> bool:
-    """Waits up to `seconds` (WORKER_STOP_S) for a worker thread; True if it ended. A worker
-    stuck in a library call is left to exit with the process (the threads are daemons), so
-    the run's map and outputs are still written."""
-    thread.join(WORKER_STOP_S if seconds is None else seconds)
+def join_or_leave(thread: threading.Thread, what: str) -> bool:
+    """Waits up to WORKER_STOP_S for a worker thread; True if it ended. A worker stuck in a
+    library call is left to exit with the process (the threads are daemons), so the run's map
+    and outputs are still written."""
+    thread.join(WORKER_STOP_S)
     if thread.is_alive():
         log.warning("%s did not stop within %.0f s; the run is written without it", what,
-                    WORKER_STOP_S if seconds is None else seconds)  # fmt: skip
+                    WORKER_STOP_S)  # fmt: skip
         return False
     return True

@@ -222,9 +222,8 @@ class GuidanceSession:
     def _loop(self) -> None:
         assert self._queue is not None
         while True:
-            # Polled, not a bare get(): a stop signal raised in the main thread in the middle
-            # of submit() once left this thread waiting for a wake-up that never came, and
-            # close() joining it for ever (a `semnav serve` that ignored SIGTERM).
+            # Polled, not a bare get(): close() cannot always queue the end marker (the queue
+            # full, this thread slow), so the stop flag ends the loop once the queue is empty.
             try:
                 frame = self._queue.get(timeout=0.2)
             except queue.Empty:
@@ -329,6 +328,7 @@ class GuidanceSession:
         first one's result (the pipeline also closes on the way out of an error)."""
         if self._closed is not None:
             return self._closed
+        stuck = False
         if self._thread is not None and self._queue is not None:
             self._stopping.set()  # the frames still queued are spoken first
             try:
@@ -336,8 +336,6 @@ class GuidanceSession:
             except queue.Full:
                 pass
             stuck = not join_or_leave(self._thread, "guidance")
-        else:
-            stuck = False
         if self._player is not None:
             self._player.close()
         if self._transcript is not None and not stuck:  # a stuck worker may still write to it

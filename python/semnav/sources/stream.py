@@ -132,8 +132,7 @@ class StreamSource:
 
     def _pulled(self, max_frames: int | None) -> Iterator[RGBDFrame | FrameError]:
         while max_frames is None or self.stats.delivered < max_frames:
-            if self._stopping:
-                self.stats.ended = "stopped"
+            if self._stopping:  # frames() reports it as "stopped"
                 return
             frame = self._read_or_reconnect()
             if frame is None:
