@@ -30,6 +30,8 @@ tracking:
 mapping:
   local_ba: true
   final_global_ba: true
+  refine_frames: true
+  refine_max_matches: 2000000
   ba_extra_keyframes: 10
   triangulation_neighbours: 10
   min_found_ratio: 0.25

@@ -86,6 +86,8 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["ba_outliers"] = s.mapping.ba_outliers;
     d["max_mapper_queue"] = s.max_queue;
     d["mapper_wait_timeouts"] = s.mapper_wait_timeouts;
+    d["frames_refined"] = s.frames_refined;
+    d["refinement_matches"] = s.refinement_matches;
     d["keyframes_labelled"] = s.keyframes_labelled;
     d["label_votes"] = s.label_votes;
     d["labelled_points"] = s.labelled_points;
@@ -280,6 +282,8 @@ NB_MODULE(_core, m) {
         .def(nb::init<>())
         .def_rw("local_ba", &MappingConfig::local_ba)
         .def_rw("final_global_ba", &MappingConfig::final_global_ba)
+        .def_rw("refine_frames", &MappingConfig::refine_frames)
+        .def_rw("refine_max_matches", &MappingConfig::refine_max_matches)
         .def_rw("ba_extra_keyframes", &MappingConfig::ba_extra_keyframes)
         .def_rw("triangulation_neighbours", &MappingConfig::triangulation_neighbours)
         .def_rw("min_found_ratio", &MappingConfig::min_found_ratio)

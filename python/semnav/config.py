@@ -187,6 +187,10 @@ class TrackingSettings(_Strict):
 class MappingSettings(_Strict):
     local_ba: bool = True
     final_global_ba: bool = True  # bundle adjustment over the whole map at the end of a run
+    # ... then every tracked frame's pose optimised again against the points it matched
+    refine_frames: bool = True
+    # Matches kept for it at most (~56 bytes each, ~250 a frame): past it, thinned evenly
+    refine_max_matches: int = Field(default=2_000_000, ge=1000)
     ba_extra_keyframes: int = Field(default=10, ge=0)
     triangulation_neighbours: int = Field(default=10, ge=1)
     min_found_ratio: float = Field(default=0.25, ge=0, lt=1)

@@ -357,6 +357,10 @@ class _RunState:
             "ba_outliers": stats["ba_outliers"],
             "max_mapper_queue": stats["max_mapper_queue"],
             "mapper_wait_timeouts": stats["mapper_wait_timeouts"],
+            # Poses optimised again after the final bundle adjustment (mapping.refine_frames)
+            # and the matches kept for it during the run.
+            "frames_refined": stats["frames_refined"],
+            "refinement_matches": stats["refinement_matches"],
             "atlas": _atlas(system, stats),
             "wall_time_s": wall,
             "frames_per_second": self.done / wall if wall > 0 else 0.0,

@@ -9,6 +9,7 @@
 #include "semnav/core/error.hpp"
 #include "semnav/core/log.hpp"
 #include "semnav/optimization/local_bundle_adjustment.hpp"
+#include "semnav/optimization/pose_optimizer.hpp"
 
 namespace semnav {
 
@@ -34,6 +35,45 @@ void SystemConfig::validate() const {
         throw InputError("depth.border_fraction must be in [0, " + std::to_string(DepthConfig::kMaxBorderFraction) +
                          "]: a larger border leaves too little of the image with depth");
 }
+
+namespace {
+
+/// A refined frame moves at most this far from following its keyframe (else it keeps that pose).
+constexpr double kMaxRefinementMove_m = 0.05;
+constexpr double kMaxRefinementTurn_rad = 2.0 * M_PI / 180.0;
+
+/// The inlier matches of a tracked frame, compacted: keypoints and depth without descriptors
+/// or grid (a tenth of the frame's features), and weak references to the points.
+void keep_matches(const Frame& frame, FrameRecord& record) {
+    auto kept = [&frame](size_t i) {
+        return frame.points[i] && !frame.outlier[i] && !frame.points[i]->is_bad();
+    };
+    size_t count = 0;
+    for (size_t i = 0; i < frame.points.size(); ++i) count += kept(i);
+    auto matched = std::make_shared<FrameFeatures>();
+    matched->keypoints.reserve(count);
+    matched->depth.reserve(count);
+    matched->u_right.reserve(count);
+    matched->depth_spread.reserve(count);
+    record.matched_points.reserve(count);
+    const FrameFeatures& f = *frame.features;
+    for (size_t i = 0; i < frame.points.size(); ++i) {
+        if (!kept(i)) continue;
+        matched->keypoints.push_back(f.keypoints[i]);
+        matched->depth.push_back(f.depth[i]);
+        matched->u_right.push_back(f.u_right[i]);
+        matched->depth_spread.push_back(i < f.depth_spread.size() ? f.depth_spread[i] : 0.f);
+        record.matched_points.push_back(frame.points[i]);
+    }
+    record.matched = std::move(matched);
+}
+
+void drop_matches(FrameRecord& record) {
+    record.matched.reset();
+    record.matched_points = {};
+}
+
+}  // namespace
 
 const char* to_string(SystemEvent::Kind kind) {
     switch (kind) {
@@ -284,7 +324,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         hand_to_mapping(keyframe);
     }
 
-    FrameRecord record{next_frame_id_ - 1, timestamp, result.state, nullptr, SE3::Identity()};
+    FrameRecord record{next_frame_id_ - 1, timestamp, result.state, nullptr, SE3::Identity(), nullptr, {}};
     if (result.state == TrackingState::Ok) {
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
         follow_merges();  // a merge since tracking moved the frame: its pose is in the new coordinates
@@ -293,6 +333,8 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         result.map_id = tracker_->map_id();
         record.T_c_r = tracker_->last_frame().T_c_w * record.reference->resolved_T_w_c();
     }
+    if (record.reference && mapper_ && config_.mapping.final_global_ba && config_.mapping.refine_frames)
+        keep_for_refinement(record);  // outside the lock above: thinning takes it exclusively
     {
         // Under the lock: main_map() (keyframe_trajectory() from the live navigation map's
         // thread) walks the records; a push_back that reallocates under it hung a run.
@@ -367,6 +409,68 @@ void System::finish() {
         ScopedTimer timer(timings_, "global_ba");
         global_bundle_adjustment(*map_, id, config_.camera, pyramid_);
     }
+    if (config_.mapping.refine_frames) {
+        ScopedTimer timer(timings_, "refine_frames");
+        frames_refined_ = refine_frame_poses();
+    }
+}
+
+void System::keep_for_refinement(FrameRecord& record) {
+    if (record.frame_id % refinement_stride_ != 0) return;
+    keep_matches(tracker_->last_frame(), record);
+    refinement_matches_ += record.matched_points.size();
+    while (refinement_matches_ > static_cast<size_t>(config_.mapping.refine_max_matches)) {
+        // Thinned evenly over the run, not cut off at some frame, so that the whole trajectory
+        // keeps the same quality. Under the lock: records_ is walked by other threads.
+        refinement_stride_ *= 2;
+        std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+        refinement_matches_ = 0;
+        auto thin = [this](FrameRecord& r) {
+            if (r.frame_id % refinement_stride_ != 0) drop_matches(r);
+            refinement_matches_ += r.matched_points.size();
+        };
+        for (FrameRecord& kept : records_) thin(kept);
+        thin(record);
+    }
+}
+
+size_t System::refine_frame_poses() {
+    // Each frame was tracked against points as they were then; the final bundle adjustment
+    // moved keyframes and points together, and a frame following its reference keyframe
+    // rigidly inherits the keyframe's correction, not that of the points it saw.
+    std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
+    size_t refined = 0;
+    for (FrameRecord& record : records_) {
+        if (!record.reference || !record.matched) continue;
+        Frame frame;
+        frame.features = record.matched;
+        frame.points.resize(record.matched_points.size());
+        frame.outlier.assign(record.matched_points.size(), false);
+        int matched = 0;
+        for (size_t i = 0; i < frame.points.size(); ++i) {
+            std::shared_ptr<MapPoint> point = record.matched_points[i].lock();
+            while (point && point->is_bad()) point = point->replaced_by();
+            if (point && point->map_id() == record.reference->map_id()) {
+                frame.points[i] = point;
+                ++matched;
+            }
+        }
+        if (matched < config_.tracking.min_inliers) continue;
+        const SE3 T_w_r = record.reference->resolved_T_w_c();
+        const SE3 T_c_w = record.T_c_r * T_w_r.inverse();
+        frame.T_c_w = T_c_w;
+        const int inliers = optimize_pose(frame, config_.camera, pyramid_);
+        if (inliers < config_.tracking.min_inliers) continue;
+        // The adjustment moves points by millimetres to centimetres; a frame that would move
+        // further matched something else since (a fused point), and keeps its pose.
+        const SE3 change = frame.T_c_w * T_c_w.inverse();
+        const double moved = (frame.T_c_w.inverse().translation() - T_c_w.inverse().translation()).norm();
+        if (moved > kMaxRefinementMove_m || Eigen::AngleAxisd(change.linear()).angle() > kMaxRefinementTurn_rad)
+            continue;
+        record.T_c_r = frame.T_c_w * T_w_r;
+        ++refined;
+    }
+    return refined;
 }
 
 MapFileInfo System::save_map(const std::string& path) const {
@@ -450,6 +554,8 @@ RunStats System::stats() const {
     s.frames = records_.size() + skipped_;
     s.skipped = skipped_;
     s.mapper_wait_timeouts = mapper_wait_timeouts_;
+    s.frames_refined = frames_refined_;
+    s.refinement_matches = refinement_matches_;
     for (const FrameRecord& r : records_) {
         if (r.state == TrackingState::Ok) ++s.tracked;
         else if (r.state == TrackingState::Lost) ++s.lost;

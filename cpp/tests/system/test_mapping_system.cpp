@@ -136,3 +136,54 @@ TEST(MappingSystem, TrackingOnlyModeMakesNoMappingThread) {
     EXPECT_EQ(stats.mapping.keyframes_processed, 0u);
     EXPECT_EQ(stats.tracked, 20u);
 }
+
+namespace {
+
+/// ATE (RMSE, m) of a deterministic run of the loop with noisy depth, and its stats.
+std::pair<double, RunStats> noisy_loop_run(bool refine, int max_matches = 2000000) {
+    Scene scene;
+    scene.config.deterministic = true;
+    scene.config.mapping.refine_frames = refine;
+    scene.config.mapping.refine_max_matches = max_matches;
+    System system(scene.config);
+    cv::RNG rng(7);
+    for (int i = 0; i < 90; ++i) {
+        cv::Mat rgb, depth;
+        scene.render(i, rgb, depth);
+        cv::Mat noise(depth.size(), CV_32F);
+        rng.fill(noise, cv::RNG::NORMAL, 0.0, 0.01);  // 1 cm, about a Kinect's at 2 m
+        noise.setTo(0, depth <= 0);
+        depth += noise;
+        system.track(i / 30.0, rgb, depth);
+    }
+    system.finish();
+    double sum = 0;
+    const auto trajectory = system.trajectory();
+    for (size_t i = 0; i < trajectory.size(); ++i)
+        sum += (loop_T_w_c(static_cast<int>(i)).inverse() * trajectory[i].T_w_c).translation().squaredNorm();
+    EXPECT_EQ(trajectory.size(), 90u);
+    return {std::sqrt(sum / trajectory.size()), system.stats()};
+}
+
+}  // namespace
+
+TEST(MappingSystem, FramesAreRefinedAgainstTheAdjustedPointsAfterTheFinalBundleAdjustment) {
+    const auto [plain_ate, plain] = noisy_loop_run(false);
+    const auto [refined_ate, refined] = noisy_loop_run(true);
+    std::cout << "ATE plain " << plain_ate * 1000 << " mm, refined " << refined_ate * 1000 << " mm\n";
+    EXPECT_EQ(plain.frames_refined, 0u);
+    EXPECT_EQ(plain.refinement_matches, 0u);
+    EXPECT_EQ(refined.frames_refined, refined.tracked);
+    EXPECT_GT(refined.refinement_matches, 90u * 50);
+    EXPECT_LT(refined_ate, plain_ate);
+}
+
+TEST(MappingSystem, MatchesKeptForRefinementStayWithinTheirBoundByThinningEvenly) {
+    const auto [all_ate, all] = noisy_loop_run(true);
+    const size_t bound = all.refinement_matches / 3;
+    const auto [thinned_ate, thinned] = noisy_loop_run(true, static_cast<int>(bound));
+    EXPECT_LE(thinned.refinement_matches, bound);
+    // Every 4th frame: a third of the matches forces the stride from 1 to 4.
+    EXPECT_GE(thinned.frames_refined, all.frames_refined / 4 - 2);
+    EXPECT_LE(thinned.frames_refined, all.frames_refined / 4 + 2);
+}

@@ -16,6 +16,13 @@ struct MappingConfig {
     bool local_ba = true;
     /// Bundle adjustment over every keyframe of each map when the run finishes (finish()).
     bool final_global_ba = true;
+    /// After that bundle adjustment, each tracked frame's pose is optimised again against the
+    /// adjusted points it matched when it was tracked (kept per frame for this: see FrameRecord).
+    bool refine_frames = true;
+    /// Matches kept for that at most (~56 bytes each; redkitchen keeps ~250 a frame, so the
+    /// default holds ~8000 frames, ~110 MB). Past it every second frame's are dropped (those
+    /// frames follow their keyframe as without refinement), then every fourth, and so on.
+    int refine_max_matches = 2000000;
     /// Second-order covisible keyframes added to the local BA window (redkitchen: 4.95 -> 4.6 cm
     /// ATE in deterministic mode with 10).
     int ba_extra_keyframes = 10;

@@ -53,6 +53,10 @@ struct FrameRecord {
     TrackingState state;
     std::shared_ptr<const KeyFrame> reference;  ///< null when not tracked
     SE3 T_c_r;
+    /// The inlier matches the frame was tracked with (keypoints without descriptors, and the
+    /// points), for the pose refinement after the final bundle adjustment; empty without it.
+    std::shared_ptr<const FrameFeatures> matched;
+    std::vector<std::weak_ptr<MapPoint>> matched_points;
 };
 
 /// Something that happened to tracking or the atlas, for the outside to count and log.
@@ -91,6 +95,8 @@ struct RunStats {
     MappingStats mapping;
     size_t max_queue = 0;
     size_t mapper_wait_timeouts = 0;  ///< far-apart frames tracked before the mapper caught up
+    size_t frames_refined = 0;        ///< poses optimised again after the final bundle adjustment
+    size_t refinement_matches = 0;    ///< matches kept for that refinement (memory: ~56 bytes each)
     size_t keyframes_labelled = 0, label_votes = 0, labelled_points = 0;
     size_t maps_created = 0, maps_merged = 0, relocalisations = 0, times_lost = 0, loops_closed = 0;
     bool vocabulary = false;
@@ -147,6 +153,11 @@ private:
     void process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort);
     /// Moves the tracker with maps merged since it last looked. Caller holds the map lock.
     void follow_merges();
+    /// Optimises each tracked frame's pose again against its matched points, once they have
+    /// been adjusted by the final bundle adjustment. Returns the frames refined.
+    size_t refine_frame_poses();
+    /// Keeps the tracked frame's matches for refine_frame_poses within the memory bound.
+    void keep_for_refinement(FrameRecord& record);
     void close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings& timings);
     void add_event(SystemEvent event);
     std::map<uint32_t, size_t> frames_per_map() const;  ///< caller holds the lock shared
@@ -183,6 +194,8 @@ private:
     double last_timestamp_ = -1e300;
     bool map_loaded_ = false;
     size_t keyframes_at_global_ba_ = 0;
+    size_t frames_refined_ = 0, refinement_matches_ = 0;
+    uint64_t refinement_stride_ = 1;  ///< matches are kept for frames whose id it divides
 };
 
 }  // namespace semnav
