@@ -190,7 +190,7 @@ class MappingSettings(_Strict):
     # ... then every tracked frame's pose optimised again against the points it matched
     refine_frames: bool = True
     # Matches kept for it at most (~56 bytes each, ~250 a frame): past it, thinned evenly
-    refine_max_matches: int = Field(default=2_000_000, ge=1000)
+    refine_max_matches: int = Field(default=2_000_000, ge=1000, le=2_000_000_000)
     ba_extra_keyframes: int = Field(default=10, ge=0)
     triangulation_neighbours: int = Field(default=10, ge=1)
     min_found_ratio: float = Field(default=0.25, ge=0, lt=1)
@@ -277,6 +277,11 @@ class SystemConfig(_Strict):
                     f"tracking.{key} ({value}) must not exceed orb.num_features "
                     f"({self.orb.num_features}): no frame could ever reach it"
                 )
+        if self.mapping.refine_max_matches < self.orb.num_features:
+            raise ValueError(
+                f"mapping.refine_max_matches ({self.mapping.refine_max_matches}) must be at "
+                f"least orb.num_features ({self.orb.num_features}): one frame's matches must fit"
+            )
         return self
 
     def to_core(self, camera: CameraConfig) -> Any:

@@ -24,6 +24,10 @@ void SystemConfig::validate() const {
         throw InputError("tracking.min_init_features (" + std::to_string(tracking.min_init_features) +
                          ") must not exceed orb.num_features (" + std::to_string(orb.num_features) +
                          "): the map could never start");
+    if (mapping.refine_max_matches < orb.num_features)
+        throw InputError("mapping.refine_max_matches (" + std::to_string(mapping.refine_max_matches) +
+                         ") must be at least orb.num_features (" + std::to_string(orb.num_features) +
+                         "): one frame's matches must fit");
     if (tracking.min_inliers > orb.num_features)
         throw InputError("tracking.min_inliers (" + std::to_string(tracking.min_inliers) +
                          ") must not exceed orb.num_features (" + std::to_string(orb.num_features) + ")");
@@ -43,7 +47,7 @@ constexpr double kMaxRefinementMove_m = 0.05;
 constexpr double kMaxRefinementTurn_rad = 2.0 * M_PI / 180.0;
 
 /// The inlier matches of a tracked frame, compacted: keypoints and depth without descriptors
-/// or grid (a tenth of the frame's features), and weak references to the points.
+/// or grid (a tenth of the frame's features), and the points.
 void keep_matches(const Frame& frame, FrameRecord& record) {
     auto kept = [&frame](size_t i) {
         return frame.points[i] && !frame.outlier[i] && !frame.points[i]->is_bad();
@@ -324,16 +328,21 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         hand_to_mapping(keyframe);
     }
 
-    FrameRecord record{next_frame_id_ - 1, timestamp, result.state, nullptr, SE3::Identity(), nullptr, {}};
+    FrameRecord record{next_frame_id_ - 1, timestamp, result.state, nullptr, SE3::Identity(), false, nullptr, {}};
     if (result.state == TrackingState::Ok) {
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
         follow_merges();  // a merge since tracking moved the frame: its pose is in the new coordinates
         record.reference = tracker_->last_frame().reference_keyframe;
         result.T_w_c = tracker_->last_frame().T_c_w.inverse();
         result.map_id = tracker_->map_id();
-        record.T_c_r = tracker_->last_frame().T_c_w * record.reference->resolved_T_w_c();
+        // A frame made a keyframe is that keyframe: it takes every correction of it. (Computed
+        // from the tracked pose, it kept what local mapping had moved the keyframe by already,
+        // 0.4-7 mm on redkitchen.)
+        record.keyframe = result.keyframe_id >= 0 && static_cast<uint64_t>(result.keyframe_id) == record.reference->id();
+        record.T_c_r = record.keyframe ? SE3::Identity()
+                                       : tracker_->last_frame().T_c_w * record.reference->resolved_T_w_c();
     }
-    if (record.reference && mapper_ && config_.mapping.final_global_ba && config_.mapping.refine_frames)
+    if (record.reference && !record.keyframe && mapper_ && config_.mapping.final_global_ba && config_.mapping.refine_frames)
         keep_for_refinement(record);  // outside the lock above: thinning takes it exclusively
     {
         // Under the lock: main_map() (keyframe_trajectory() from the live navigation map's
@@ -420,6 +429,11 @@ void System::keep_for_refinement(FrameRecord& record) {
     keep_matches(tracker_->last_frame(), record);
     refinement_matches_ += record.matched_points.size();
     while (refinement_matches_ > static_cast<size_t>(config_.mapping.refine_max_matches)) {
+        if (refinement_stride_ > record.frame_id) {  // this frame alone is too many (frame 0)
+            refinement_matches_ -= record.matched_points.size();
+            drop_matches(record);
+            break;
+        }
         // Thinned evenly over the run, not cut off at some frame, so that the whole trajectory
         // keeps the same quality. Under the lock: records_ is walked by other threads.
         refinement_stride_ *= 2;
@@ -441,16 +455,16 @@ size_t System::refine_frame_poses() {
     std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
     size_t refined = 0;
     for (FrameRecord& record : records_) {
-        if (!record.reference || !record.matched) continue;
+        if (!record.reference || !record.matched) continue;  // keyframes have none: BA fitted them
         Frame frame;
         frame.features = record.matched;
         frame.points.resize(record.matched_points.size());
         frame.outlier.assign(record.matched_points.size(), false);
         int matched = 0;
         for (size_t i = 0; i < frame.points.size(); ++i) {
-            std::shared_ptr<MapPoint> point = record.matched_points[i].lock();
-            while (point && point->is_bad()) point = point->replaced_by();
-            if (point && point->map_id() == record.reference->map_id()) {
+            std::shared_ptr<MapPoint> point = record.matched_points[i];
+            while (point && point->is_bad()) point = point->replaced_by();  // fused: the one kept
+            if (point) {
                 frame.points[i] = point;
                 ++matched;
             }

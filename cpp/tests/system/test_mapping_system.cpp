@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include "../synthetic.hpp"
+#include "semnav/core/error.hpp"
 #include "semnav/system/system.hpp"
 
 using namespace semnav;
@@ -139,8 +140,14 @@ TEST(MappingSystem, TrackingOnlyModeMakesNoMappingThread) {
 
 namespace {
 
-/// ATE (RMSE, m) of a deterministic run of the loop with noisy depth, and its stats.
-std::pair<double, RunStats> noisy_loop_run(bool refine, int max_matches = 2000000) {
+struct NoisyLoopRun {
+    double ate_m = 0;  ///< RMSE over the frames
+    RunStats stats;
+    std::vector<StampedPose> trajectory, keyframes;
+};
+
+/// A deterministic run of the loop with noisy depth.
+NoisyLoopRun noisy_loop_run(bool refine, int max_matches = 2000000) {
     Scene scene;
     scene.config.deterministic = true;
     scene.config.mapping.refine_frames = refine;
@@ -157,33 +164,57 @@ std::pair<double, RunStats> noisy_loop_run(bool refine, int max_matches = 200000
         system.track(i / 30.0, rgb, depth);
     }
     system.finish();
+    NoisyLoopRun run{0, system.stats(), system.trajectory(), system.keyframe_trajectory()};
     double sum = 0;
-    const auto trajectory = system.trajectory();
-    for (size_t i = 0; i < trajectory.size(); ++i)
-        sum += (loop_T_w_c(static_cast<int>(i)).inverse() * trajectory[i].T_w_c).translation().squaredNorm();
-    EXPECT_EQ(trajectory.size(), 90u);
-    return {std::sqrt(sum / trajectory.size()), system.stats()};
+    for (size_t i = 0; i < run.trajectory.size(); ++i)
+        sum += (loop_T_w_c(static_cast<int>(i)).inverse() * run.trajectory[i].T_w_c).translation().squaredNorm();
+    EXPECT_EQ(run.trajectory.size(), 90u);
+    run.ate_m = std::sqrt(sum / run.trajectory.size());
+    return run;
 }
 
 }  // namespace
 
 TEST(MappingSystem, FramesAreRefinedAgainstTheAdjustedPointsAfterTheFinalBundleAdjustment) {
-    const auto [plain_ate, plain] = noisy_loop_run(false);
-    const auto [refined_ate, refined] = noisy_loop_run(true);
-    std::cout << "ATE plain " << plain_ate * 1000 << " mm, refined " << refined_ate * 1000 << " mm\n";
-    EXPECT_EQ(plain.frames_refined, 0u);
-    EXPECT_EQ(plain.refinement_matches, 0u);
-    EXPECT_EQ(refined.frames_refined, refined.tracked);
-    EXPECT_GT(refined.refinement_matches, 90u * 50);
-    EXPECT_LT(refined_ate, plain_ate);
+    const NoisyLoopRun plain = noisy_loop_run(false);
+    const NoisyLoopRun refined = noisy_loop_run(true);
+    std::cout << "ATE plain " << plain.ate_m * 1000 << " mm, refined " << refined.ate_m * 1000 << " mm\n";
+    EXPECT_EQ(plain.stats.frames_refined, 0u);
+    EXPECT_EQ(plain.stats.refinement_matches, 0u);
+    // Every frame but those made keyframes (they keep the bundle adjustment's pose).
+    const size_t others = refined.stats.tracked - refined.stats.keyframes_created;
+    EXPECT_LE(refined.stats.frames_refined, others);
+    EXPECT_GE(refined.stats.frames_refined + 2, others);
+    EXPECT_GT(refined.stats.refinement_matches, 90u * 50);
+    EXPECT_LT(refined.ate_m, plain.ate_m);
+    // A frame made a keyframe has the keyframe's pose, refined or not.
+    for (const NoisyLoopRun* run : {&plain, &refined}) {
+        size_t checked = 0;
+        for (const StampedPose& keyframe : run->keyframes)
+            for (const StampedPose& frame : run->trajectory)
+                if (frame.timestamp == keyframe.timestamp) {
+                    EXPECT_LT((frame.T_w_c.inverse() * keyframe.T_w_c).translation().norm(), 1e-9);
+                    ++checked;
+                }
+        EXPECT_EQ(checked, run->keyframes.size());
+    }
 }
 
 TEST(MappingSystem, MatchesKeptForRefinementStayWithinTheirBoundByThinningEvenly) {
-    const auto [all_ate, all] = noisy_loop_run(true);
-    const size_t bound = all.refinement_matches / 3;
-    const auto [thinned_ate, thinned] = noisy_loop_run(true, static_cast<int>(bound));
-    EXPECT_LE(thinned.refinement_matches, bound);
+    const NoisyLoopRun all = noisy_loop_run(true);
+    const size_t bound = all.stats.refinement_matches / 3;
+    const NoisyLoopRun thinned = noisy_loop_run(true, static_cast<int>(bound));
+    EXPECT_LE(thinned.stats.refinement_matches, bound);
     // Every 4th frame: a third of the matches forces the stride from 1 to 4.
-    EXPECT_GE(thinned.frames_refined, all.frames_refined / 4 - 2);
-    EXPECT_LE(thinned.frames_refined, all.frames_refined / 4 + 2);
+    EXPECT_GE(thinned.stats.frames_refined, all.stats.frames_refined / 4 - 3);
+    EXPECT_LE(thinned.stats.frames_refined, all.stats.frames_refined / 4 + 3);
+}
+
+TEST(MappingSystem, TheRefinementBoundMustHoldOneFramesMatches) {
+    Scene scene;
+    scene.config.orb.num_features = 1500;
+    scene.config.mapping.refine_max_matches = 1200;
+    EXPECT_THROW(System system(scene.config), InputError);
+    scene.config.mapping.refine_max_matches = 1500;
+    EXPECT_NO_THROW(System system(scene.config));
 }

@@ -53,10 +53,13 @@ struct FrameRecord {
     TrackingState state;
     std::shared_ptr<const KeyFrame> reference;  ///< null when not tracked
     SE3 T_c_r;
+    bool keyframe = false;  ///< made a keyframe: T_c_r is the identity, its pose is the keyframe's
     /// The inlier matches the frame was tracked with (keypoints without descriptors, and the
     /// points), for the pose refinement after the final bundle adjustment; empty without it.
     std::shared_ptr<const FrameFeatures> matched;
-    std::vector<std::weak_ptr<MapPoint>> matched_points;
+    /// Shared, not weak: a point fused into another leads to it (replaced_by), and a weak
+    /// reference would pin the point's memory block anyway (make_shared).
+    std::vector<std::shared_ptr<MapPoint>> matched_points;
 };
 
 /// Something that happened to tracking or the atlas, for the outside to count and log.
