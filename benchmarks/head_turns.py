@@ -124,6 +124,12 @@ def main() -> None:
         help="mapping.wait_for_mapper_gap_s values for the repeated 10-degree runs ('' skips)",
     )
     parser.add_argument("--rounds", type=int, default=3, help="repeated runs per gap")
+    parser.add_argument(
+        "--no-loop-off",
+        dest="loop_off",
+        action="store_false",
+        help="skip the runs with loop closing off (default depth residual)",
+    )
     args = parser.parse_args()
     start = time.perf_counter()
     rows, repeats = [], []
@@ -135,6 +141,11 @@ def main() -> None:
             pairs = [tuple(float(x) for x in p.split(":")) for p in args.depth.split(",")]
             for noise, spread in pairs:
                 r = run(folder, step, True, Path(work), noise, spread)
+                print(r, flush=True)
+                rows.append(r)
+            if args.loop_off:
+                # The turn comes round to where it began: what closing that loop is worth.
+                r = run(folder, step, False, Path(work))
                 print(r, flush=True)
                 rows.append(r)
             if step == 10.0 and args.repeat_gaps:
