@@ -8,8 +8,10 @@ import json
 import os
 import random
 import signal
+import sys
 import threading
 import time
+import types
 from pathlib import Path
 
 import pytest
@@ -181,3 +183,32 @@ def test_a_stuck_worker_does_not_hold_the_write_out(monkeypatch, caplog):
     assert time.monotonic() - started < 2.0
     assert "did not stop" in caplog.text and labeller.stats.errors
     release.set()
+
+
+class _InterruptedImport(types.ModuleType):
+    """A `semnav.cli` whose import is cut by Ctrl-C (`from semnav.cli import app` fails)."""
+
+    def __getattr__(self, name: str) -> object:
+        raise KeyboardInterrupt
+
+
+def _interrupted_app() -> None:
+    raise KeyboardInterrupt  # Ctrl-C while typer builds the command line
+
+
+@pytest.mark.parametrize("cli", [_InterruptedImport("semnav.cli"), None])
+def test_ctrl_c_while_the_command_starts_ends_without_a_traceback(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], cli: object
+):
+    # Imports and typer's building of the command line take about half a second, before the
+    # command's own handling (tested above): a Ctrl-C there printed Python's traceback.
+    if cli is None:
+        cli = types.ModuleType("semnav.cli")
+        cli.app = _interrupted_app  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "semnav.cli", cli)
+    from semnav.entry import main
+
+    with pytest.raises(SystemExit) as exited:
+        main()
+    assert exited.value.code == 130
+    assert capsys.readouterr().err == "interrupted\n"

@@ -1,0 +1,5 @@
+"""`python -m semnav`: the `semnav` command."""
+
+from semnav.entry import main
+
+main()
