@@ -5,7 +5,9 @@ per sequence, identical until the end of the run, so the difference is the refin
 all frames, every 2nd from 0 and from 1, every 3rd and every 5th; then threaded runs of all
 frames (as semnav runs), on and off alternated round by round. `7scenes` preset with the
 folder's depth units, segmentation and guidance off; ATE against the SfM colour reference and
-the dataset's ground truth. Writes benchmarks/results/frame_refinement.md.
+the dataset's ground truth. Then the rendered head turns of benchmarks/head_turns.py (5 and 10
+degrees a frame, where loops close), deterministic pairs against their exact ground truth.
+Writes benchmarks/results/frame_refinement.md.
 
     .venv/bin/python benchmarks/frame_refinement.py [--rounds 5]
 """
@@ -22,6 +24,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from depth_noise import SUBSEQUENCES, run, subsequence
+from head_turns import EXPOSURE, RATE, head, write_sequence
+from head_turns import run as run_turn
+from semnav.config import SystemConfig
 from slam import CALIBRATED, DATA, ROOT, camera_file, cpu_model, load_note
 
 SEQUENCES = (*SUBSEQUENCES, ("every 5th", 5, 0))
@@ -63,6 +68,18 @@ def main() -> None:
             )
             paired.append((name, on, off))
             print(name, f"{on['sfm']:.3f} vs {off['sfm']:.3f}", flush=True)
+        turns = []
+        for step in (5.0, 10.0):
+            folder_turn = Path(tmp) / f"turn{step:g}"
+            write_sequence(folder_turn, round(540 / step) + 1, 520.0, head(step), RATE, EXPOSURE, 3)
+            pair = []
+            for refine in (True, False):
+                config = SystemConfig()
+                config.deterministic = True
+                config.mapping.refine_frames = refine
+                pair.append(run_turn(folder_turn, step, True, Path(tmp), config=config))
+            turns.append((step, *pair))
+            print("turn", step, f"{pair[0]['ate_cm']:.3f} vs {pair[1]['ate_cm']:.3f}", flush=True)
         for k in range(args.rounds):
             for label, extra in SETTINGS:
                 r = run_setting(folder, folder, extra, Path(tmp) / f"threaded-{label}-{k}", True)
@@ -118,6 +135,21 @@ def main() -> None:
         lines.append(
             f"| {label}: mean / median | | | | **{mean(values):.3f}** / {values[len(values) // 2]:.3f}"
             f" ({met} of {len(values)} runs <= 0.65) | | |"
+        )
+    lines += [
+        "",
+        (
+            "Rendered head turns (benchmarks/head_turns.py: 1.5 turns, 30 ms blur, 10 Hz),"
+            " deterministic pairs, ATE against the exact ground truth:"
+        ),
+        "",
+        "| degrees per frame | loops closed | ATE cm, on | off | max error cm, on | off |",
+        "|---|---|---|---|---|---|",
+    ]
+    for step, on, off in turns:
+        lines.append(
+            f"| {step:g} | {on['loops']} | {on['ate_cm']:.3f} | {off['ate_cm']:.3f} "
+            f"| {on['max_cm']:.2f} | {off['max_cm']:.2f} |"
         )
     lines.append("")
     args.out.write_text("\n".join(lines))
