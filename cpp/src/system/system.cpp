@@ -43,11 +43,10 @@ void SystemConfig::validate() const {
 namespace {
 
 /// A refined frame moves at most this far from following its keyframe (else it keeps that pose).
-/// In maps corrected by loop closing some frames' points disagree with their keyframes by a
-/// centimetre or two (rendered head turns: moves of 1-2.3 cm, all for the worse; the cause is
-/// not found); on redkitchen, with no loop, 99 % of moves are under 0.8-1.8 cm. 2 cm keeps 88 %
-/// of redkitchen's gain and halves the turns' loss (benchmarks/results/frame_refinement.md).
-constexpr double kMaxRefinementMove_m = 0.02;
+/// Not tighter: threaded redkitchen runs need the larger moves (with 2 cm one set of five runs
+/// lost the whole gain, mean 0.687 vs 0.688 cm off), though in maps corrected by loop closing
+/// some frames move 1-2.3 cm for the worse (rendered head turns; the cause is not found).
+constexpr double kMaxRefinementMove_m = 0.05;
 constexpr double kMaxRefinementTurn_rad = 2.0 * M_PI / 180.0;
 
 /// The inlier matches of a tracked frame, compacted: keypoints and depth without descriptors
