@@ -345,7 +345,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         record.T_c_r = record.keyframe ? SE3::Identity()
                                        : tracker_->last_frame().T_c_w * record.reference->resolved_T_w_c();
     }
-    if (record.reference && !record.keyframe && mapper_ && config_.mapping.final_global_ba && config_.mapping.refine_frames)
+    if (record.reference && !record.keyframe && refines_frames())
         keep_for_refinement(record);  // outside the lock above: thinning takes it exclusively
     {
         // Under the lock: main_map() (keyframe_trajectory() from the live navigation map's
@@ -421,7 +421,7 @@ void System::finish() {
         ScopedTimer timer(timings_, "global_ba");
         global_bundle_adjustment(*map_, id, config_.camera, pyramid_);
     }
-    if (config_.mapping.refine_frames) {
+    if (refines_frames()) {
         ScopedTimer timer(timings_, "refine_frames");
         frames_refined_ = refine_frame_poses();
     }
@@ -478,8 +478,8 @@ size_t System::refine_frame_poses() {
         frame.T_c_w = T_c_w;
         const int inliers = optimize_pose(frame, config_.camera, pyramid_);
         if (inliers < config_.tracking.min_inliers) continue;
-        // The adjustment moves points by millimetres to centimetres; a frame that would move
-        // further matched something else since (a fused point), and keeps its pose.
+        // The adjustment moves points by millimetres to centimetres; a larger move is not
+        // trusted (see kMaxRefinementMove_m) and the frame keeps following its keyframe.
         const SE3 change = frame.T_c_w * T_c_w.inverse();
         const double moved = (frame.T_c_w.inverse().translation() - T_c_w.inverse().translation()).norm();
         if (moved > kMaxRefinementMove_m || Eigen::AngleAxisd(change.linear()).angle() > kMaxRefinementTurn_rad)

@@ -159,6 +159,10 @@ private:
     /// Optimises each tracked frame's pose again against its matched points, once they have
     /// been adjusted by the final bundle adjustment. Returns the frames refined.
     size_t refine_frame_poses();
+    /// Whether finish() refines frames (after its global BA), so tracked frames keep matches.
+    bool refines_frames() const {
+        return mapper_ && config_.mapping.final_global_ba && config_.mapping.refine_frames;
+    }
     /// Keeps the tracked frame's matches for refine_frame_poses within the memory bound.
     void keep_for_refinement(FrameRecord& record);
     void close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings& timings);
