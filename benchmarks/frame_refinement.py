@@ -1,6 +1,7 @@
 """Frames refined after the final bundle adjustment (`mapping.refine_frames`): each tracked
 frame's pose optimised again against the adjusted points it matched, against following its
-reference keyframe rigidly (off). Scored on 7-Scenes redkitchen: deterministic runs (one pair
+reference keyframe rigidly (off), and against refining frames with as few as 30 inliers (as
+before `mapping.refine_min_inliers`). Scored on 7-Scenes redkitchen: deterministic runs (one pair
 per sequence, identical until the end of the run, so the difference is the refinement alone) of
 all frames, every 2nd from 0 and from 1, every 3rd and every 5th; then threaded runs of all
 frames (as semnav runs), on and off alternated round by round. `7scenes` preset with the
@@ -31,6 +32,8 @@ from slam import CALIBRATED, DATA, ROOT, camera_file, cpu_model, load_note
 
 SEQUENCES = (*SUBSEQUENCES, ("every 5th", 5, 0))
 SETTINGS = (("on", ""), ("off", "mapping: {refine_frames: false}\n"))
+# Before mapping.refine_min_inliers (80) a frame was refined from tracking's 30 inliers up.
+UNGATED = ("on, from 30 inliers", "mapping: {refine_min_inliers: 30}\n")
 
 
 def run_setting(sequence: Path, folder: Path, extra: str, work: Path, threaded: bool) -> dict:
@@ -62,24 +65,25 @@ def main() -> None:
             sequence = (
                 folder if stride == 1 else subsequence(folder, stride, offset, Path(tmp) / name)
             )
-            on, off = (
-                run_setting(sequence, folder, extra, Path(tmp) / f"{name}-{label}", False)
-                for label, extra in SETTINGS
+            on, off, ungated = (
+                run_setting(sequence, folder, extra, Path(tmp) / f"{name}-{k}", False)
+                for k, (_, extra) in enumerate((*SETTINGS, UNGATED))
             )
-            paired.append((name, on, off))
-            print(name, f"{on['sfm']:.3f} vs {off['sfm']:.3f}", flush=True)
+            paired.append((name, on, off, ungated))
+            print(name, f"{on['sfm']:.3f} vs {off['sfm']:.3f}, {ungated['sfm']:.3f}", flush=True)
         turns = []
         for step in (5.0, 10.0):
             folder_turn = Path(tmp) / f"turn{step:g}"
             write_sequence(folder_turn, round(540 / step) + 1, 520.0, head(step), RATE, EXPOSURE, 3)
             pair = []
-            for refine in (True, False):
+            for refine, min_inliers in ((True, 80), (False, 80), (True, 30)):
                 config = SystemConfig()
                 config.deterministic = True
                 config.mapping.refine_frames = refine
+                config.mapping.refine_min_inliers = min_inliers
                 pair.append(run_turn(folder_turn, step, True, Path(tmp), config=config))
             turns.append((step, *pair))
-            print("turn", step, f"{pair[0]['ate_cm']:.3f} vs {pair[1]['ate_cm']:.3f}", flush=True)
+            print("turn", step, " vs ".join(f"{r['ate_cm']:.3f}" for r in pair), flush=True)
         for k in range(args.rounds):
             for label, extra in SETTINGS:
                 r = run_setting(folder, folder, extra, Path(tmp) / f"threaded-{label}-{k}", True)
@@ -93,23 +97,27 @@ def main() -> None:
         + " `mapping.refine_frames` on (the default) and off; 7-Scenes redkitchen, `7scenes` preset"
         " with the folder's depth units. Command: `.venv/bin/python benchmarks/frame_refinement.py`",
         "",
-        "Deterministic runs, one pair per sequence (identical until the run ends):",
+        (
+            "Deterministic runs, one pair per sequence (identical until the run ends); 'from 30':"
+            " frames refined from 30 inliers up (before `mapping.refine_min_inliers`, 80):"
+        ),
         "",
         (
-            "| sequence | frames | refined | ATE vs SfM cm, on | off | ATE vs gt cm, on | off "
-            "| refinement ms |"
+            "| sequence | frames | refined (from 30) | ATE vs SfM cm, on | off | from 30 "
+            "| ATE vs gt cm, on | off | refinement ms |"
         ),
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, on, off in paired:
+    for name, on, off, ungated in paired:
         lines.append(
-            f"| {name} | {on['frames']} | {on['refined']} | **{on['sfm']:.3f}** | {off['sfm']:.3f} "
+            f"| {name} | {on['frames']} | {on['refined']} ({ungated['refined']}) "
+            f"| **{on['sfm']:.3f}** | {off['sfm']:.3f} | {ungated['sfm']:.3f} "
             f"| {on['gt']:.2f} | {off['gt']:.2f} | {on['refine_ms']:.0f} |"
         )
     lines.append(
         f"| mean | | | **{mean([p[1]['sfm'] for p in paired]):.3f}** "
-        f"| {mean([p[2]['sfm'] for p in paired]):.3f} | {mean([p[1]['gt'] for p in paired]):.2f} "
-        f"| {mean([p[2]['gt'] for p in paired]):.2f} | |"
+        f"| {mean([p[2]['sfm'] for p in paired]):.3f} | {mean([p[3]['sfm'] for p in paired]):.3f} "
+        f"| {mean([p[1]['gt'] for p in paired]):.2f} | {mean([p[2]['gt'] for p in paired]):.2f} | |"
     )
     lines += [
         "",
@@ -143,13 +151,17 @@ def main() -> None:
             " deterministic pairs, ATE against the exact ground truth:"
         ),
         "",
-        "| degrees per frame | loops closed | ATE cm, on | off | max error cm, on | off |",
-        "|---|---|---|---|---|---|",
+        (
+            "| degrees per frame | loops closed | ATE cm, on | off | from 30 "
+            "| max error cm, on | off | from 30 |"
+        ),
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for step, on, off in turns:
+    for step, on, off, ungated in turns:
         lines.append(
-            f"| {step:g} | {on['loops']} | {on['ate_cm']:.3f} | {off['ate_cm']:.3f} "
-            f"| {on['max_cm']:.2f} | {off['max_cm']:.2f} |"
+            f"| {step:g} | {on['loops']} | **{on['ate_cm']:.3f}** | {off['ate_cm']:.3f} "
+            f"| {ungated['ate_cm']:.3f} | {on['max_cm']:.2f} | {off['max_cm']:.2f} "
+            f"| {ungated['max_cm']:.2f} |"
         )
     lines.append("")
     args.out.write_text("\n".join(lines))

@@ -32,6 +32,7 @@ mapping:
   final_global_ba: true
   refine_frames: true
   refine_max_matches: 2000000
+  refine_min_inliers: 80
   ba_extra_keyframes: 10
   triangulation_neighbours: 10
   min_found_ratio: 0.25

@@ -284,6 +284,7 @@ NB_MODULE(_core, m) {
         .def_rw("final_global_ba", &MappingConfig::final_global_ba)
         .def_rw("refine_frames", &MappingConfig::refine_frames)
         .def_rw("refine_max_matches", &MappingConfig::refine_max_matches)
+        .def_rw("refine_min_inliers", &MappingConfig::refine_min_inliers)
         .def_rw("ba_extra_keyframes", &MappingConfig::ba_extra_keyframes)
         .def_rw("triangulation_neighbours", &MappingConfig::triangulation_neighbours)
         .def_rw("min_found_ratio", &MappingConfig::min_found_ratio)

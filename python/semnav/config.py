@@ -191,6 +191,8 @@ class MappingSettings(_Strict):
     refine_frames: bool = True
     # Matches kept for it at most (~56 bytes each, ~250 a frame): past it, thinned evenly
     refine_max_matches: int = Field(default=2_000_000, ge=1000, le=2_000_000_000)
+    # A frame with fewer inliers keeps following its keyframe (too few to pin its pose down)
+    refine_min_inliers: int = Field(default=80, ge=6)
     ba_extra_keyframes: int = Field(default=10, ge=0)
     triangulation_neighbours: int = Field(default=10, ge=1)
     min_found_ratio: float = Field(default=0.25, ge=0, lt=1)
@@ -277,6 +279,11 @@ class SystemConfig(_Strict):
                     f"tracking.{key} ({value}) must not exceed orb.num_features "
                     f"({self.orb.num_features}): no frame could ever reach it"
                 )
+        if self.mapping.refine_min_inliers > self.orb.num_features:
+            raise ValueError(
+                f"mapping.refine_min_inliers ({self.mapping.refine_min_inliers}) must not exceed "
+                f"orb.num_features ({self.orb.num_features}): no frame could be refined"
+            )
         if self.mapping.refine_max_matches < self.orb.num_features:
             raise ValueError(
                 f"mapping.refine_max_matches ({self.mapping.refine_max_matches}) must be at "

@@ -245,6 +245,7 @@ def test_wrong_depth_units_say_check_depth_scale(sample: Path, tmp_path: Path):
         ("orb: [1, 2\n", "not valid YAML"),
         ("orb:\n  num_feature: 100\n", "num_feature"),
         ("orb: {num_features: 3000}\nmapping: {refine_max_matches: 2000}\n", "refine_max_matches"),
+        ("orb: {num_features: 500}\nmapping: {refine_min_inliers: 600}\n", "refine_min_inliers"),
     ],
 )
 def test_bad_config_names_file_and_key(sample: Path, tmp_path: Path, config, fragment):

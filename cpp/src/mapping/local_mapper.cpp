@@ -16,6 +16,7 @@ void MappingConfig::validate() const {
     if (!(redundant_ratio > 0 && redundant_ratio <= 1)) throw InputError("mapping.redundant_ratio must be in (0, 1]");
     if (!(close_depth > 0)) throw InputError("mapping.close_depth must be positive");
     if (refine_max_matches < 1000) throw InputError("mapping.refine_max_matches must be >= 1000");
+    if (refine_min_inliers < 6) throw InputError("mapping.refine_min_inliers must be >= 6");
     if (ba_extra_keyframes < 0) throw InputError("mapping.ba_extra_keyframes must be >= 0");
     if (!(wait_for_mapper_gap_s >= 0)) throw InputError("mapping.wait_for_mapper_gap_s must be >= 0");
     if (!(wait_for_mapper_max_s >= 0 && wait_for_mapper_max_s <= 5))

@@ -28,6 +28,10 @@ void SystemConfig::validate() const {
         throw InputError("mapping.refine_max_matches (" + std::to_string(mapping.refine_max_matches) +
                          ") must be at least orb.num_features (" + std::to_string(orb.num_features) +
                          "): one frame's matches must fit");
+    if (mapping.refine_min_inliers > orb.num_features)
+        throw InputError("mapping.refine_min_inliers (" + std::to_string(mapping.refine_min_inliers) +
+                         ") must not exceed orb.num_features (" + std::to_string(orb.num_features) +
+                         "): no frame could be refined");
     if (tracking.min_inliers > orb.num_features)
         throw InputError("tracking.min_inliers (" + std::to_string(tracking.min_inliers) +
                          ") must not exceed orb.num_features (" + std::to_string(orb.num_features) + ")");
@@ -50,13 +54,15 @@ constexpr double kMaxRefinementMove_m = 0.05;
 constexpr double kMaxRefinementTurn_rad = 2.0 * M_PI / 180.0;
 
 /// The inlier matches of a tracked frame, compacted: keypoints and depth without descriptors
-/// or grid (a tenth of the frame's features), and the points.
-void keep_matches(const Frame& frame, FrameRecord& record) {
+/// or grid (a tenth of the frame's features), and the points; none when fewer than
+/// `min_count` (such a frame is not refined).
+void keep_matches(const Frame& frame, int min_count, FrameRecord& record) {
     auto kept = [&frame](size_t i) {
         return frame.points[i] && !frame.outlier[i] && !frame.points[i]->is_bad();
     };
     size_t count = 0;
     for (size_t i = 0; i < frame.points.size(); ++i) count += kept(i);
+    if (count < static_cast<size_t>(min_count)) return;
     auto matched = std::make_shared<FrameFeatures>();
     matched->keypoints.reserve(count);
     matched->depth.reserve(count);
@@ -429,7 +435,7 @@ void System::finish() {
 
 void System::keep_for_refinement(FrameRecord& record) {
     if (record.frame_id % refinement_stride_ != 0) return;
-    keep_matches(tracker_->last_frame(), record);
+    keep_matches(tracker_->last_frame(), config_.mapping.refine_min_inliers, record);
     refinement_matches_ += record.matched_points.size();
     while (refinement_matches_ > static_cast<size_t>(config_.mapping.refine_max_matches)) {
         if (refinement_stride_ > record.frame_id) {  // this frame alone is too many (frame 0)
@@ -472,12 +478,12 @@ size_t System::refine_frame_poses() {
                 ++matched;
             }
         }
-        if (matched < config_.tracking.min_inliers) continue;
+        if (matched < config_.mapping.refine_min_inliers) continue;
         const SE3 T_w_r = record.reference->resolved_T_w_c();
         const SE3 T_c_w = record.T_c_r * T_w_r.inverse();
         frame.T_c_w = T_c_w;
         const int inliers = optimize_pose(frame, config_.camera, pyramid_);
-        if (inliers < config_.tracking.min_inliers) continue;
+        if (inliers < config_.mapping.refine_min_inliers) continue;
         // The adjustment moves points by millimetres to centimetres; a larger move is not
         // trusted (see kMaxRefinementMove_m) and the frame keeps following its keyframe.
         const SE3 change = frame.T_c_w * T_c_w.inverse();

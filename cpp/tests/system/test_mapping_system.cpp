@@ -147,11 +147,12 @@ struct NoisyLoopRun {
 };
 
 /// A deterministic run of the loop with noisy depth.
-NoisyLoopRun noisy_loop_run(bool refine, int max_matches = 2000000) {
+NoisyLoopRun noisy_loop_run(bool refine, int max_matches = 2000000, int min_inliers = 80) {
     Scene scene;
     scene.config.deterministic = true;
     scene.config.mapping.refine_frames = refine;
     scene.config.mapping.refine_max_matches = max_matches;
+    scene.config.mapping.refine_min_inliers = min_inliers;
     System system(scene.config);
     cv::RNG rng(7);
     for (int i = 0; i < 90; ++i) {
@@ -210,6 +211,23 @@ TEST(MappingSystem, MatchesKeptForRefinementStayWithinTheirBoundByThinningEvenly
     EXPECT_LE(thinned.stats.frames_refined, all.stats.frames_refined / 4 + 3);
 }
 
+TEST(MappingSystem, FramesWithFewerInliersThanTheMinimumFollowTheirKeyframe) {
+    const NoisyLoopRun plain = noisy_loop_run(false);
+    const NoisyLoopRun all = noisy_loop_run(true, 2000000, 6);
+    const int mean_matches = static_cast<int>(all.stats.refinement_matches / all.stats.frames_refined);
+    const NoisyLoopRun some = noisy_loop_run(true, 2000000, mean_matches);
+    EXPECT_GT(some.stats.frames_refined, 0u);
+    EXPECT_LT(some.stats.frames_refined, all.stats.frames_refined);
+    EXPECT_LT(some.stats.refinement_matches, all.stats.refinement_matches);  // the others keep none
+    // Above every frame's count nothing is refined: the trajectory is the unrefined one.
+    const NoisyLoopRun none = noisy_loop_run(true, 2000000, 1000);
+    EXPECT_EQ(none.stats.frames_refined, 0u);
+    EXPECT_EQ(none.stats.refinement_matches, 0u);
+    ASSERT_EQ(none.trajectory.size(), plain.trajectory.size());
+    for (size_t i = 0; i < plain.trajectory.size(); ++i)
+        EXPECT_LT((none.trajectory[i].T_w_c.inverse() * plain.trajectory[i].T_w_c).translation().norm(), 1e-9);
+}
+
 TEST(MappingSystem, TheRefinementBoundMustHoldOneFramesMatches) {
     Scene scene;
     scene.config.orb.num_features = 1500;
@@ -217,4 +235,8 @@ TEST(MappingSystem, TheRefinementBoundMustHoldOneFramesMatches) {
     EXPECT_THROW(System system(scene.config), InputError);
     scene.config.mapping.refine_max_matches = 1500;
     EXPECT_NO_THROW(System system(scene.config));
+    scene.config.mapping.refine_min_inliers = 1501;  // no frame could reach it
+    EXPECT_THROW(System system(scene.config), InputError);
+    scene.config.mapping.refine_min_inliers = 5;
+    EXPECT_THROW(System system(scene.config), InputError);
 }

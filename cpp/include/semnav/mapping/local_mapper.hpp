@@ -23,6 +23,10 @@ struct MappingConfig {
     /// default holds ~8000 frames, ~110 MB). Past it every second frame's are dropped (those
     /// frames follow their keyframe as without refinement), then every fourth, and so on.
     int refine_max_matches = 2000000;
+    /// A frame with fewer inlier matches than this keeps following its keyframe: so few points,
+    /// each seen by few keyframes, leave the pose free to slide (7-Scenes and rendered frames
+    /// under 80 inliers came out worse on average; see benchmarks/results/frame_refinement.md).
+    int refine_min_inliers = 80;
     /// Second-order covisible keyframes added to the local BA window (redkitchen: 4.95 -> 4.6 cm
     /// ATE in deterministic mode with 10).
     int ba_extra_keyframes = 10;
