@@ -457,7 +457,17 @@ NB_MODULE(_core, m) {
         }, "path"_a)
         .def("finish", &System::finish, nb::call_guard<nb::gil_scoped_release>(),
              "Waits until local mapping has processed every queued keyframe.")
-        .def("stats", [](const System& s) { return stats_to_dict(s.stats()); })
+        .def("stats",
+             [](const System& s) {
+                 RunStats stats;
+                 {
+                     // It waits for the map lock, which finish() holds through the final
+                     // bundle adjustment: other Python threads (speech) keep running.
+                     nb::gil_scoped_release release;
+                     stats = s.stats();
+                 }
+                 return stats_to_dict(stats);
+             })
         .def("save_map", [](const System& s, const std::string& path) {
             MapFileInfo info;
             {

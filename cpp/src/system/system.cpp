@@ -256,7 +256,7 @@ void System::hand_to_mapping(const std::shared_ptr<KeyFrame>& keyframe) {
     }
     if (!queue_.idle()) interrupt_mapping_ = true;  // let the mapper get to the newer keyframe
     queue_.push(keyframe);
-    max_queue_ = std::max(max_queue_, queue_.size());
+    max_queue_ = std::max(max_queue_.load(), queue_.size());
 }
 
 TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& depth_m) {
@@ -574,16 +574,20 @@ std::vector<StampedPose> System::keyframe_trajectory(std::optional<uint32_t> map
 
 RunStats System::stats() const {
     RunStats s;
-    s.frames = records_.size() + skipped_;
+    {
+        // Under the lock: track() appends records (and thins their matches) on its thread.
+        std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+        s.frames = records_.size() + skipped_;
+        s.frames_refined = frames_refined_;
+        s.refinement_matches = refinement_matches_;
+        for (const FrameRecord& r : records_) {
+            if (r.state == TrackingState::Ok) ++s.tracked;
+            else if (r.state == TrackingState::Lost) ++s.lost;
+            else ++s.not_initialized;
+        }
+    }
     s.skipped = skipped_;
     s.mapper_wait_timeouts = mapper_wait_timeouts_;
-    s.frames_refined = frames_refined_;
-    s.refinement_matches = refinement_matches_;
-    for (const FrameRecord& r : records_) {
-        if (r.state == TrackingState::Ok) ++s.tracked;
-        else if (r.state == TrackingState::Lost) ++s.lost;
-        else ++s.not_initialized;
-    }
     s.keyframes = map_->num_keyframes();
     s.map_points = map_->num_points();
     s.keyframes_created = keyframes_created_;

@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <thread>
+
 #include "../synthetic.hpp"
 #include "semnav/core/error.hpp"
 #include "semnav/system/system.hpp"
@@ -121,6 +124,36 @@ TEST(MappingSystem, StartFeedStopRepeatedly) {
         if (round % 2 == 0) system.finish();
         EXPECT_GE(system.stats().keyframes_created, 1u);
     }
+}
+
+TEST(MappingSystem, StatsMayBeReadFromAnotherThreadWhileTracking) {
+    // A status display polls stats() while frames are tracked: it sees counts that only grow
+    // (records are appended under the map lock, the counters are atomic).
+    Scene scene;
+    scene.config.deterministic = false;
+    System system(scene.config);
+    std::atomic<bool> done{false};
+    size_t polls = 0, last_frames = 0;
+    bool monotonic = true;
+    std::thread poller([&] {
+        while (!done) {
+            const RunStats stats = system.stats();
+            monotonic = monotonic && stats.frames >= last_frames && stats.tracked <= stats.frames;
+            last_frames = stats.frames;
+            ++polls;
+        }
+    });
+    cv::Mat rgb, depth;
+    for (int i = 0; i < 40; ++i) {
+        scene.render(i, rgb, depth);
+        system.track(i / 30.0, rgb, depth);
+    }
+    system.finish();
+    done = true;
+    poller.join();
+    EXPECT_GT(polls, 0u);
+    EXPECT_TRUE(monotonic);
+    EXPECT_EQ(system.stats().frames, 40u);
 }
 
 TEST(MappingSystem, TrackingOnlyModeMakesNoMappingThread) {

@@ -145,6 +145,7 @@ public:
     std::vector<MapSummary> maps() const;
     std::vector<SystemEvent> events() const;
     const std::vector<FrameRecord>& frames() const { return records_; }
+    /// Counts so far; safe from any thread (it takes the map lock for the frame records).
     RunStats stats() const;
     const SystemConfig& config() const { return config_; }
     std::shared_ptr<const Map> map() const { return map_; }
@@ -192,8 +193,9 @@ private:
     std::vector<FrameRecord> records_;
     StageTimings timings_;
     uint64_t next_frame_id_ = 0;
-    size_t skipped_ = 0, keyframes_created_ = 0, max_queue_ = 0;
-    size_t mapper_wait_timeouts_ = 0;  ///< waits for the mapper that ran out (frame tracked anyway)
+    // Atomic: stats() may be called from any thread while track() counts.
+    std::atomic<size_t> skipped_{0}, keyframes_created_{0}, max_queue_{0};
+    std::atomic<size_t> mapper_wait_timeouts_{0};  ///< waits for the mapper that ran out (frame tracked anyway)
     std::atomic<size_t> keyframes_labelled_{0}, label_votes_{0};
     mutable std::mutex label_timing_mutex_;
     StageTimings label_timings_;  // written by the labelling thread, not tracking
@@ -201,7 +203,7 @@ private:
     double last_timestamp_ = -1e300;
     bool map_loaded_ = false;
     size_t keyframes_at_global_ba_ = 0;
-    size_t frames_refined_ = 0, refinement_matches_ = 0;
+    std::atomic<size_t> frames_refined_{0}, refinement_matches_{0};
     uint64_t refinement_stride_ = 1;  ///< matches are kept for frames whose id it divides
 };
 
