@@ -1,7 +1,7 @@
 """Frames refined after the final bundle adjustment (`mapping.refine_frames`): each tracked
 frame's pose optimised again against the adjusted points it matched, against following its
-reference keyframe rigidly (off), and against refining frames with as few as 30 inliers (as
-before `mapping.refine_min_inliers`). Scored on 7-Scenes redkitchen: deterministic runs (one pair
+reference keyframe rigidly (off), and (deterministic and rendered runs only) against refining
+frames with as few as 30 inliers (as before `mapping.refine_min_inliers`). Scored on 7-Scenes redkitchen: deterministic runs (one pair
 per sequence, identical until the end of the run, so the difference is the refinement alone) of
 all frames, every 2nd from 0 and from 1, every 3rd and every 5th; then threaded runs of all
 frames (as semnav runs), on and off alternated round by round. `7scenes` preset with the
@@ -76,11 +76,12 @@ def main() -> None:
             folder_turn = Path(tmp) / f"turn{step:g}"
             write_sequence(folder_turn, round(540 / step) + 1, 520.0, head(step), RATE, EXPOSURE, 3)
             pair = []
-            for refine, min_inliers in ((True, 80), (False, 80), (True, 30)):
+            for refine, min_inliers in ((True, None), (False, None), (True, 30)):
                 config = SystemConfig()
                 config.deterministic = True
                 config.mapping.refine_frames = refine
-                config.mapping.refine_min_inliers = min_inliers
+                if min_inliers is not None:
+                    config.mapping.refine_min_inliers = min_inliers
                 pair.append(run_turn(folder_turn, step, True, Path(tmp), config=config))
             turns.append((step, *pair))
             print("turn", step, " vs ".join(f"{r['ate_cm']:.3f}" for r in pair), flush=True)

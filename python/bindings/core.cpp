@@ -412,16 +412,34 @@ NB_MODULE(_core, m) {
         }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, share (the label's share of them), map_id, observations.")
         .def("skip_frame", &System::skip_frame, "timestamp"_a,
              "Counts a frame the source could not deliver.")
-        .def("trajectory", [](const System& s, std::optional<uint32_t> map_id) { return poses_to_numpy(s.trajectory(map_id)); },
+        .def("trajectory", [](const System& s, std::optional<uint32_t> map_id) {
+            std::vector<StampedPose> poses;
+            {
+                nb::gil_scoped_release release;  // waits for the map lock
+                poses = s.trajectory(map_id);
+            }
+            return poses_to_numpy(poses);
+        },
              "map_id"_a = nb::none(),
              "(timestamps (N,), T_w_c (N, 4, 4)) of the tracked frames posed in a map (default: the main map).")
         .def("keyframe_trajectory", [](const System& s, std::optional<uint32_t> map_id) {
-            return poses_to_numpy(s.keyframe_trajectory(map_id));
+            std::vector<StampedPose> poses;
+            {
+                nb::gil_scoped_release release;
+                poses = s.keyframe_trajectory(map_id);
+            }
+            return poses_to_numpy(poses);
         }, "map_id"_a = nb::none())
-        .def("main_map", &System::main_map, "The map with most tracked frames.")
+        .def("main_map", &System::main_map, nb::call_guard<nb::gil_scoped_release>(),
+             "The map with most tracked frames.")
         .def("maps", [](const System& s) {
+            std::vector<MapSummary> maps;
+            {
+                nb::gil_scoped_release release;
+                maps = s.maps();
+            }
             nb::list out;
-            for (const MapSummary& m : s.maps()) {
+            for (const MapSummary& m : maps) {
                 nb::dict d;
                 d["id"] = m.id;
                 d["keyframes"] = m.keyframes;
@@ -445,24 +463,30 @@ NB_MODULE(_core, m) {
             return out;
         }, "Tracking and atlas events in order: dicts of kind, timestamp, frame, map, ...")
         .def("frame_states", [](const System& s) {
+            std::vector<TrackingState> states;
+            {
+                nb::gil_scoped_release release;
+                states = s.frame_states();
+            }
             std::vector<std::string> out;
-            for (const FrameRecord& r : s.frames()) out.emplace_back(to_string(r.state));
+            for (TrackingState state : states) out.emplace_back(to_string(state));
             return out;
         })
         .def("save_trajectory", [](const System& s, const std::string& path, std::optional<uint32_t> map_id) {
             write_tum_trajectory(path, s.trajectory(map_id));
-        }, "path"_a, "map_id"_a = nb::none())
+        }, nb::call_guard<nb::gil_scoped_release>(), "path"_a, "map_id"_a = nb::none())
         .def("save_keyframe_trajectory", [](const System& s, const std::string& path) {
             write_tum_trajectory(path, s.keyframe_trajectory());
-        }, "path"_a)
+        }, nb::call_guard<nb::gil_scoped_release>(), "path"_a)
         .def("finish", &System::finish, nb::call_guard<nb::gil_scoped_release>(),
              "Waits until local mapping has processed every queued keyframe.")
         .def("stats",
              [](const System& s) {
                  RunStats stats;
                  {
-                     // It waits for the map lock, which finish() holds through the final
-                     // bundle adjustment: other Python threads (speech) keep running.
+                     // It waits for the map lock (held through the frame refinement and by
+                     // the mapper's write-backs) and copies every map point: other Python
+                     // threads (speech) keep running meanwhile.
                      nb::gil_scoped_release release;
                      stats = s.stats();
                  }

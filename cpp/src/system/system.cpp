@@ -48,8 +48,8 @@ namespace {
 
 /// A refined frame moves at most this far from following its keyframe (else it keeps that pose).
 /// Not tighter: threaded redkitchen runs need the larger moves (with 2 cm one set of five runs
-/// lost the whole gain, mean 0.687 vs 0.688 cm off), though in maps corrected by loop closing
-/// some frames move 1-2.3 cm for the worse (rendered head turns; the cause is not found).
+/// lost the whole gain, mean 0.687 vs 0.688 cm off). The frames that moved 1-2.3 cm for the
+/// worse (rendered head turns with loops) had few inliers: mapping.refine_min_inliers.
 constexpr double kMaxRefinementMove_m = 0.05;
 constexpr double kMaxRefinementTurn_rad = 2.0 * M_PI / 180.0;
 
@@ -143,7 +143,6 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
         System& system;
         StageTimings& timings;
         ~Publish() {
-            std::lock_guard<std::mutex> lock(system.merges_mutex_);
             for (const auto& [stage, values] : timings.samples())
                 for (double ms : values) system.merge_timings_.add(stage, ms);
         }
@@ -385,10 +384,7 @@ bool System::add_labels(uint64_t keyframe_id, const cv::Mat& labels, const cv::M
             }
     }
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    {
-        std::lock_guard<std::mutex> lock(label_timing_mutex_);
-        label_timings_.add("label_fusion", ms);
-    }
+    label_timings_.add("label_fusion", ms);
     ++keyframes_labelled_;
     label_votes_ += result.votes;
     return true;
@@ -572,12 +568,21 @@ std::vector<StampedPose> System::keyframe_trajectory(std::optional<uint32_t> map
     return out;
 }
 
+std::vector<TrackingState> System::frame_states() const {
+    std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
+    std::vector<TrackingState> states;
+    states.reserve(records_.size());
+    for (const FrameRecord& r : records_) states.push_back(r.state);
+    return states;
+}
+
 RunStats System::stats() const {
     RunStats s;
     {
         // Under the lock: track() appends records (and thins their matches) on its thread.
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
-        s.frames = records_.size() + skipped_;
+        s.skipped = skipped_;
+        s.frames = records_.size() + s.skipped;
         s.frames_refined = frames_refined_;
         s.refinement_matches = refinement_matches_;
         for (const FrameRecord& r : records_) {
@@ -586,7 +591,6 @@ RunStats System::stats() const {
             else ++s.not_initialized;
         }
     }
-    s.skipped = skipped_;
     s.mapper_wait_timeouts = mapper_wait_timeouts_;
     s.keyframes = map_->num_keyframes();
     s.map_points = map_->num_points();
@@ -594,10 +598,7 @@ RunStats System::stats() const {
     s.points_created = map_->points_created();
     s.max_queue = max_queue_;
     s.timings_ms = timings_.samples();
-    {
-        std::lock_guard<std::mutex> lock(label_timing_mutex_);
-        for (const auto& [stage, values] : label_timings_.samples()) s.timings_ms[stage] = values;
-    }
+    for (const auto& [stage, values] : label_timings_.samples()) s.timings_ms[stage] = values;
     {
         std::lock_guard<std::mutex> lock(events_mutex_);
         for (const SystemEvent& e : events_) {
@@ -610,10 +611,7 @@ RunStats System::stats() const {
     }
     s.vocabulary = vocabulary_ != nullptr;
     s.vocabulary_load_ms = vocabulary_load_ms_;
-    {
-        std::lock_guard<std::mutex> lock(merges_mutex_);
-        for (const auto& [stage, values] : merge_timings_.samples()) s.timings_ms[stage] = values;
-    }
+    for (const auto& [stage, values] : merge_timings_.samples()) s.timings_ms[stage] = values;
     s.keyframes_labelled = keyframes_labelled_;
     s.label_votes = label_votes_;
     for (const PointSnapshot& p : map_points())

@@ -128,7 +128,8 @@ TEST(MappingSystem, StartFeedStopRepeatedly) {
 
 TEST(MappingSystem, StatsMayBeReadFromAnotherThreadWhileTracking) {
     // A status display polls stats() while frames are tracked: it sees counts that only grow
-    // (records are appended under the map lock, the counters are atomic).
+    // (records are appended under the map lock, the counters are atomic). The races themselves
+    // show under `make tsan`.
     Scene scene;
     scene.config.deterministic = false;
     System system(scene.config);
@@ -138,7 +139,9 @@ TEST(MappingSystem, StatsMayBeReadFromAnotherThreadWhileTracking) {
     std::thread poller([&] {
         while (!done) {
             const RunStats stats = system.stats();
-            monotonic = monotonic && stats.frames >= last_frames && stats.tracked <= stats.frames;
+            // One consistent walk of the records: every frame counted once.
+            monotonic = monotonic && stats.frames >= last_frames &&
+                        stats.tracked + stats.lost + stats.not_initialized + stats.skipped == stats.frames;
             last_frames = stats.frames;
             ++polls;
         }
@@ -247,6 +250,7 @@ TEST(MappingSystem, MatchesKeptForRefinementStayWithinTheirBoundByThinningEvenly
 TEST(MappingSystem, FramesWithFewerInliersThanTheMinimumFollowTheirKeyframe) {
     const NoisyLoopRun plain = noisy_loop_run(false);
     const NoisyLoopRun all = noisy_loop_run(true, 2000000, 6);
+    ASSERT_GT(all.stats.frames_refined, 0u);
     const int mean_matches = static_cast<int>(all.stats.refinement_matches / all.stats.frames_refined);
     const NoisyLoopRun some = noisy_loop_run(true, 2000000, mean_matches);
     EXPECT_GT(some.stats.frames_refined, 0u);
@@ -270,6 +274,10 @@ TEST(MappingSystem, TheRefinementBoundMustHoldOneFramesMatches) {
     EXPECT_NO_THROW(System system(scene.config));
     scene.config.mapping.refine_min_inliers = 1501;  // no frame could reach it
     EXPECT_THROW(System system(scene.config), InputError);
+    scene.config.mapping.refine_min_inliers = 1500;
+    EXPECT_NO_THROW(System system(scene.config));
     scene.config.mapping.refine_min_inliers = 5;
     EXPECT_THROW(System system(scene.config), InputError);
+    scene.config.mapping.refine_min_inliers = 6;
+    EXPECT_NO_THROW(System system(scene.config));
 }

@@ -1,18 +1,27 @@
 #pragma once
 #include <chrono>
 #include <map>
+#include <mutex>
 #include <string>
 #include <vector>
 
 namespace semnav {
 
-/// Per-stage wall-clock durations of a run, in milliseconds, for the run report.
+/// Per-stage wall-clock durations of a run, in milliseconds, for the run report. Thread-safe:
+/// the run's statistics may be read while tracking records into it.
 class StageTimings {
 public:
-    void add(const std::string& stage, double ms) { samples_[stage].push_back(ms); }
-    const std::map<std::string, std::vector<double>>& samples() const { return samples_; }
+    void add(const std::string& stage, double ms) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        samples_[stage].push_back(ms);
+    }
+    std::map<std::string, std::vector<double>> samples() const {
+        std::lock_guard<std::mutex> lock(mutex_);
+        return samples_;
+    }
 
 private:
+    mutable std::mutex mutex_;
     std::map<std::string, std::vector<double>> samples_;
 };
 

@@ -25,7 +25,7 @@ struct MappingConfig {
     int refine_max_matches = 2000000;
     /// A frame with fewer inlier matches than this keeps following its keyframe: so few points,
     /// each seen by few keyframes, leave the pose free to slide (7-Scenes and rendered frames
-    /// under 80 inliers came out worse on average; see benchmarks/results/frame_refinement.md).
+    /// under 80 inliers came out worse on average: README, "Why 80 inliers").
     int refine_min_inliers = 80;
     /// Second-order covisible keyframes added to the local BA window (redkitchen: 4.95 -> 4.6 cm
     /// ATE in deterministic mode with 10).

@@ -144,7 +144,8 @@ public:
     /// The maps that still exist (not merged away), with their sizes, main map first.
     std::vector<MapSummary> maps() const;
     std::vector<SystemEvent> events() const;
-    const std::vector<FrameRecord>& frames() const { return records_; }
+    /// Each frame's tracking state so far, in order (a copy taken under the map lock).
+    std::vector<TrackingState> frame_states() const;
     /// Counts so far; safe from any thread (it takes the map lock for the frame records).
     RunStats stats() const;
     const SystemConfig& config() const { return config_; }
@@ -184,7 +185,7 @@ private:
     mutable std::mutex merges_mutex_;
     std::vector<MergeResult> pending_merges_;  // moved maps the tracker has not followed yet
     std::vector<MergeCandidate> merge_requests_;  // found by tracking, merged by the mapping thread
-    StageTimings merge_timings_;               // mapping thread; read under merges_mutex_
+    StageTimings merge_timings_;               // written by the mapping thread
     mutable std::mutex events_mutex_;
     std::vector<SystemEvent> events_;
     KeyFrameQueue queue_;
@@ -197,7 +198,6 @@ private:
     std::atomic<size_t> skipped_{0}, keyframes_created_{0}, max_queue_{0};
     std::atomic<size_t> mapper_wait_timeouts_{0};  ///< waits for the mapper that ran out (frame tracked anyway)
     std::atomic<size_t> keyframes_labelled_{0}, label_votes_{0};
-    mutable std::mutex label_timing_mutex_;
     StageTimings label_timings_;  // written by the labelling thread, not tracking
     std::array<bool, 256> dynamic_classes_{};
     double last_timestamp_ = -1e300;
