@@ -30,6 +30,14 @@ using namespace semnav;
 
 namespace {
 
+/// f() with the GIL released (it reads files or waits for the map lock, and other Python
+/// threads, speech among them, keep running); its C++ result is converted once the GIL is back.
+template <typename F>
+auto without_gil(F&& f) {
+    nb::gil_scoped_release release;
+    return f();
+}
+
 using Pose4 = nb::ndarray<nb::numpy, double, nb::shape<4, 4>>;
 
 Pose4 to_numpy(const SE3& T) {
@@ -209,19 +217,11 @@ NB_MODULE(_core, m) {
     }, "C++ log lines (level, message) since the last call; semnav.System forwards them to logging.");
 
     m.def("read_rgb", [](const std::string& path) {
-        cv::Mat rgb;
-        {
-            nb::gil_scoped_release release;
-            rgb = read_rgb(path);
-        }
+        const cv::Mat rgb = without_gil([&] { return read_rgb(path); });
         return mat_to_numpy<uint8_t>(rgb);
     }, "path"_a, "Reads a colour image as HxWx3 uint8 RGB; raises InputError naming the file.");
     m.def("read_depth_raw", [](const std::string& path) -> nb::object {
-        cv::Mat depth;
-        {
-            nb::gil_scoped_release release;
-            depth = read_depth_raw(path);
-        }
+        const cv::Mat depth = without_gil([&] { return read_depth_raw(path); });
         if (depth.type() == CV_16UC1) return nb::cast(mat_to_numpy<uint16_t>(depth));
         return nb::cast(mat_to_numpy<float>(depth));
     }, "path"_a, "Reads a depth image as stored (uint16 or float32); raises InputError naming the file.");
@@ -333,11 +333,11 @@ NB_MODULE(_core, m) {
         .def_prop_ro("depth", &Vocabulary::depth)
         .def_prop_ro("fingerprint", &Vocabulary::fingerprint)
         .def("image_bow", [](const Vocabulary& v, const std::string& path, const OrbConfig& orb) {
-            BowVector bow;
-            {
-                nb::gil_scoped_release release;
-                v.transform(orb_descriptors({path}, orb).front(), bow);
-            }
+            const BowVector bow = without_gil([&] {
+                BowVector words;
+                v.transform(orb_descriptors({path}, orb).front(), words);
+                return words;
+            });
             std::map<uint32_t, float> out(bow.begin(), bow.end());
             return out;
         }, "path"_a, "orb"_a, "The BoW vector (word -> weight, L1 = 1) of an image file.");
@@ -403,43 +403,23 @@ NB_MODULE(_core, m) {
         .def("set_dynamic_classes", &System::set_dynamic_classes, "classes"_a,
              "Class ids that move; their labelled points are kept out of tracking and BA.")
         .def("map_points", [](const System& s) {
-            std::vector<PointSnapshot> points;
-            {
-                nb::gil_scoped_release release;
-                points = s.map_points();
-            }
-            return points_to_dict(points);
+            return points_to_dict(without_gil([&] { return s.map_points(); }));
         }, "Map points: dict of id (N,), xyz (N, 3), label (N,) uint8 (255 = none), votes, share (the label's share of them), map_id, observations.")
         .def("skip_frame", &System::skip_frame, "timestamp"_a,
              "Counts a frame the source could not deliver.")
         .def("trajectory", [](const System& s, std::optional<uint32_t> map_id) {
-            std::vector<StampedPose> poses;
-            {
-                nb::gil_scoped_release release;  // waits for the map lock
-                poses = s.trajectory(map_id);
-            }
-            return poses_to_numpy(poses);
+            return poses_to_numpy(without_gil([&] { return s.trajectory(map_id); }));
         },
              "map_id"_a = nb::none(),
              "(timestamps (N,), T_w_c (N, 4, 4)) of the tracked frames posed in a map (default: the main map).")
         .def("keyframe_trajectory", [](const System& s, std::optional<uint32_t> map_id) {
-            std::vector<StampedPose> poses;
-            {
-                nb::gil_scoped_release release;
-                poses = s.keyframe_trajectory(map_id);
-            }
-            return poses_to_numpy(poses);
+            return poses_to_numpy(without_gil([&] { return s.keyframe_trajectory(map_id); }));
         }, "map_id"_a = nb::none())
         .def("main_map", &System::main_map, nb::call_guard<nb::gil_scoped_release>(),
              "The map with most tracked frames.")
         .def("maps", [](const System& s) {
-            std::vector<MapSummary> maps;
-            {
-                nb::gil_scoped_release release;
-                maps = s.maps();
-            }
             nb::list out;
-            for (const MapSummary& m : maps) {
+            for (const MapSummary& m : without_gil([&] { return s.maps(); })) {
                 nb::dict d;
                 d["id"] = m.id;
                 d["keyframes"] = m.keyframes;
@@ -463,13 +443,9 @@ NB_MODULE(_core, m) {
             return out;
         }, "Tracking and atlas events in order: dicts of kind, timestamp, frame, map, ...")
         .def("frame_states", [](const System& s) {
-            std::vector<TrackingState> states;
-            {
-                nb::gil_scoped_release release;
-                states = s.frame_states();
-            }
             std::vector<std::string> out;
-            for (TrackingState state : states) out.emplace_back(to_string(state));
+            for (TrackingState state : without_gil([&] { return s.frame_states(); }))
+                out.emplace_back(to_string(state));
             return out;
         })
         .def("save_trajectory", [](const System& s, const std::string& path, std::optional<uint32_t> map_id) {
@@ -482,30 +458,16 @@ NB_MODULE(_core, m) {
              "Waits until local mapping has processed every queued keyframe.")
         .def("stats",
              [](const System& s) {
-                 RunStats stats;
-                 {
-                     // It waits for the map lock (held through the frame refinement and by
-                     // the mapper's write-backs) and copies every map point: other Python
-                     // threads (speech) keep running meanwhile.
-                     nb::gil_scoped_release release;
-                     stats = s.stats();
-                 }
-                 return stats_to_dict(stats);
+                 // It waits for the map lock (held through the frame refinement and by the
+                 // mapper's write-backs) and copies every map point.
+                 return stats_to_dict(without_gil([&] { return s.stats(); }));
              })
         .def("save_map", [](const System& s, const std::string& path) {
-            MapFileInfo info;
-            {
-                nb::gil_scoped_release release;
-                info = s.save_map(path);
-            }
+            const MapFileInfo info = without_gil([&] { return s.save_map(path); });
             return map_info_to_dict(info);
         }, "path"_a, "Saves the atlas atomically (call finish first); returns its header.")
         .def("load_map", [](System& s, const std::string& path) {
-            MapFileInfo info;
-            {
-                nb::gil_scoped_release release;
-                info = s.load_map(path);
-            }
+            const MapFileInfo info = without_gil([&] { return s.load_map(path); });
             return map_info_to_dict(info);
         }, "path"_a, "Loads a saved atlas before the first frame; raises ValueError naming the problem.");
     m.def("read_map_info", [](const std::string& path) { return map_info_to_dict(read_map_info(path)); }, "path"_a);
@@ -522,11 +484,8 @@ NB_MODULE(_core, m) {
     m.def("fit_floor", [](Points points, std::array<double, 3> up, std::array<double, 3> camera, const FloorFitConfig& config)
               -> std::optional<std::pair<std::array<double, 3>, double>> {
         const std::vector<Vec3> p = to_points(points);
-        std::optional<Plane> plane;
-        {
-            nb::gil_scoped_release release;
-            plane = fit_floor(p, Vec3(up[0], up[1], up[2]), Vec3(camera[0], camera[1], camera[2]), config);
-        }
+        const Vec3 up_w(up[0], up[1], up[2]), camera_w(camera[0], camera[1], camera[2]);
+        const std::optional<Plane> plane = without_gil([&] { return fit_floor(p, up_w, camera_w, config); });
         if (!plane) return std::nullopt;
         return std::make_pair(std::array<double, 3>{plane->normal.x(), plane->normal.y(), plane->normal.z()}, plane->d);
     }, "points"_a, "up"_a, "camera"_a, "config"_a = FloorFitConfig(),
@@ -576,11 +535,7 @@ NB_MODULE(_core, m) {
         }, "points"_a, "Takes back world points (N, 3) integrated before, at the same coordinates.")
         .def_prop_ro("occupied", &NavigationMap::occupied, "Occupied voxels (any hits).")
         .def("voxels", [](const NavigationMap& map) {
-            std::vector<NavVoxel> voxels;
-            {
-                nb::gil_scoped_release release;
-                voxels = map.voxels();
-            }
+            const std::vector<NavVoxel> voxels = without_gil([&] { return map.voxels(); });
             const size_t n = voxels.size();
             auto* xyz = new double[n * 3];
             auto* height = new double[n];
@@ -597,11 +552,7 @@ NB_MODULE(_core, m) {
             return d;
         }, "Occupied voxels: xyz centres (N, 3), height above the floor, cls (index into NAV_CLASSES).")
         .def("objects", [](const NavigationMap& map) {
-            std::vector<NavObject> objects;
-            {
-                nb::gil_scoped_release release;
-                objects = map.objects();
-            }
+            const std::vector<NavObject> objects = without_gil([&] { return map.objects(); });
             nb::list out;
             for (const NavObject& o : objects) {
                 nb::dict d;
@@ -620,11 +571,7 @@ NB_MODULE(_core, m) {
         }, "Objects from the geometry: dicts of id, kind, centroid, extent, axis, top, bottom, cells, steps (stairs: risers).")
         .def("classify_points", [](const NavigationMap& map, Points points) {
             const std::vector<Vec3> p = to_points(points);
-            std::vector<NavClass> classes;
-            {
-                nb::gil_scoped_release release;
-                classes = map.classify_points(p);
-            }
+            const std::vector<NavClass> classes = without_gil([&] { return map.classify_points(p); });
             auto* out = new uint8_t[classes.size()];
             for (size_t i = 0; i < classes.size(); ++i) out[i] = static_cast<uint8_t>(classes[i]);
             return nb::ndarray<nb::numpy, uint8_t>(out, {classes.size()}, nb::capsule(out, [](void* q) noexcept { delete[] static_cast<uint8_t*>(q); }));
@@ -654,11 +601,9 @@ NB_MODULE(_core, m) {
             if (c >= 0 && c < 255) is_object[c] = true;
         LabelledObjectConfig config;
         config.link = link, config.min_points = min_points;
-        std::vector<LabelledObject> objects;
-        {
-            nb::gil_scoped_release release;
-            objects = cluster_labelled_points(points, is_object, Vec3(up[0], up[1], up[2]), config);
-        }
+        const Vec3 up_w(up[0], up[1], up[2]);
+        const std::vector<LabelledObject> objects =
+            without_gil([&] { return cluster_labelled_points(points, is_object, up_w, config); });
         nb::list out;
         for (const LabelledObject& o : objects) {
             nb::dict d;

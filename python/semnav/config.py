@@ -272,18 +272,19 @@ class SystemConfig(_Strict):
 
     @model_validator(mode="after")
     def _feature_counts_consistent(self) -> SystemConfig:
-        for key in ("min_init_features", "min_inliers", "min_inliers_after_relocal"):
-            value = getattr(self.tracking, key)
+        counts = (
+            ("tracking", "min_init_features"),
+            ("tracking", "min_inliers"),
+            ("tracking", "min_inliers_after_relocal"),
+            ("mapping", "refine_min_inliers"),
+        )
+        for section, key in counts:
+            value = getattr(getattr(self, section), key)
             if value > self.orb.num_features:
                 raise ValueError(
-                    f"tracking.{key} ({value}) must not exceed orb.num_features "
+                    f"{section}.{key} ({value}) must not exceed orb.num_features "
                     f"({self.orb.num_features}): no frame could ever reach it"
                 )
-        if self.mapping.refine_min_inliers > self.orb.num_features:
-            raise ValueError(
-                f"mapping.refine_min_inliers ({self.mapping.refine_min_inliers}) must not exceed "
-                f"orb.num_features ({self.orb.num_features}): no frame could be refined"
-            )
         if self.mapping.refine_max_matches < self.orb.num_features:
             raise ValueError(
                 f"mapping.refine_max_matches ({self.mapping.refine_max_matches}) must be at "

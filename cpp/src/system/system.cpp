@@ -20,21 +20,19 @@ void SystemConfig::validate() const {
     mapping.validate();
     semantics.validate();
     places.validate();
-    if (tracking.min_init_features > orb.num_features)
-        throw InputError("tracking.min_init_features (" + std::to_string(tracking.min_init_features) +
-                         ") must not exceed orb.num_features (" + std::to_string(orb.num_features) +
-                         "): the map could never start");
+    // A frame has at most orb.num_features features: a count above it could never be reached.
+    const auto at_most_features = [this](const char* key, int value, const char* consequence) {
+        if (value > orb.num_features)
+            throw InputError(std::string(key) + " (" + std::to_string(value) + ") must not exceed orb.num_features (" +
+                             std::to_string(orb.num_features) + ")" + consequence);
+    };
+    at_most_features("tracking.min_init_features", tracking.min_init_features, ": the map could never start");
     if (mapping.refine_max_matches < orb.num_features)
         throw InputError("mapping.refine_max_matches (" + std::to_string(mapping.refine_max_matches) +
                          ") must be at least orb.num_features (" + std::to_string(orb.num_features) +
                          "): one frame's matches must fit");
-    if (mapping.refine_min_inliers > orb.num_features)
-        throw InputError("mapping.refine_min_inliers (" + std::to_string(mapping.refine_min_inliers) +
-                         ") must not exceed orb.num_features (" + std::to_string(orb.num_features) +
-                         "): no frame could be refined");
-    if (tracking.min_inliers > orb.num_features)
-        throw InputError("tracking.min_inliers (" + std::to_string(tracking.min_inliers) +
-                         ") must not exceed orb.num_features (" + std::to_string(orb.num_features) + ")");
+    at_most_features("mapping.refine_min_inliers", mapping.refine_min_inliers, ": no frame could be refined");
+    at_most_features("tracking.min_inliers", tracking.min_inliers, "");
     if (!(depth.min_depth > 0 && depth.max_depth > depth.min_depth))
         throw InputError("depth: need 0 < min_depth < max_depth");
     if (!(depth.edge_tolerance >= 0)) throw InputError("depth.edge_tolerance must be >= 0");
