@@ -1,7 +1,8 @@
 """Frames refined after the final bundle adjustment (`mapping.refine_frames`): each tracked
 frame's pose optimised again against the adjusted points it matched, against following its
 reference keyframe rigidly (off), and (deterministic and rendered runs only) against refining
-frames with as few as 30 inliers (as before `mapping.refine_min_inliers`). Scored on 7-Scenes redkitchen: deterministic runs (one pair
+frames with as few as 30 inliers (as before `mapping.refine_min_inliers`). Scored on 7-Scenes
+redkitchen: deterministic runs (one pair
 per sequence, identical until the end of the run, so the difference is the refinement alone) of
 all frames, every 2nd from 0 and from 1, every 3rd and every 5th; then threaded runs of all
 frames (as semnav runs), on and off alternated round by round. `7scenes` preset with the
