@@ -423,7 +423,7 @@ void System::finish() {
     }
     if (refines_frames()) {
         ScopedTimer timer(timings_, "refine_frames");
-        frames_refined_ = refine_frame_poses();
+        frames_refined_ += refine_frame_poses();
     }
 }
 
@@ -487,6 +487,10 @@ size_t System::refine_frame_poses() {
         record.T_c_r = frame.T_c_w * T_w_r;
         ++refined;
     }
+    // Used: up to refine_max_matches (~110 MB) and the map points they hold freed now, not with
+    // the System. A frame is refined once; frames tracked after this keep matches for the next.
+    for (FrameRecord& record : records_) drop_matches(record);
+    refinement_matches_released_ += refinement_matches_.exchange(0);
     return refined;
 }
 
@@ -582,7 +586,7 @@ RunStats System::stats() const {
         s.skipped = skipped_;
         s.frames = records_.size() + s.skipped;
         s.frames_refined = frames_refined_;
-        s.refinement_matches = refinement_matches_;
+        s.refinement_matches = refinement_matches_ + refinement_matches_released_;
         for (const FrameRecord& r : records_) {
             if (r.state == TrackingState::Ok) ++s.tracked;
             else if (r.state == TrackingState::Lost) ++s.lost;

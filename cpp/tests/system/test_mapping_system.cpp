@@ -247,6 +247,30 @@ TEST(MappingSystem, MatchesKeptForRefinementStayWithinTheirBoundByThinningEvenly
     EXPECT_LE(thinned.stats.frames_refined, all.stats.frames_refined / 4 + 3);
 }
 
+TEST(MappingSystem, MatchesAreFreedOnceRefinedSoALaterFinishRefinesOnlyTheNewFrames) {
+    Scene scene;
+    scene.config.deterministic = true;
+    System system(scene.config);
+    cv::Mat rgb, depth;
+    auto track = [&](int from, int to) {
+        for (int i = from; i < to; ++i) {
+            scene.render(i, rgb, depth);
+            system.track(i / 30.0, rgb, depth);
+        }
+        system.finish();
+        return system.stats();
+    };
+    const RunStats first = track(0, 30);
+    ASSERT_GT(first.frames_refined, 0u);
+    const RunStats again = track(30, 90);
+    ASSERT_GT(again.keyframes_created, first.keyframes_created);  // so the second finish refines
+    // Had the first frames' matches been kept, they would have been refined (and counted) again.
+    EXPECT_GT(again.frames_refined, first.frames_refined);
+    EXPECT_LE(again.frames_refined, first.frames_refined + 60);
+    EXPECT_GT(again.refinement_matches, first.refinement_matches);  // every match used, counted once
+    EXPECT_EQ(again.tracked, 90u);
+}
+
 TEST(MappingSystem, FramesWithFewerInliersThanTheMinimumFollowTheirKeyframe) {
     const NoisyLoopRun plain = noisy_loop_run(false);
     const NoisyLoopRun all = noisy_loop_run(true, 2000000, 6);

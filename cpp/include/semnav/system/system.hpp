@@ -99,7 +99,8 @@ struct RunStats {
     size_t max_queue = 0;
     size_t mapper_wait_timeouts = 0;  ///< far-apart frames tracked before the mapper caught up
     size_t frames_refined = 0;        ///< poses optimised again after the final bundle adjustment
-    size_t refinement_matches = 0;    ///< matches kept for that refinement (memory: ~56 bytes each)
+    /// Matches kept for that refinement (memory: ~56 bytes each), held until it has run, then freed.
+    size_t refinement_matches = 0;
     size_t keyframes_labelled = 0, label_votes = 0, labelled_points = 0;
     size_t maps_created = 0, maps_merged = 0, relocalisations = 0, times_lost = 0, loops_closed = 0;
     bool vocabulary = false;
@@ -203,7 +204,9 @@ private:
     double last_timestamp_ = -1e300;
     bool map_loaded_ = false;
     size_t keyframes_at_global_ba_ = 0;
-    std::atomic<size_t> frames_refined_{0}, refinement_matches_{0};
+    std::atomic<size_t> frames_refined_{0};
+    std::atomic<size_t> refinement_matches_{0};           ///< held now, for the next refinement
+    std::atomic<size_t> refinement_matches_released_{0};  ///< used by refinements and freed
     uint64_t refinement_stride_ = 1;  ///< matches are kept for frames whose id it divides
 };
 
