@@ -1,7 +1,10 @@
 """Save, reload, localise: redkitchen is mapped (threaded, as `semnav run` does), the map saved,
 then reloaded in localisation-only mode and every 2nd frame of the same sequence tracked
 against it. Reports frames localised, the pose difference to the mapping run, map size and
-save / load times; a run of the sample too. Writes benchmarks/results/map_reuse.md.
+save / load times; a run of the sample too. Then, as `semnav run --map-out` and
+`--map-in --localize` do it, the navigation map of a localised walk (built from frames' depth,
+since that mode makes no keyframes) against the mapping run's. Writes
+benchmarks/results/map_reuse.md.
 
     .venv/bin/python benchmarks/map_reuse.py
 """
@@ -23,6 +26,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from slam import camera_file, cpu_model, load_note  # noqa: E402
 
 from semnav.config import SystemConfig, resolve_camera  # noqa: E402
+from semnav.outputs import read_ply  # noqa: E402
+from semnav.pipeline import run_sequence  # noqa: E402
 from semnav.sources import open_source  # noqa: E402
 from semnav.system import System  # noqa: E402
 
@@ -79,6 +84,67 @@ def measure(folder: Path, preset: str | None, work: Path) -> dict:
         "keyframes_after": stats["keyframes"],
         "track_ms": float(np.median(times)),
     }
+
+
+NAVIGATION_CLASSES = ("floor", "wall", "obstacle")
+NEAR_M = 0.1  # two voxels: the two maps' floors, and so their voxel grids, differ a little
+
+
+def navigation_in_localised_run(folder: Path, preset: str | None, work: Path) -> dict:
+    """The mapping run's and the localised run's navigation maps, through the pipeline."""
+    from scipy.spatial import cKDTree
+
+    camera = resolve_camera(camera_file(folder, preset, work) if preset else folder / "camera.yaml")
+    config = SystemConfig()
+    config.semantics.segment = False
+    config.guidance.enabled = False
+    saved = work / "walk.map"
+    runs = {}
+    for name, extra in (("mapped", {"map_out": saved}), ("localised", {"map_in": saved})):
+        config.localization_only = name == "localised"
+        out = run_sequence(
+            open_source(folder, camera), work / name, config, evaluate=False, **extra
+        )
+        nav = out.summary["navigation"]
+        if not nav["enabled"]:
+            return {"failed": f"{name} run: {nav['reason']}"}
+        voxels = read_ply(work / name / "navigation_voxels.ply", "nav_class")
+        runs[name] = (nav, voxels)
+    (mapped, mapped_voxels), (localised, localised_voxels) = runs["mapped"], runs["localised"]
+    tilt = np.degrees(
+        np.arccos(np.clip(np.dot(mapped["floor"]["normal"], localised["floor"]["normal"]), -1, 1))
+    )
+    agreement = {}
+    class_names = _nav_class_names(work / "mapped" / "navigation_voxels.ply")
+    for cls in NAVIGATION_CLASSES:
+        k = class_names.index(cls)
+        a = mapped_voxels["xyz"][mapped_voxels["nav_class"] == k]
+        b = localised_voxels["xyz"][localised_voxels["nav_class"] == k]
+        if not len(a) or not len(b):
+            agreement[cls] = (len(a), len(b), 0.0, 0.0)
+            continue
+        found = cKDTree(b).query(a, distance_upper_bound=NEAR_M)[0] <= NEAR_M
+        kept = cKDTree(a).query(b, distance_upper_bound=NEAR_M)[0] <= NEAR_M
+        agreement[cls] = (len(a), len(b), float(found.mean()), float(kept.mean()))
+    return {
+        "keyframes": mapped["keyframes"],
+        "frames_kept": localised["frames"],
+        "tilt_deg": float(tilt),
+        "height_cm": 100 * (localised["floor"]["camera_height"] - mapped["floor"]["camera_height"]),
+        "agreement": agreement,
+        "objects": (len(mapped["objects"]), len(localised["objects"])),
+        "live_updates": localised["live"].get("updates", 0),
+    }
+
+
+def _nav_class_names(path: Path) -> list[str]:
+    """The class names a navigation_voxels.ply's comment lists (index = nav_class)."""
+    import json
+
+    for line in path.read_bytes().split(b"end_header")[0].decode().splitlines():
+        if line.startswith("comment") and "index into" in line:
+            return json.loads(line.split("index into", 1)[1])
+    raise ValueError(f"{path}: no class names in the header")
 
 
 def _against_reference(
@@ -189,6 +255,41 @@ def main() -> None:
                 for t, apart, mapped, local in checked[0][1]["worst"]
             ),
         ]
+    navigation = []
+    for name, folder, preset in SEQUENCES:
+        if folder.is_dir():
+            with tempfile.TemporaryDirectory() as work:
+                r = navigation_in_localised_run(folder, preset, Path(work))
+            print(name, "navigation", r, flush=True)
+            navigation.append((name, r))
+    lines += [
+        "",
+        "The navigation map of the walk localised in the saved map (`semnav run --map-in FILE "
+        "--localize`, every frame, threaded): that mode makes no keyframes, so frames' depth "
+        "clouds are kept at their tracked poses, one per 0.1 m or 10 degrees of new viewpoint. "
+        f"Voxels found: the share of one map's voxels of a class with a voxel of that class in "
+        f"the other within {NEAR_M * 100:.0f} cm (mapping run's found in the localised map / "
+        "localised map's found in the mapping run's).",
+        "",
+        "| sequence | keyframes (mapping) / frame clouds (localised) | floor tilt deg | floor "
+        "height cm | "
+        + " | ".join(f"{c} voxels mapping / localised, found %" for c in NAVIGATION_CLASSES)
+        + " | objects mapping / localised | live updates |",
+        "|---|---|---|---|" + "---|" * len(NAVIGATION_CLASSES) + "---|---|",
+    ]
+    for name, r in navigation:
+        if "failed" in r:
+            lines.append(f"| {name} | {r['failed']} |" + " |" * (5 + len(NAVIGATION_CLASSES)))
+            continue
+        cells = " | ".join(
+            f"{a} / {b}, {100 * found:.0f} / {100 * kept:.0f}"
+            for a, b, found, kept in (r["agreement"][c] for c in NAVIGATION_CLASSES)
+        )
+        lines.append(
+            f"| {name} | {r['keyframes']} / {r['frames_kept']} | {r['tilt_deg']:.2f} "
+            f"| {r['height_cm']:+.1f} | {cells} | {r['objects'][0]} / {r['objects'][1]} "
+            f"| {r['live_updates']} |"
+        )
     out = ROOT / "benchmarks" / "results" / "map_reuse.md"
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")

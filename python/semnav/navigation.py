@@ -37,6 +37,13 @@ NAV_COLOURS = {  # RGB per navigation class, for the PLY and the top view
     "above": (200, 200, 200),
 }
 CLOUD_STEP = 4  # pixels between depth samples kept per keyframe
+# Localisation-only runs keep frames' clouds instead (no keyframes are made): one per
+# 0.1 m or 10 degrees of new viewpoint (on the sample: 10 clouds where mapping made 19
+# keyframes, the same floor and objects), at most 300 (~11 MB at VGA), oldest dropped first.
+FRAME_SPACING_M = 0.1
+FRAME_SPACING_DEG = 10.0
+MAX_FRAME_CLOUDS = 300
+FLOOR_PART_SCANS = 5  # clouds per part when the floor is not found in the whole (fit_floor)
 
 
 def nav_palette(names: list[str]) -> np.ndarray:
@@ -47,25 +54,75 @@ def nav_palette(names: list[str]) -> np.ndarray:
 @dataclass
 class KeyframeClouds:
     """Sparse depth of each keyframe (every `step`th pixel, millimetres as uint16: 38 kB a
-    VGA keyframe, a sixth of its points as floats), placed with the keyframes' current poses."""
+    VGA keyframe, a sixth of its points as floats), placed with the keyframes' current poses.
+
+    Localisation-only tracking makes no keyframes, so there a frame's cloud is kept with the
+    pose it was tracked at (`add(..., T_w_c=)`; the map does not change, so neither does the
+    pose) whenever no kept frame is within `FRAME_SPACING_M` and `FRAME_SPACING_DEG` of it;
+    the oldest go first beyond `max_frames`, so a long walk keeps what is around the wearer."""
 
     camera: CameraConfig
     step: int = CLOUD_STEP
-    clouds: dict[float, np.ndarray] = field(default_factory=dict)  # keyframe timestamp -> mm
+    clouds: dict[float, np.ndarray] = field(default_factory=dict)  # timestamp -> mm
+    frame_poses: dict[float, np.ndarray] = field(default_factory=dict)  # timestamp -> T_w_c
+    max_frames: int = MAX_FRAME_CLOUDS
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _rays: np.ndarray | None = field(default=None, repr=False)
 
     def snapshot(self) -> KeyframeClouds:
         """A copy that another thread may place while this one goes on adding."""
         with self._lock:
-            return KeyframeClouds(self.camera, self.step, dict(self.clouds), _rays=self._rays)
+            return KeyframeClouds(
+                self.camera,
+                self.step,
+                dict(self.clouds),
+                dict(self.frame_poses),
+                self.max_frames,
+                _rays=self._rays,
+            )
 
-    def add(self, timestamp: float, depth: np.ndarray, max_depth: float) -> None:
+    def add(
+        self,
+        timestamp: float,
+        depth: np.ndarray,
+        max_depth: float,
+        T_w_c: np.ndarray | None = None,
+    ) -> None:
+        """A keyframe's cloud, or with `T_w_c` a frame's at a pose that will not change."""
         d = depth[:: self.step, :: self.step]
         ok = (d > 0) & (d < min(max_depth, 65.0)) & np.isfinite(d)
         mm = np.rint(np.where(ok, d, 0) * 1000.0).astype(np.uint16)
         with self._lock:
             self.clouds[float(timestamp)] = mm
+            if T_w_c is None:
+                return
+            self.frame_poses[float(timestamp)] = np.array(T_w_c, np.float64)
+            while len(self.frame_poses) > self.max_frames:
+                oldest = min(self.frame_poses)
+                del self.frame_poses[oldest], self.clouds[oldest]
+
+    def covers(self, T_w_c: np.ndarray) -> bool:
+        """Whether a kept frame's cloud was taken from (nearly) this pose already."""
+        with self._lock:
+            if not self.frame_poses:
+                return False
+            kept = np.stack(list(self.frame_poses.values()))
+        near = np.linalg.norm(kept[:, :3, 3] - T_w_c[:3, 3], axis=1) <= FRAME_SPACING_M
+        # cos of the angle between rotations: (trace(R_i^T R) - 1) / 2
+        cos = (np.einsum("nij,ij->n", kept[:, :3, :3], T_w_c[:3, :3]) - 1.0) / 2.0
+        return bool(np.any(near & (cos >= np.cos(np.radians(FRAME_SPACING_DEG)))))
+
+    def with_frames(self, stamps: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The keyframes' (stamps, T_w_c) and then the kept frames': what `place` and the live
+        map place the clouds with."""
+        with self._lock:
+            frames = sorted(self.frame_poses.items())
+        if not frames:
+            return stamps, poses
+        return (
+            np.concatenate([np.asarray(stamps, np.float64), [t for t, _ in frames]]),
+            np.concatenate([np.asarray(poses).reshape(-1, 4, 4), [T for _, T in frames]]),
+        )
 
     def __len__(self) -> int:
         return len(self.clouds)
@@ -106,15 +163,73 @@ def floor_entry(normal: Any, d: float, first_pose: np.ndarray) -> dict[str, Any]
     }
 
 
-def build_navigation(points: np.ndarray, first_pose: np.ndarray) -> dict[str, Any] | None:
-    """Floor, classified voxels and objects; None when no floor is found."""
+def fit_floor(
+    points: np.ndarray,
+    first_pose: np.ndarray,
+    scans: list[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> tuple[np.ndarray, float] | None:
+    """The floor (unit normal up, d) of the placed clouds, or None; the first camera's image up
+    is the only prior. RANSAC over the whole cloud first: it needs the floor to hold 5 % of the
+    points, and a long walk's can hold less (a localised redkitchen walk: 5.0 %, found for
+    5 of 16 seeds). Then `scans` (camera position, points) in groups of FLOOR_PART_SCANS,
+    each seen from its own first camera, where views of the floor are a larger share: of the
+    floors found, the one most parts agree on, refined by least squares on the whole cloud."""
+    from semnav import _core
+
+    up = list(-first_pose[:3, 1])  # image up of the first keyframe: roughly up for a worn camera
+    fit = _core.fit_floor(points, up, list(first_pose[:3, 3]))
+    if fit is not None:
+        return np.asarray(fit[0]), float(fit[1])
+    scans = scans or []
+    if len(scans) <= FLOOR_PART_SCANS:  # one part: the whole cloud again
+        return None
+    found = []
+    for k in range(0, len(scans), FLOOR_PART_SCANS):
+        part = scans[k : k + FLOOR_PART_SCANS]
+        fit = _core.fit_floor(np.concatenate([p for _, p in part]), up, list(part[0][0]))
+        if fit is not None:
+            found.append((np.asarray(fit[0]), float(fit[1])))
+    if not found:
+        return None
+    # The floor most parts found (a part where the camera went low can take a counter top,
+    # which holds more of the whole cloud than the floor does), then the best supported.
+    camera = first_pose[:3, 3]
+
+    def same(f: tuple[np.ndarray, float], g: tuple[np.ndarray, float]) -> bool:
+        return (
+            f[0] @ g[0] >= np.cos(np.radians(3.0))
+            and abs((f[0] @ camera + f[1]) - (g[0] @ camera + g[1])) <= 0.05
+        )
+
+    sample = points[:: max(1, len(points) // 200_000)]
+    normal, d = max(
+        found,
+        key=lambda f: (
+            sum(same(f, g) for g in found),
+            int(np.sum(np.abs(sample @ f[0] + f[1]) < 0.03)),
+        ),
+    )
+    for _ in range(3):  # least squares on its inliers until it settles (a part's is rough)
+        refined = refine_plane(sample, normal, d)
+        if refined is None:
+            break
+        normal, d = refined
+    return normal, d
+
+
+def build_navigation(
+    points: np.ndarray,
+    first_pose: np.ndarray,
+    scans: list[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> dict[str, Any] | None:
+    """Floor, classified voxels and objects; None when no floor is found. `scans`, the clouds
+    the points were concatenated from, are where the floor is looked for if not in the whole."""
     from semnav import _core
 
     points = np.ascontiguousarray(points, dtype=np.float64)
     if len(points) < 100:
         return None
-    up = -first_pose[:3, 1]  # image up of the first keyframe: roughly up for a worn camera
-    floor = _core.fit_floor(points, up, first_pose[:3, 3])
+    floor = fit_floor(points, first_pose, scans)
     if floor is None:
         return None
     normal, d = floor
@@ -431,10 +546,14 @@ class LiveNavigation:
             normal, d = refined
             self.counts["floor_refits"] += 1
         else:  # the first floor, or the old one no longer holds points (another map)
-            fit = _core.fit_floor(points, list(-first[:3, 1]), list(first[:3, 3]))
+            scans = [
+                (T[:3, 3], placed(clouds.points_c(t)[::every], T))
+                for t, T in sorted(current.values(), key=lambda tT: tT[0])
+            ]
+            fit = fit_floor(points, first, scans)
             if fit is None:
                 return
-            normal, d = np.asarray(fit[0]), float(fit[1])
+            normal, d = fit
         if self.floor is not None:
             tilt = np.degrees(np.arccos(np.clip(normal @ self.floor[0], -1.0, 1.0)))
             shift = abs(

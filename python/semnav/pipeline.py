@@ -198,7 +198,7 @@ def run_sequence(
     ):
         scene = SceneWorker(
             clouds,
-            system.keyframe_trajectory,
+            _cloud_poses(system, clouds),
             config.semantics.navigation_rebuild_s,
             folder=folder,
             extra_objects=_learned_objects(system, segmentation),
@@ -229,6 +229,7 @@ def run_sequence(
                 scene,
                 guidance,
                 stop,
+                config.localization_only,
             )
             run.interrupted_by = stop.signal_name
             # The rest is written even if a second signal arrives meanwhile.
@@ -406,9 +407,11 @@ def _track_all(
     scene: SceneWorker | None = None,
     guidance: GuidanceSession | None = None,
     stop: StopRequest | None = None,
+    localization_only: bool = False,
 ) -> None:
     """Tracks frame after frame until the source ends or `stop` is requested (looked at
-    between frames, so every worker is left in a consistent state)."""
+    between frames, so every worker is left in a consistent state). `localization_only`:
+    frames' depth clouds stand in for the keyframes' that this mode does not make."""
     stop = stop or StopRequest()
     live_source = bool(getattr(source, "live", False))
     state = "not_initialized"
@@ -468,6 +471,15 @@ def _track_all(
                         clouds.add(item.timestamp, item.depth, max_depth)
                     if scene is not None:
                         scene.keyframe_added()
+                elif (
+                    localization_only
+                    and clouds is not None
+                    and state == "ok"
+                    and not clouds.covers(result.T_w_c)
+                ):  # no keyframes in this mode: the map of what is around comes from frames
+                    clouds.add(item.timestamp, item.depth, max_depth, T_w_c=result.T_w_c)
+                    if scene is not None:
+                        scene.keyframe_added()
                 if live_source:
                     source.behind(item.index)  # type: ignore[attr-defined]
             run.done += 1
@@ -475,6 +487,12 @@ def _track_all(
             if progress:
                 elapsed = time.perf_counter() - run.start
                 progress(run.done, total, state, run.done / elapsed if elapsed > 0 else 0.0)
+
+
+def _cloud_poses(system: System, clouds: KeyframeClouds) -> Any:
+    """() -> (stamps, T_w_c) the depth clouds are placed with: the keyframes' current poses,
+    then the poses of the frames a localisation-only run kept."""
+    return lambda: clouds.with_frames(*system.keyframe_trajectory())
 
 
 def _semantics(
@@ -532,10 +550,10 @@ def _navigation(
     if clouds is None:
         return {"enabled": False, "reason": "semantics.navigation is off"}, None
     start = time.perf_counter()
-    stamps, poses = system.keyframe_trajectory()
+    stamps, poses = _cloud_poses(system, clouds)()
     scans = clouds.place(stamps, poses)
     points = np.concatenate([p for _, p in scans]) if scans else np.zeros((0, 3))
-    navigation = build_navigation(points, poses[0] if len(poses) else np.eye(4))
+    navigation = build_navigation(points, poses[0] if len(poses) else np.eye(4), scans)
     if navigation is None:
         return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}, None
     if learned is not None:
@@ -562,7 +580,8 @@ def _navigation(
             }
             for o in navigation["objects"]
         ],
-        "keyframes": len(clouds),
+        "keyframes": len(clouds) - len(clouds.frame_poses),
+        "frames": len(clouds.frame_poses),  # localisation-only runs' frame clouds
         "live": _live_section(scene),
         "points": int(len(points)),
         "classify_s": classified - start,

@@ -60,6 +60,47 @@ def test_stairs_are_stairs_with_their_risers_not_seats_and_tables():
     assert not {"seat", "table-height surface", "step up"} & set(stairs["other_objects"])
 
 
+def test_a_floor_too_small_a_share_of_the_walk_is_found_in_its_parts():
+    """A walk whose floor is 4 % of the depth (RANSAC over the whole needs 5 %): two parts of
+    five clouds see it; a third, where the camera went low over a table top, takes the table
+    for its floor (0.95 m below that camera), and the table holds more points than the floor.
+    The floor is the plane most parts found."""
+    from semnav.navigation import fit_floor
+
+    rng = np.random.default_rng(3)
+
+    def patch(n: int, z: float) -> np.ndarray:
+        return np.column_stack(
+            [rng.uniform(0.3, 2.0, n), rng.uniform(-1, 1, n), z + rng.normal(0, 0.005, n)]
+        )
+
+    def wall(n: int, x: float) -> np.ndarray:
+        return np.column_stack(
+            [x + rng.normal(0, 0.005, n), rng.uniform(-3, 3, n), rng.uniform(0.3, 2.5, n)]
+        )
+
+    first = np.eye(4)
+    first[:3, :3] = np.array([[0, 0, 1.0], [-1, 0, 0], [0, -1, 0]])  # looking along +x, image up +z
+    first[:3, 3] = [0, 0, 1.4]
+    scans = []
+    for k in range(15):
+        points = wall(12_000, 3.0 + 0.3 * k)
+        camera = np.array([0.0, 0.0, 1.4])
+        if k in (0, 5):
+            points = np.vstack([points, patch(4_000, 0.0)])
+        if k == 10:
+            points, camera = np.vstack([points, patch(10_000, 0.55)]), np.array([0.0, 0.0, 1.5])
+        scans.append((camera, points))
+    points = np.concatenate([p for _, p in scans])
+    assert fit_floor(points, first) is None  # the whole alone: no floor
+    normal, d = fit_floor(points, first, scans)
+    assert normal[2] > 0.999 and abs(d) < 0.01, (normal, d)
+    # Where the whole cloud finds it, that is the answer, parts or not.
+    floor_only = np.vstack([patch(5_000, 0.0), wall(5_000, 3.0)])
+    normal, d = fit_floor(floor_only, first, [(first[:3, 3], floor_only)] * 6)
+    assert normal[2] > 0.999 and abs(d) < 0.01
+
+
 def test_no_floor_no_navigation_map():
     from semnav import _core
 
@@ -180,6 +221,39 @@ def _nudged(T: np.ndarray, dx: float) -> np.ndarray:
     out = T.copy()
     out[0, 3] += dx
     return out
+
+
+def test_frame_clouds_are_kept_one_per_new_viewpoint_and_placed_at_their_poses():
+    """Localisation-only runs make no keyframes: a frame's cloud is kept when no kept frame is
+    within 0.1 m and 10 degrees, at the pose it was tracked at, the oldest dropped beyond the
+    cap; placed after the keyframes, a kept frame's pose wins over a keyframe's of its stamp."""
+    from semnav.navigation import FRAME_SPACING_M, KeyframeClouds, placed
+
+    rendered, _, poses = _rendered_keyframes(4)
+    clouds = KeyframeClouds(rendered.camera, max_frames=3)
+    depth = np.full((8, 8), 2.0)
+    assert not clouds.covers(poses[0])
+    clouds.add(0.0, depth, 6.0, T_w_c=poses[0])
+    assert clouds.covers(poses[0]) and clouds.covers(_nudged(poses[0], 0.9 * FRAME_SPACING_M))
+    assert not clouds.covers(_nudged(poses[0], 1.1 * FRAME_SPACING_M))
+    turned = poses[0].copy()
+    c, s_ = np.cos(np.radians(11)), np.sin(np.radians(11))
+    turned[:3, :3] = poses[0][:3, :3] @ np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
+    assert not clouds.covers(turned)  # 11 degrees: a new viewpoint
+    for k in range(1, 4):
+        clouds.add(float(k), depth, 6.0, T_w_c=poses[k])
+    assert sorted(clouds.frame_poses) == sorted(clouds.clouds) == [1.0, 2.0, 3.0]
+    keyframe_stamps, keyframe_poses = np.array([2.0, 9.0]), np.stack([np.eye(4)] * 2)
+    all_stamps, all_poses = clouds.with_frames(keyframe_stamps, keyframe_poses)
+    assert all_stamps.tolist() == [2.0, 9.0, 1.0, 2.0, 3.0] and all_poses.shape == (5, 4, 4)
+    scans = clouds.place(all_stamps, all_poses)
+    assert len(scans) == 3  # keyframe 9 has no cloud; stamp 2 is placed once, at the frame's pose
+    origins = np.array([origin for origin, _ in scans])
+    k = int(np.argmin(np.linalg.norm(origins - poses[2][:3, 3], axis=1)))
+    assert np.allclose(scans[k][0], poses[2][:3, 3])
+    assert np.allclose(scans[k][1], placed(clouds.points_c(2.0), poses[2]))
+    empty = KeyframeClouds(rendered.camera)
+    assert empty.with_frames(keyframe_stamps, keyframe_poses)[0] is keyframe_stamps
 
 
 def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():

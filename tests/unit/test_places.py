@@ -143,6 +143,14 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     first = np.loadtxt(tmp_path / "a" / "trajectory.txt")
     again = np.loadtxt(tmp_path / "b" / "trajectory.txt")
     assert np.abs(first[:, 1:4] - again[:, 1:4]).max() < 0.03
+    # No keyframes are made, so the navigation map is built from frames' depth at their poses.
+    # The floor lies where the whole sample's does, 1.39 m under the camera (the floors of
+    # 60-frame runs scatter by a few degrees and up to ~12 cm, the mapping run's too).
+    localised = report["navigation"]
+    assert localised["enabled"], localised
+    assert localised["keyframes"] == 0 and localised["frames"] >= 3
+    assert 1.25 < localised["floor"]["camera_height"] < 1.55 and localised["objects"]
+    assert (tmp_path / "b" / "semantic_top_view.png").is_file()
 
 
 def test_bad_map_files_are_named(tmp_path: Path):
