@@ -478,6 +478,8 @@ NB_MODULE(_core, m) {
         .def_rw("inlier_distance", &FloorFitConfig::inlier_distance)
         .def_rw("iterations", &FloorFitConfig::iterations)
         .def_rw("min_inlier_share", &FloorFitConfig::min_inlier_share)
+        .def_rw("level_tolerance_deg", &FloorFitConfig::level_tolerance_deg)
+        .def_rw("level_gap_m", &FloorFitConfig::level_gap_m)
         .def_rw("min_camera_height", &FloorFitConfig::min_camera_height)
         .def_rw("max_camera_height", &FloorFitConfig::max_camera_height)
         .def_rw("seed", &FloorFitConfig::seed);

@@ -90,7 +90,7 @@ std::optional<Plane> fit_floor(const std::vector<Vec3>& points, const Vec3& up_p
     for (const Candidate& c : candidates)
         if (c.inliers > dominant->inliers) dominant = &c;
     const Vec3 vertical = dominant->plane.normal;
-    const double max_tilt = std::cos(5.0 * M_PI / 180.0);
+    const double max_tilt = std::cos(config.level_tolerance_deg * M_PI / 180.0);
     std::vector<Candidate> level;
     for (const Candidate& c : candidates)
         if (c.plane.normal.dot(vertical) >= max_tilt) level.push_back(c);
@@ -104,7 +104,8 @@ std::optional<Plane> fit_floor(const std::vector<Vec3>& points, const Vec3& up_p
         const bool in_band = c.drop >= config.min_camera_height && c.drop <= config.max_camera_height;
         if (!in_band || c.inliers < config.min_relative_support * best_support || c.nearest > config.max_foot_distance)
             continue;
-        if (!chosen || c.drop > chosen->drop + 0.05 || (std::abs(c.drop - chosen->drop) <= 0.05 && c.inliers > chosen->inliers))
+        if (!chosen || c.drop > chosen->drop + config.level_gap_m ||
+            (std::abs(c.drop - chosen->drop) <= config.level_gap_m && c.inliers > chosen->inliers))
             chosen = &c;
     }
     // Nothing where a floor must be: better no floor than a counter top taken for one (every

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "semnav/semantics/floor_plane.hpp"
@@ -31,6 +32,31 @@ TEST(FloorPlane, FoundBelowTheCameraNotAtTableHeight) {
     ASSERT_TRUE(floor);
     EXPECT_GT(floor->normal.dot(Vec3::UnitZ()), std::cos(0.5 * M_PI / 180));
     EXPECT_NEAR(floor->d, 0.0, 0.01);
+}
+
+TEST(FloorPlane, AFarFloorBentByTheDepthIsNotALowerLevel) {
+    // Depth bends the far floor (here 12 mm x (x - 2 m)^2 down beyond 2 m, 11 cm at 5 m); the
+    // near floor, seen with more pixels, holds most points. Planes fitted to the bent part are
+    // tilted and lower at the camera: with 5 deg / 5 cm for "another level", one of them was
+    // taken for the floor, 0.8-3.8 deg and up to 14 cm off, for 8 of 10 seeds.
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> unit(0.0, 1.0), across(-1.5, 1.5), height(0.0, 2.5);
+    std::normal_distribution<double> noise(0.0, 0.005);
+    std::vector<Vec3> points;
+    for (int i = 0; i < 30000; ++i) {
+        const double x = 0.3 + 4.7 * std::pow(unit(rng), 2.0);  // denser near the camera
+        const double bend = x > 2.0 ? -0.012 * (x - 2.0) * (x - 2.0) : 0.0;
+        points.emplace_back(x, across(rng), bend + noise(rng));
+    }
+    for (int i = 0; i < 60000; ++i) points.emplace_back(5.5 + noise(rng), 2 * across(rng), height(rng));
+    for (uint64_t seed = 1; seed <= 10; ++seed) {
+        FloorFitConfig config;
+        config.seed = seed;
+        const auto floor = fit_floor(points, Vec3(0.3, 0, 0.95).normalized(), Vec3(0, 0, 1.4), config);
+        ASSERT_TRUE(floor) << seed;
+        EXPECT_GT(floor->normal.dot(Vec3::UnitZ()), std::cos(1.0 * M_PI / 180)) << seed;
+        EXPECT_NEAR(floor->d, 0.0, 0.02) << seed;
+    }
 }
 
 TEST(NavigationMap, ClassesAndObjectsOfAKnownScene) {
