@@ -18,12 +18,14 @@ struct FloorFitConfig {
     double max_tilt_deg = 45;   ///< the floor's normal is within this of the up prior (a chest camera looks down)
     double inlier_distance = 0.03;  ///< metres
     int iterations = 300;
-    /// Horizontal surfaces are within this of the best-supported candidate's normal, and
+    /// Horizontal surfaces are within this of the best-supported candidate's normal (often a
+    /// counter's: 3 deg dropped the floor of a test walk, which then took a seat for it), and
     /// another level only when lower by more than `level_gap_m` at the camera. Depth bends a
-    /// far floor by centimetres, so planes fitted to parts of it differ by a few degrees and
-    /// the one drawn lowest at the camera is not another level (with 5 deg and 5 cm, 17 of 48
-    /// fits of 60-frame sample walks were more than 2 deg off, up to 6.5; none with these).
-    double level_tolerance_deg = 3;
+    /// far floor by centimetres, so planes fitted to parts of it differ by degrees, and the one
+    /// drawn lowest at the camera is not another level: with 5 cm, 32 of 64 fits of 60-frame
+    /// sample walks were more than 2 deg off (up to 7.5); with 15 cm, 2 (a stair's riser is
+    /// 17 cm, so stairs stay levels; 20 cm: none).
+    double level_tolerance_deg = 5;
     double level_gap_m = 0.15;
     double min_inlier_share = 0.05;  ///< of the points, for a plane to count
     /// A worn camera is this far above the floor (chest: ~1.2 m, head: ~1.6 m); a table top
