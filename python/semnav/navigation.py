@@ -37,12 +37,15 @@ NAV_COLOURS = {  # RGB per navigation class, for the PLY and the top view
     "above": (200, 200, 200),
 }
 CLOUD_STEP = 4  # pixels between depth samples kept per keyframe
-# Localisation-only runs keep frames' clouds instead (no keyframes are made): one per
+# Runs on a loaded map keep frames' clouds where no keyframes are made: one per
 # 0.1 m or 10 degrees of new viewpoint (on the sample: 10 clouds where mapping made 19
 # keyframes, the same floor and objects), at most 300 (~11 MB at VGA), oldest dropped first.
 FRAME_SPACING_M = 0.1
 FRAME_SPACING_DEG = 10.0
 MAX_FRAME_CLOUDS = 300
+# Mapping on in a loaded map: frames keep clouds only this near a loaded keyframe (its area).
+MAPPED_AREA_M = 0.5
+MAPPED_AREA_DEG = 45.0
 FLOOR_PART_SCANS = 5  # clouds per part when the floor is not found in the whole (fit_floor)
 
 
@@ -56,16 +59,19 @@ class KeyframeClouds:
     """Sparse depth of each keyframe (every `step`th pixel, millimetres as uint16: 38 kB a
     VGA keyframe, a sixth of its points as floats), placed with the keyframes' current poses.
 
-    Localisation-only tracking makes no keyframes, so there a frame's cloud is kept with the
-    pose it was tracked at (`add(..., T_w_c=)`; the map does not change, so neither does the
-    pose) whenever no kept frame is within `FRAME_SPACING_M` and `FRAME_SPACING_DEG` of it;
-    the oldest go first beyond `max_frames`, so a long walk keeps what is around the wearer."""
+    Walking a loaded map makes no keyframes where the map has them already (and
+    localisation-only tracking none at all), so there a frame's cloud is kept with the pose it
+    was tracked at (`add(..., T_w_c=)`; a localisation-only map does not change, so neither does
+    the pose; a map still being mapped moves its keyframes by millimetres) whenever no kept
+    frame or keyframe is within `FRAME_SPACING_M` and `FRAME_SPACING_DEG` of it; the oldest go
+    first beyond `max_frames`, so a long walk keeps what is around the wearer."""
 
     camera: CameraConfig
     step: int = CLOUD_STEP
     clouds: dict[float, np.ndarray] = field(default_factory=dict)  # timestamp -> mm
     frame_poses: dict[float, np.ndarray] = field(default_factory=dict)  # timestamp -> T_w_c
     max_frames: int = MAX_FRAME_CLOUDS
+    _keyframe_views: list[np.ndarray] = field(default_factory=list, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _rays: np.ndarray | None = field(default=None, repr=False)
 
@@ -101,16 +107,28 @@ class KeyframeClouds:
                 oldest = min(self.frame_poses)
                 del self.frame_poses[oldest], self.clouds[oldest]
 
-    def covers(self, T_w_c: np.ndarray) -> bool:
-        """Whether a kept frame's cloud was taken from (nearly) this pose already."""
+    def seen_from(self, T_w_c: np.ndarray) -> None:
+        """Notes where a keyframe's cloud was taken (its pose as tracked), so that `covers`
+        keeps no frame's cloud of the same view beside it."""
         with self._lock:
-            if not self.frame_poses:
+            self._keyframe_views.append(np.array(T_w_c, np.float64))
+
+    def covers(self, T_w_c: np.ndarray) -> bool:
+        """Whether a kept frame's or a keyframe's cloud was taken from (nearly) this pose."""
+        with self._lock:
+            if not self.frame_poses and not self._keyframe_views:
                 return False
-            kept = np.stack(list(self.frame_poses.values()))
-        near = np.linalg.norm(kept[:, :3, 3] - T_w_c[:3, 3], axis=1) <= FRAME_SPACING_M
-        # cos of the angle between rotations: (trace(R_i^T R) - 1) / 2
-        cos = (np.einsum("nij,ij->n", kept[:, :3, :3], T_w_c[:3, :3]) - 1.0) / 2.0
-        return bool(np.any(near & (cos >= np.cos(np.radians(FRAME_SPACING_DEG)))))
+            kept = np.stack(list(self.frame_poses.values()) + self._keyframe_views)
+        return _any_near(kept, T_w_c, FRAME_SPACING_M, FRAME_SPACING_DEG)
+
+    def wants(self, T_w_c: np.ndarray, mapped: np.ndarray | None = None) -> bool:
+        """Whether a frame tracked at T_w_c should keep its cloud: not `covers`, and with
+        `mapped` (the loaded keyframes' poses, when mapping goes on in a loaded map) within
+        MAPPED_AREA_M and MAPPED_AREA_DEG of one, where no new keyframes will come; elsewhere
+        the new keyframes bring their clouds, and their poses follow bundle adjustment."""
+        if mapped is not None and not _any_near(mapped, T_w_c, MAPPED_AREA_M, MAPPED_AREA_DEG):
+            return False
+        return not self.covers(T_w_c)
 
     def with_frames(self, stamps: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The keyframes' (stamps, T_w_c) and then the kept frames': what `place` and the live
@@ -129,7 +147,10 @@ class KeyframeClouds:
 
     def points_c(self, stamp: float) -> np.ndarray:
         """(N, 3) points of one keyframe in its camera frame, metres."""
-        mm = self.clouds[stamp]
+        return self.points_of(self.clouds[stamp])
+
+    def points_of(self, mm: np.ndarray) -> np.ndarray:
+        """(N, 3) camera-frame points of a kept cloud (millimetres), metres."""
         if self._rays is None or self._rays.shape[:2] != mm.shape:
             c = self.camera
             v, u = np.mgrid[
@@ -149,6 +170,16 @@ class KeyframeClouds:
             if T is not None:
                 scans.append((T[:3, 3].copy(), placed(self.points_c(stamp), T)))
         return scans
+
+
+def _any_near(poses: np.ndarray, T_w_c: np.ndarray, metres: float, degrees: float) -> bool:
+    """Whether any of `poses` (N, 4, 4) is within `metres` and `degrees` of T_w_c."""
+    if not len(poses):
+        return False
+    near = np.linalg.norm(poses[:, :3, 3] - T_w_c[:3, 3], axis=1) <= metres
+    # cos of the angle between rotations: (trace(R_i^T R) - 1) / 2
+    cos = (np.einsum("nij,ij->n", poses[:, :3, :3], T_w_c[:3, :3]) - 1.0) / 2.0
+    return bool(np.any(near & (cos >= np.cos(np.radians(degrees)))))
 
 
 def placed(points_c: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
@@ -171,9 +202,10 @@ def fit_floor(
     """The floor (unit normal up, d) of the placed clouds, or None; the first camera's image up
     is the only prior. RANSAC over the whole cloud first: it needs the floor to hold 5 % of the
     points, and a long walk's can hold less (a localised redkitchen walk: 5.0 %, found for
-    5 of 16 seeds). Then `scans` (camera position, points) in groups of FLOOR_PART_SCANS,
-    each seen from its own first camera, where views of the floor are a larger share: of the
-    floors found, the one most parts agree on, refined by least squares on the whole cloud."""
+    5 of 16 seeds). Then `scans` (camera position, points) in groups of FLOOR_PART_SCANS (the
+    last takes the rest), each seen from its own first camera, where views of the floor are a
+    larger share: of the floors found, the one most parts agree on (two at least), refined by
+    least squares on the whole cloud."""
     from semnav import _core
 
     up = list(-first_pose[:3, 1])  # image up of the first keyframe: roughly up for a worn camera
@@ -181,34 +213,34 @@ def fit_floor(
     if fit is not None:
         return np.asarray(fit[0]), float(fit[1])
     scans = scans or []
-    if len(scans) <= FLOOR_PART_SCANS:  # one part: the whole cloud again
+    if len(scans) < 2 * FLOOR_PART_SCANS:  # fewer than two parts: none could confirm another
         return None
-    found = []
-    for k in range(0, len(scans), FLOOR_PART_SCANS):
-        part = scans[k : k + FLOOR_PART_SCANS]
+    config = _core.FloorFitConfig()
+    found = []  # (normal, d, the part's camera)
+    starts = list(range(0, len(scans) - FLOOR_PART_SCANS + 1, FLOOR_PART_SCANS))
+    for k, start in enumerate(starts):
+        part = scans[start : starts[k + 1] if k + 1 < len(starts) else len(scans)]  # the rest
         fit = _core.fit_floor(np.concatenate([p for _, p in part]), up, list(part[0][0]))
         if fit is not None:
-            found.append((np.asarray(fit[0]), float(fit[1])))
-    if not found:
+            found.append((np.asarray(fit[0]), float(fit[1]), np.asarray(part[0][0])))
+
+    def same(f: tuple[np.ndarray, float, np.ndarray], g: tuple[np.ndarray, float, Any]) -> bool:
+        """One level, as the fit tells levels apart (at f's camera)."""
+        height = abs((f[0] @ f[2] + f[1]) - (g[0] @ f[2] + g[1]))
+        tilt = np.degrees(np.arccos(np.clip(f[0] @ g[0], -1.0, 1.0)))
+        return tilt <= config.level_tolerance_deg and height <= config.level_gap_m
+
+    # The floor at least two parts found, the most, then the best supported: a part where the
+    # camera went low can take a counter top for its floor, and a counter can hold more of
+    # the whole cloud than the floor does. One part alone is not believed.
+    votes = [sum(same(f, g) for g in found) for f in found]
+    if not votes or max(votes) < 2:
         return None
-    # The floor most parts found (a part where the camera went low can take a counter top,
-    # which holds more of the whole cloud than the floor does), then the best supported.
-    camera = first_pose[:3, 3]
-
-    def same(f: tuple[np.ndarray, float], g: tuple[np.ndarray, float]) -> bool:
-        return (
-            f[0] @ g[0] >= np.cos(np.radians(3.0))
-            and abs((f[0] @ camera + f[1]) - (g[0] @ camera + g[1])) <= 0.05
-        )
-
     sample = points[:: max(1, len(points) // 200_000)]
-    normal, d = max(
-        found,
-        key=lambda f: (
-            sum(same(f, g) for g in found),
-            int(np.sum(np.abs(sample @ f[0] + f[1]) < 0.03)),
-        ),
-    )
+    normal, d, _ = max(
+        zip(found, votes),
+        key=lambda fv: (fv[1], int(np.sum(np.abs(sample @ fv[0][0] + fv[0][1]) < 0.03))),
+    )[0]
     for _ in range(3):  # least squares on its inliers until it settles (a part's is rough)
         refined = refine_plane(sample, normal, d)
         if refined is None:
@@ -482,7 +514,9 @@ class LiveNavigation:
         self.refit_every, self.fit_points = refit_every, fit_points
         self.map: Any = None
         self.floor: tuple[np.ndarray, float] | None = None
-        self._integrated: dict[float, np.ndarray] = {}  # stamp -> the pose it is integrated at
+        # stamp -> (the pose it is integrated at, its cloud): the cloud kept here too, since a
+        # frame's may be dropped from `clouds` (its cap) while integrated
+        self._integrated: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._since_fit = 0
         self.counts = {"integrated": 0, "reintegrated": 0, "removed": 0, "floor_refits": 0,
                        "rebuilds": 0}  # fmt: skip
@@ -504,23 +538,24 @@ class LiveNavigation:
             self._fit_floor(clouds, current, first)
             if self.map is None:
                 return None
-        for key in [k for k in self._integrated if k not in current]:  # culled keyframes
-            stamp = next(c for c in clouds.clouds if round(c, 6) == key)
-            self.map.remove(placed(clouds.points_c(stamp), self._integrated.pop(key)))
+        for key in [k for k in self._integrated if k not in current]:  # culled or dropped
+            T_old, mm = self._integrated.pop(key)
+            self.map.remove(placed(clouds.points_of(mm), T_old))
             self.counts["removed"] += 1
         for key, (stamp, T) in sorted(current.items()):
             old = self._integrated.get(key)
-            if old is not None and not moved(old, T, self.move_m, self.move_deg):
+            if old is not None and not moved(old[0], T, self.move_m, self.move_deg):
                 continue
-            points_c = clouds.points_c(stamp)
+            mm = clouds.clouds[stamp]
+            points_c = clouds.points_of(mm)
             if old is not None:
-                self.map.remove(placed(points_c, old))
+                self.map.remove(placed(clouds.points_of(old[1]), old[0]))
                 self.counts["reintegrated"] += 1
             else:
                 self.counts["integrated"] += 1
                 self._since_fit += 1
             self.map.integrate(placed(points_c, T))
-            self._integrated[key] = T.copy()
+            self._integrated[key] = (T.copy(), mm)
         normal, d = self.floor
         return {
             "floor": floor_entry(normal, d, first),
@@ -536,9 +571,11 @@ class LiveNavigation:
 
         self._since_fit = 0
         every = max(1, len(current) * 19200 // self.fit_points)  # subsampled before placing
-        points = np.concatenate(
-            [placed(clouds.points_c(t)[::every], T) for t, T in current.values()]
-        )
+        scans = [
+            (T[:3, 3], placed(clouds.points_c(t)[::every], T))
+            for t, T in sorted(current.values(), key=lambda tT: tT[0])
+        ]
+        points = np.concatenate([p for _, p in scans])
         if len(points) < 100:
             return
         refined = refine_plane(points, *self.floor) if self.floor is not None else None
@@ -546,10 +583,6 @@ class LiveNavigation:
             normal, d = refined
             self.counts["floor_refits"] += 1
         else:  # the first floor, or the old one no longer holds points (another map)
-            scans = [
-                (T[:3, 3], placed(clouds.points_c(t)[::every], T))
-                for t, T in sorted(current.values(), key=lambda tT: tT[0])
-            ]
             fit = fit_floor(points, first, scans)
             if fit is None:
                 return

@@ -156,6 +156,7 @@ def run_sequence(
         config.mapping.wait_for_mapper_max_s = 0.0
     system = System(source.camera, config)
     loaded = system.load_map(map_in) if map_in is not None else None
+    loaded_views = system.keyframe_trajectory()[1] if map_in is not None else None
     known = len(source)  # 0: a live camera's frame count is unknown
     total = (max_frames or 0) if not known else min(max_frames or known, known)
     paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
@@ -229,7 +230,8 @@ def run_sequence(
                 scene,
                 guidance,
                 stop,
-                config.localization_only,
+                map_in is not None,
+                None if config.localization_only or map_in is None else loaded_views,
             )
             run.interrupted_by = stop.signal_name
             # The rest is written even if a second signal arrives meanwhile.
@@ -407,11 +409,13 @@ def _track_all(
     scene: SceneWorker | None = None,
     guidance: GuidanceSession | None = None,
     stop: StopRequest | None = None,
-    localization_only: bool = False,
+    frame_clouds: bool = False,
+    mapped_area: np.ndarray | None = None,
 ) -> None:
     """Tracks frame after frame until the source ends or `stop` is requested (looked at
-    between frames, so every worker is left in a consistent state). `localization_only`:
-    frames' depth clouds stand in for the keyframes' that this mode does not make."""
+    between frames, so every worker is left in a consistent state). `frame_clouds` (a loaded
+    map): frames' depth clouds stand in for the keyframes' that walking it does not make;
+    `mapped_area` (its keyframes' poses, when mapping goes on): only there."""
     stop = stop or StopRequest()
     live_source = bool(getattr(source, "live", False))
     state = "not_initialized"
@@ -469,14 +473,16 @@ def _track_all(
                         labeller.submit(result.keyframe_id, item.rgb)
                     if clouds is not None:
                         clouds.add(item.timestamp, item.depth, max_depth)
+                        if frame_clouds:
+                            clouds.seen_from(result.T_w_c)
                     if scene is not None:
                         scene.keyframe_added()
                 elif (
-                    localization_only
+                    frame_clouds
                     and clouds is not None
                     and state == "ok"
-                    and not clouds.covers(result.T_w_c)
-                ):  # no keyframes in this mode: the map of what is around comes from frames
+                    and clouds.wants(result.T_w_c, mapped_area)
+                ):  # no keyframe here (the loaded map has them): what is around, from frames
                     clouds.add(item.timestamp, item.depth, max_depth, T_w_c=result.T_w_c)
                     if scene is not None:
                         scene.keyframe_added()
@@ -491,7 +497,7 @@ def _track_all(
 
 def _cloud_poses(system: System, clouds: KeyframeClouds) -> Any:
     """() -> (stamps, T_w_c) the depth clouds are placed with: the keyframes' current poses,
-    then the poses of the frames a localisation-only run kept."""
+    then the poses of the frames kept by a run on a loaded map."""
     return lambda: clouds.with_frames(*system.keyframe_trajectory())
 
 
@@ -553,7 +559,12 @@ def _navigation(
     stamps, poses = _cloud_poses(system, clouds)()
     scans = clouds.place(stamps, poses)
     points = np.concatenate([p for _, p in scans]) if scans else np.zeros((0, 3))
-    navigation = build_navigation(points, poses[0] if len(poses) else np.eye(4), scans)
+    # The floor's prior and the camera it is measured from: the earliest cloud's (the first
+    # keyframe's, or on a loaded map the first kept frame's; a frame's pose wins a shared stamp).
+    kept = {round(float(t), 6) for t in clouds.clouds}
+    by_stamp = {round(float(t), 6): T for t, T in zip(stamps, poses) if round(float(t), 6) in kept}
+    first = by_stamp[min(by_stamp)] if by_stamp else np.eye(4)
+    navigation = build_navigation(points, first, scans)
     if navigation is None:
         return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}, None
     if learned is not None:
@@ -581,7 +592,7 @@ def _navigation(
             for o in navigation["objects"]
         ],
         "keyframes": len(clouds) - len(clouds.frame_poses),
-        "frames": len(clouds.frame_poses),  # localisation-only runs' frame clouds
+        "frames": len(clouds.frame_poses),  # frame clouds of a run on a loaded map
         "live": _live_section(scene),
         "points": int(len(points)),
         "classify_s": classified - start,

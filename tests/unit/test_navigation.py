@@ -101,6 +101,56 @@ def test_a_floor_too_small_a_share_of_the_walk_is_found_in_its_parts():
     assert normal[2] > 0.999 and abs(d) < 0.01
 
 
+def test_the_live_map_takes_back_frame_clouds_dropped_beyond_the_cap():
+    """A long walk on a loaded map drops its oldest frame clouds (the cap): the live map takes
+    them back out, and goes on updating."""
+    from navigation_room import camera_pose, render
+
+    from semnav.navigation import KeyframeClouds, LiveNavigation
+
+    rendered, _, _ = _rendered_keyframes(1)
+    clouds = KeyframeClouds(rendered.camera, max_frames=3)
+    live = LiveNavigation(clouds, refit_every=100)
+    for i in range(6):
+        R, t = camera_pose(i, 6)
+        depth, _ = render(R, t, 1)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, t
+        clouds.add(float(i), np.where(np.isfinite(depth), depth, 0.0), 6.0, T_w_c=T)
+        scene = live.update(*clouds.with_frames(np.zeros(0), np.zeros((0, 4, 4))))
+        assert scene is not None, i
+    assert live.counts["integrated"] == 6 and live.counts["removed"] == 3
+    assert scene["keyframes"] == 3
+
+
+def test_one_part_alone_is_not_believed_to_be_the_floor():
+    """The parts' fallback needs two parts to agree: a walk where only one part finds a plane
+    in a floor's band (a table top under a camera held low) has no floor, as the whole-cloud
+    fit says when nothing is where a floor must be."""
+    from semnav.navigation import fit_floor
+
+    rng = np.random.default_rng(4)
+    first = np.eye(4)
+    first[:3, :3] = np.array([[0, 0, 1.0], [-1, 0, 0], [0, -1, 0]])
+    first[:3, 3] = [0, 0, 1.4]
+    scans = []
+    for k in range(12):
+        wall = np.column_stack(
+            [3.0 + 0.3 * k + rng.normal(0, 0.005, 12_000), rng.uniform(-3, 3, 12_000),
+             rng.uniform(0.3, 2.5, 12_000)]
+        )  # fmt: skip
+        camera = np.array([0.0, 0.0, 1.4])
+        if k == 5:  # the table 0.95 m under this camera only
+            table = np.column_stack(
+                [rng.uniform(0.3, 2.0, 10_000), rng.uniform(-1, 1, 10_000),
+                 0.6 + rng.normal(0, 0.005, 10_000)]
+            )  # fmt: skip
+            wall, camera = np.vstack([wall, table]), np.array([0.0, 0.0, 1.55])
+        scans.append((camera, wall))
+    points = np.concatenate([p for _, p in scans])
+    assert fit_floor(points, first, scans) is None
+
+
 def test_no_floor_no_navigation_map():
     from semnav import _core
 
@@ -224,9 +274,10 @@ def _nudged(T: np.ndarray, dx: float) -> np.ndarray:
 
 
 def test_frame_clouds_are_kept_one_per_new_viewpoint_and_placed_at_their_poses():
-    """Localisation-only runs make no keyframes: a frame's cloud is kept when no kept frame is
-    within 0.1 m and 10 degrees, at the pose it was tracked at, the oldest dropped beyond the
-    cap; placed after the keyframes, a kept frame's pose wins over a keyframe's of its stamp."""
+    """Walking a loaded map makes few or no keyframes: a frame's cloud is kept when no kept
+    frame or keyframe view is within 0.1 m and 10 degrees, at the pose it was tracked at, the
+    oldest dropped beyond the cap; placed after the keyframes, a kept frame's pose wins over a
+    keyframe's of its stamp."""
     from semnav.navigation import FRAME_SPACING_M, KeyframeClouds, placed
 
     rendered, _, poses = _rendered_keyframes(4)
@@ -240,6 +291,8 @@ def test_frame_clouds_are_kept_one_per_new_viewpoint_and_placed_at_their_poses()
     c, s_ = np.cos(np.radians(11)), np.sin(np.radians(11))
     turned[:3, :3] = poses[0][:3, :3] @ np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])
     assert not clouds.covers(turned)  # 11 degrees: a new viewpoint
+    clouds.seen_from(turned)  # a keyframe's cloud was taken there
+    assert clouds.covers(turned) and len(clouds.frame_poses) == 1
     for k in range(1, 4):
         clouds.add(float(k), depth, 6.0, T_w_c=poses[k])
     assert sorted(clouds.frame_poses) == sorted(clouds.clouds) == [1.0, 2.0, 3.0]

@@ -151,6 +151,12 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     assert localised["keyframes"] == 0 and localised["frames"] >= 3
     assert 1.25 < localised["floor"]["camera_height"] < 1.55 and localised["objects"]
     assert (tmp_path / "b" / "semantic_top_view.png").is_file()
+    # Mapping on in the loaded map (as `semnav serve` does): where it has keyframes no new ones
+    # are made, so frames' clouds fill in there too.
+    result = run_sample(tmp_path / "c", 60, "--map-in", str(saved_map))
+    assert result.exit_code == 0, result.output
+    mapped_on = json.loads((tmp_path / "c" / "report.json").read_text())["navigation"]
+    assert mapped_on["enabled"] and mapped_on["frames"] >= 3, mapped_on
 
 
 def test_bad_map_files_are_named(tmp_path: Path):

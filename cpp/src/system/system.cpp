@@ -491,6 +491,7 @@ size_t System::refine_frame_poses() {
     // the System. A frame is refined once; frames tracked after this keep matches for the next.
     for (FrameRecord& record : records_) drop_matches(record);
     refinement_matches_released_ += refinement_matches_.exchange(0);
+    refinement_stride_ = 1;  // the budget is empty again: frames tracked from here all keep theirs
     return refined;
 }
 
