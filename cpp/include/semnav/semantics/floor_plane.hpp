@@ -19,7 +19,7 @@ struct FloorFitConfig {
     double inlier_distance = 0.03;  ///< metres
     int iterations = 300;
     /// Horizontal surfaces are within this of the best-supported candidate's normal (often a
-    /// counter's: 3 deg dropped the floor of a test walk, which then took a seat for it), and
+    /// counter's; with 3 deg one 60-frame test walk got a plane 0.99 m under the camera), and
     /// another level only when lower by more than `level_gap_m` at the camera. Depth bends a
     /// far floor by centimetres, so planes fitted to parts of it differ by degrees, and the one
     /// drawn lowest at the camera is not another level: with 5 cm, 32 of 64 fits of 60-frame
