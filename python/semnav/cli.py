@@ -328,7 +328,8 @@ def _print_run(outputs: Any) -> None:
 
         named = listed("labels")
         typer.echo(
-            f"navigation: floor {nav['floor']['camera_height']:.2f} m below the first keyframe; "
+            f"navigation: floor {nav['floor']['camera_height']:.2f} m below "
+            f"{nav['floor'].get('camera', 'the first keyframe')}; "
             f"objects from depth: {listed('geometry')}; "
             + (f"named by the network: {named}; " if named != "none" else "")
             + "octree "

@@ -564,6 +564,8 @@ def _navigation(
     kept = {round(float(t), 6) for t in clouds.clouds}
     by_stamp = {round(float(t), 6): T for t, T in zip(stamps, poses) if round(float(t), 6) in kept}
     first = by_stamp[min(by_stamp)] if by_stamp else np.eye(4)
+    frames = {round(float(t), 6) for t in clouds.frame_poses}
+    seen_from = "first frame kept" if by_stamp and min(by_stamp) in frames else "first keyframe"
     navigation = build_navigation(points, first, scans)
     if navigation is None:
         return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}, None
@@ -580,7 +582,7 @@ def _navigation(
     outputs = write_navigation(folder, navigation, frame_poses[:, :3, 3], octree)
     return {
         "enabled": True,
-        "floor": navigation["floor"],
+        "floor": {**navigation["floor"], "camera": f"the {seen_from}"},  # camera_height's
         "voxels_by_class": navigation["voxels_by_class"],
         "objects": [
             {

@@ -150,6 +150,7 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     assert localised["enabled"], localised
     assert localised["keyframes"] == 0 and localised["frames"] >= 3
     assert 1.25 < localised["floor"]["camera_height"] < 1.55 and localised["objects"]
+    assert localised["floor"]["camera"] == "the first frame kept"  # what the height is under
     assert (tmp_path / "b" / "semantic_top_view.png").is_file()
     # Mapping on in the loaded map (as `semnav serve` does): where it has keyframes no new ones
     # are made, so frames' clouds fill in there too.
