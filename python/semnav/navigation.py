@@ -172,6 +172,13 @@ class KeyframeClouds:
         return scans
 
 
+def _cloud_counts(integrated: dict[float, Any], clouds: KeyframeClouds) -> dict[str, int]:
+    """How many of the integrated clouds are keyframes' and how many frames'."""
+    frames = {round(float(t), 6) for t in clouds.frame_poses}
+    in_frames = sum(1 for key in integrated if key in frames)
+    return {"keyframes": len(integrated) - in_frames, "frames": in_frames}
+
+
 def _any_near(poses: np.ndarray, T_w_c: np.ndarray, metres: float, degrees: float) -> bool:
     """Whether any of `poses` (N, 4, 4) is within `metres` and `degrees` of T_w_c."""
     if not len(poses):
@@ -358,7 +365,8 @@ def write_objects(folder: Path, navigation: dict[str, Any], live: bool = False) 
     document = {
         "frame": "world (the run's map frame, metres); heights above the floor",
         "live": live,
-        "keyframes": navigation.get("keyframes"),
+        "keyframes": navigation.get("keyframes"),  # depth clouds the map is built from,
+        "frames": navigation.get("frames", 0),  # of keyframes and of frames (a loaded map)
         "floor": navigation["floor"],
         "objects": [object_entry(o) for o in navigation["objects"]],
     }
@@ -560,7 +568,7 @@ class LiveNavigation:
         return {
             "floor": floor_entry(normal, d, first),
             "objects": self.map.objects(),
-            "keyframes": len(self._integrated),
+            **_cloud_counts(self._integrated, clouds),
             "map": self.map,
         }
 
@@ -697,6 +705,7 @@ class SceneWorker:
                 "floor": scene["floor"],
                 "objects": tracked,
                 "keyframes": scene["keyframes"],
+                "frames": scene["frames"],
             }
         if self._folder is not None:
             write_objects(self._folder, self._latest, live=True)

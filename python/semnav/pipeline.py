@@ -575,6 +575,8 @@ def _navigation(
     if scene is not None:  # the same objects keep the ids they had during the run
         stamp = float(max(stamps)) if len(stamps) else 0.0
         navigation["objects"] = scene.track(navigation["objects"], stamp)
+    navigation["keyframes"] = len(clouds) - len(clouds.frame_poses)  # for objects.json
+    navigation["frames"] = len(clouds.frame_poses)
     classified = time.perf_counter()
     octree = build_octree(scans, navigation["map"])
     tree = octree.stats()
@@ -593,8 +595,8 @@ def _navigation(
             }
             for o in navigation["objects"]
         ],
-        "keyframes": len(clouds) - len(clouds.frame_poses),
-        "frames": len(clouds.frame_poses),  # frame clouds of a run on a loaded map
+        "keyframes": navigation["keyframes"],
+        "frames": navigation["frames"],  # frame clouds of a run on a loaded map
         "live": _live_section(scene),
         "points": int(len(points)),
         "classify_s": classified - start,

@@ -120,7 +120,7 @@ def test_the_live_map_takes_back_frame_clouds_dropped_beyond_the_cap():
         scene = live.update(*clouds.with_frames(np.zeros(0), np.zeros((0, 4, 4))))
         assert scene is not None, i
     assert live.counts["integrated"] == 6 and live.counts["removed"] == 3
-    assert scene["keyframes"] == 3
+    assert scene["keyframes"] == 0 and scene["frames"] == 3
 
 
 def test_one_part_alone_is_not_believed_to_be_the_floor():

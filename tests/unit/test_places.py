@@ -152,6 +152,8 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     assert 1.25 < localised["floor"]["camera_height"] < 1.55 and localised["objects"]
     assert localised["floor"]["camera"] == "the first frame kept"  # what the height is under
     assert (tmp_path / "b" / "semantic_top_view.png").is_file()
+    written = json.loads((tmp_path / "b" / "objects.json").read_text())
+    assert written["keyframes"] == 0 and written["frames"] == localised["frames"]
     # Mapping on in the loaded map (as `semnav serve` does): where it has keyframes no new ones
     # are made, so frames' clouds fill in there too.
     result = run_sample(tmp_path / "c", 60, "--map-in", str(saved_map))
