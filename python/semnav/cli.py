@@ -548,18 +548,37 @@ def serve(
     map_file = map_file or out / "semnav.map"
     segmentation, segmentation_off = open_segmentation(cfg.semantics, src.camera)
     log.info("serving %s into %s (map %s)", src.root, folder, map_file)
-    outputs = run_sequence(
-        src,
-        folder,
-        cfg,
-        max_frames=max_frames,
-        realtime=True,
-        evaluate=False,
-        segmentation=segmentation,
-        segmentation_off=segmentation_off,
-        map_in=map_file if map_file.is_file() else None,
-        map_out=map_file,
-    )
+
+    def serve_with(map_in: Path | None, overwrite: bool = False) -> Any:
+        return run_sequence(
+            src,
+            folder,
+            cfg,
+            max_frames=max_frames,
+            realtime=True,
+            overwrite=overwrite,
+            evaluate=False,
+            segmentation=segmentation,
+            segmentation_off=segmentation_off,
+            map_in=map_in,
+            map_out=map_file,
+        )
+
+    if not map_file.is_file():
+        log.info("no map at %s yet: a new one is made and saved there", map_file)
+        outputs = serve_with(None)
+    else:
+        try:
+            outputs = serve_with(map_file)
+        except SourceError as error:
+            if not str(error).startswith(f"map {map_file}"):
+                raise
+            # A device must not stay silent (and under systemd restart every 2 s) for a map
+            # it cannot read: the file is kept aside for a person to look at, a new map begun.
+            aside = map_file.with_name(f"{map_file.name}.unreadable-{stamp}")
+            map_file.rename(aside)
+            log.warning("%s; moved to %s, starting a new map", error, aside)
+            outputs = serve_with(None, overwrite=True)  # the folder holds nothing yet
     try:
         _print_run(outputs)
     except typer.Exit as stop:

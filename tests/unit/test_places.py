@@ -200,3 +200,21 @@ def test_a_save_killed_midway_leaves_a_whole_map(tmp_path: Path):
         child.wait()
         system = System(open_source(SAMPLE).camera)
         assert system.load_map(saved_map)["keyframes"] >= 3
+
+
+def test_serve_sets_an_unreadable_map_aside_and_starts_a_new_one(tmp_path: Path):
+    """Device mode must not stay silent, restarted by systemd every 2 s, for a map it cannot
+    read: the file is kept aside under another name and a new map is made and saved."""
+    bad = tmp_path / "semnav.map"
+    bad.write_bytes(b"\x00" * 300)
+    result = runner.invoke(
+        app,
+        ["serve", str(SAMPLE), "--out", str(tmp_path), "--speak", "none", "--max-frames", "20"],
+    )
+    assert result.exit_code == 0, result.output
+    aside = list(tmp_path.glob("semnav.map.unreadable-*"))
+    assert len(aside) == 1 and aside[0].read_bytes() == b"\x00" * 300  # kept, not lost
+    (run,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    report = json.loads((run / "report.json").read_text())
+    assert report["tracked"] > 0 and report["map"]["loaded"] is None
+    assert report["map"]["saved"]["bytes"] == (tmp_path / "semnav.map").stat().st_size
