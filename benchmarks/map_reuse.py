@@ -17,6 +17,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,6 +27,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from slam import camera_file, cpu_model, load_note  # noqa: E402
 
 from semnav.config import SystemConfig, resolve_camera  # noqa: E402
+from semnav.navigation import map_depth_path  # noqa: E402
 from semnav.outputs import read_ply  # noqa: E402
 from semnav.pipeline import run_sequence  # noqa: E402
 from semnav.sources import open_source  # noqa: E402
@@ -90,8 +92,18 @@ NAVIGATION_CLASSES = ("floor", "wall", "obstacle")
 NEAR_M = 0.1  # two voxels: the two maps' floors, and so their voxel grids, differ a little
 
 
-def navigation_in_localised_run(folder: Path, preset: str | None, work: Path) -> dict:
-    """The mapping run's and the localised run's navigation maps, through the pipeline."""
+LOCALISED_WALKS = (  # (name, frames of the walk or None for all, the map's depth file kept)
+    ("the whole walk, the map's depth loaded", None, True),
+    ("the whole walk, its own frames only", None, False),
+    ("its first 100 frames, the map's depth loaded", 100, True),
+    ("its first 100 frames, its own frames only", 100, False),
+)
+
+
+def navigation_in_localised_run(folder: Path, preset: str | None, work: Path) -> list[dict]:
+    """The mapping run's navigation map against those of walks localised in its saved map,
+    through the pipeline: with the depth clouds saved beside the map, and without them (a map
+    saved before they were, or the file lost: the walk's own frames' clouds only)."""
     from scipy.spatial import cKDTree
 
     camera = resolve_camera(camera_file(folder, preset, work) if preset else folder / "camera.yaml")
@@ -99,42 +111,63 @@ def navigation_in_localised_run(folder: Path, preset: str | None, work: Path) ->
     config.semantics.segment = False
     config.guidance.enabled = False
     saved = work / "walk.map"
-    runs = {}
-    for name, extra in (("mapped", {"map_out": saved}), ("localised", {"map_in": saved})):
-        config.localization_only = name == "localised"
+    depth = map_depth_path(saved)
+
+    def navigation(name: str, **extra: Any) -> tuple[dict, dict] | str:
         out = run_sequence(
             open_source(folder, camera), work / name, config, evaluate=False, **extra
         )
         nav = out.summary["navigation"]
         if not nav["enabled"]:
-            return {"failed": f"{name} run: {nav['reason']}"}
-        voxels = read_ply(work / name / "navigation_voxels.ply", "nav_class")
-        runs[name] = (nav, voxels)
-    (mapped, mapped_voxels), (localised, localised_voxels) = runs["mapped"], runs["localised"]
-    tilt = np.degrees(
-        np.arccos(np.clip(np.dot(mapped["floor"]["normal"], localised["floor"]["normal"]), -1, 1))
-    )
-    agreement = {}
+            return f"{name} run: {nav['reason']}"
+        return nav, read_ply(work / name / "navigation_voxels.ply", "nav_class")
+
+    first = navigation("mapped", map_out=saved)
+    if isinstance(first, str):
+        return [{"walk": "-", "failed": first}]
+    mapped, mapped_voxels = first
     class_names = _nav_class_names(work / "mapped" / "navigation_voxels.ply")
-    for cls in NAVIGATION_CLASSES:
-        k = class_names.index(cls)
-        a = mapped_voxels["xyz"][mapped_voxels["nav_class"] == k]
-        b = localised_voxels["xyz"][localised_voxels["nav_class"] == k]
-        if not len(a) or not len(b):
-            agreement[cls] = (len(a), len(b), 0.0, 0.0)
+    config.localization_only = True
+    rows = []
+    for k, (walk, frames, with_depth) in enumerate(LOCALISED_WALKS):
+        if not with_depth and depth.exists():
+            depth.rename(work / "depth.kept")
+        if with_depth and not depth.exists():
+            (work / "depth.kept").rename(depth)
+        result = navigation(f"localised{k}", map_in=saved, max_frames=frames)
+        if isinstance(result, str):
+            rows.append({"walk": walk, "failed": result})
             continue
-        found = cKDTree(b).query(a, distance_upper_bound=NEAR_M)[0] <= NEAR_M
-        kept = cKDTree(a).query(b, distance_upper_bound=NEAR_M)[0] <= NEAR_M
-        agreement[cls] = (len(a), len(b), float(found.mean()), float(kept.mean()))
-    return {
-        "keyframes": mapped["keyframes"],
-        "frames_kept": localised["frames"],
-        "tilt_deg": float(tilt),
-        "height_cm": 100 * (localised["floor"]["camera_height"] - mapped["floor"]["camera_height"]),
-        "agreement": agreement,
-        "objects": (len(mapped["objects"]), len(localised["objects"])),
-        "live_updates": localised["live"].get("updates", 0),
-    }
+        localised, localised_voxels = result
+        tilt = np.degrees(
+            np.arccos(
+                np.clip(np.dot(mapped["floor"]["normal"], localised["floor"]["normal"]), -1, 1)
+            )
+        )
+        agreement = {}
+        for cls in NAVIGATION_CLASSES:
+            c = class_names.index(cls)
+            a = mapped_voxels["xyz"][mapped_voxels["nav_class"] == c]
+            b = localised_voxels["xyz"][localised_voxels["nav_class"] == c]
+            if not len(a) or not len(b):
+                agreement[cls] = (len(a), len(b), 0.0, 0.0)
+                continue
+            found = cKDTree(b).query(a, distance_upper_bound=NEAR_M)[0] <= NEAR_M
+            kept = cKDTree(a).query(b, distance_upper_bound=NEAR_M)[0] <= NEAR_M
+            agreement[cls] = (len(a), len(b), float(found.mean()), float(kept.mean()))
+        rows.append(
+            {
+                "walk": walk,
+                "keyframes": mapped["keyframes"],
+                "clouds": (localised["keyframes"], localised["frames"]),
+                "tilt_deg": float(tilt),
+                # both floors in the map's frame: their heights at its origin, n.0 + d = d
+                "height_cm": 100 * (localised["floor"]["d"] - mapped["floor"]["d"]),
+                "agreement": agreement,
+                "objects": (len(mapped["objects"]), len(localised["objects"])),
+            }
+        )
+    return rows
 
 
 def _nav_class_names(path: Path) -> list[str]:
@@ -259,37 +292,44 @@ def main() -> None:
     for name, folder, preset in SEQUENCES:
         if folder.is_dir():
             with tempfile.TemporaryDirectory() as work:
-                r = navigation_in_localised_run(folder, preset, Path(work))
-            print(name, "navigation", r, flush=True)
-            navigation.append((name, r))
+                walks = navigation_in_localised_run(folder, preset, Path(work))
+            print(name, "navigation", walks, flush=True)
+            navigation.append((name, walks))
     lines += [
         "",
-        "The navigation map of the walk localised in the saved map (`semnav run --map-in FILE "
-        "--localize`, every frame, threaded): that mode makes no keyframes, so frames' depth "
-        "clouds are kept at their tracked poses, one per 0.1 m or 10 degrees of new viewpoint. "
-        f"Voxels found: the share of one map's voxels of a class with a voxel of that class in "
-        f"the other within {NEAR_M * 100:.0f} cm (mapping run's found in the localised map / "
-        "localised map's found in the mapping run's).",
+        "The navigation map of walks localised in the saved map (`semnav run --map-in FILE "
+        "--localize`, threaded) against the mapping run's. That mode makes no keyframes: the "
+        "depth clouds of the map's keyframes are loaded from the file saved beside it "
+        "(MAP.depth.npz), and frames' clouds are kept at their tracked poses where no kept "
+        "view is within 0.1 m and 10 degrees; 'its own frames only' is a walk without that "
+        "file. Floor: the angle between the two floors and the height between them at the "
+        "map's origin. Voxels found: the share of one map's voxels of a class with a voxel of "
+        f"that class in the other within {NEAR_M * 100:.0f} cm (mapping run's found in the "
+        "localised map / localised map's found in the mapping run's).",
         "",
-        "| sequence | keyframes (mapping) / frame clouds (localised) | floor tilt deg | floor "
-        "height cm | "
+        "| sequence | localised walk | keyframes (mapping) / clouds (localised: map keyframes, "
+        "frames) | floor tilt deg | floor height cm | "
         + " | ".join(f"{c} voxels mapping / localised, found %" for c in NAVIGATION_CLASSES)
-        + " | objects mapping / localised | live updates |",
-        "|---|---|---|---|" + "---|" * len(NAVIGATION_CLASSES) + "---|---|",
+        + " | objects mapping / localised |",
+        "|---|---|---|---|---|" + "---|" * len(NAVIGATION_CLASSES) + "---|",
     ]
-    for name, r in navigation:
-        if "failed" in r:
-            lines.append(f"| {name} | {r['failed']} |" + " |" * (5 + len(NAVIGATION_CLASSES)))
-            continue
-        cells = " | ".join(
-            f"{a} / {b}, {100 * found:.0f} / {100 * kept:.0f}"
-            for a, b, found, kept in (r["agreement"][c] for c in NAVIGATION_CLASSES)
-        )
-        lines.append(
-            f"| {name} | {r['keyframes']} / {r['frames_kept']} | {r['tilt_deg']:.2f} "
-            f"| {r['height_cm']:+.1f} | {cells} | {r['objects'][0]} / {r['objects'][1]} "
-            f"| {r['live_updates']} |"
-        )
+    for name, walks in navigation:
+        for r in walks:
+            if "failed" in r:
+                lines.append(
+                    f"| {name} | {r['walk']} | {r['failed']} |"
+                    + " |" * (3 + len(NAVIGATION_CLASSES))
+                )
+                continue
+            cells = " | ".join(
+                f"{a} / {b}, {100 * found:.0f} / {100 * kept:.0f}"
+                for a, b, found, kept in (r["agreement"][c] for c in NAVIGATION_CLASSES)
+            )
+            lines.append(
+                f"| {name} | {r['walk']} | {r['keyframes']} / {r['clouds'][0]}, {r['clouds'][1]} "
+                f"| {r['tilt_deg']:.2f} | {r['height_cm']:+.1f} | {cells} "
+                f"| {r['objects'][0]} / {r['objects'][1]} |"
+            )
     out = ROOT / "benchmarks" / "results" / "map_reuse.md"
     out.write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")

@@ -279,12 +279,28 @@ def _print_run(outputs: Any) -> None:
         )
     if s["map"]["loaded"]:
         m = s["map"]["loaded"]
-        typer.echo(f"map {m['path']}: {m['keyframes']} keyframes loaded in {m['load_ms']:.0f} ms")
+        depth = m.get("depth") or {}
+        typer.echo(
+            f"map {m['path']}: {m['keyframes']} keyframes loaded in {m['load_ms']:.0f} ms"
+            + (
+                f"; their depth too ({depth['keyframes']} keyframes, {depth['frames']} frames)"
+                if depth.get("loaded")
+                else f"; the navigation map starts from this walk ({depth['reason']})"
+                if depth
+                else ""
+            )
+        )
     if s["map"]["saved"]:
         m = s["map"]["saved"]
+        depth = m.get("depth") or {}
         typer.echo(
             f"map saved to {m['path']}: {m['keyframes']} keyframes, {m['points']} points, "
             f"{m['bytes'] / 1e6:.1f} MB"
+            + (
+                f", their depth {depth['bytes'] / 1e6:.2f} MB beside it"
+                if depth.get("saved")
+                else ""
+            )
         )
     atlas = s["atlas"]
     if (

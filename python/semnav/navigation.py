@@ -46,6 +46,7 @@ MAX_FRAME_CLOUDS = 300
 # Mapping on in a loaded map: frames keep clouds only this near a loaded keyframe (its area).
 MAPPED_AREA_M = 0.5
 MAPPED_AREA_DEG = 45.0
+CLOUD_FILE_VERSION = 1  # MAP.depth.npz, the clouds beside a saved map
 FLOOR_PART_SCANS = 5  # clouds per part when the floor is not found in the whole (fit_floor)
 
 
@@ -130,6 +131,84 @@ class KeyframeClouds:
             return False
         return not self.covers(T_w_c)
 
+    def save(self, path: Path, keyframe_stamps: np.ndarray, map_key: list[int]) -> dict[str, int]:
+        """Writes the clouds of the keyframes still in the map (`keyframe_stamps`) and the kept
+        frames' (with their poses) beside a saved map, atomically, so that a walk on the loaded
+        map knows everything the map's walks saw, not only what it sees itself. `map_key`
+        (the map file's keyframes, points, bytes) ties the file to that save of the map."""
+        wanted = {round(float(t), 6) for t in keyframe_stamps}
+        with self._lock:
+            frames = sorted(self.frame_poses)
+            keyframes = [
+                t
+                for t in sorted(self.clouds)
+                if round(t, 6) in wanted and t not in self.frame_poses
+            ]
+            empty = np.zeros((0, 0, 0), np.uint16)
+            arrays = {
+                "version": np.array([CLOUD_FILE_VERSION]),
+                "map": np.array(map_key, np.int64),
+                "camera": np.array(_camera_key(self.camera, self.step)),
+                "keyframe_stamps": np.array(keyframes, np.float64),
+                "keyframe_mm": np.stack([self.clouds[t] for t in keyframes])
+                if keyframes
+                else empty,
+                "frame_stamps": np.array(frames, np.float64),
+                "frame_poses": np.array([self.frame_poses[t] for t in frames]).reshape(-1, 4, 4),
+                "frame_mm": np.stack([self.clouds[t] for t in frames]) if frames else empty,
+            }
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)
+        write_bytes_atomically(path, buffer.getvalue())
+        return {"keyframes": len(keyframes), "frames": len(frames), "bytes": len(buffer.getvalue())}
+
+    def load(self, path: Path, map_key: list[int]) -> dict[str, int]:
+        """Adds the clouds saved beside a map (`save`) with the loaded map's `map_key`; raises
+        ValueError naming what is wrong with the file (a walk then goes on with its own frames'
+        clouds only)."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except Exception as error:  # noqa: BLE001 - any damage: zip, zlib, npy headers
+            raise ValueError(f"{path}: not a readable depth file ({error})") from None
+        need = ("version", "map", "camera", "keyframe_stamps", "keyframe_mm", "frame_stamps",
+                "frame_poses", "frame_mm")  # fmt: skip
+        numeric = {"version": "iu", "map": "iu", "camera": "fiu", "keyframe_stamps": "f", "frame_stamps": "f",
+                   "frame_poses": "f"}  # fmt: skip
+        if any(k in arrays and arrays[k].dtype.kind not in kinds for k, kinds in numeric.items()):
+            raise ValueError(f"{path}: not a semnav depth file (arrays of the wrong type)")
+        if (
+            any(k not in arrays for k in need)
+            or arrays["version"].shape != (1,)
+            or int(arrays["version"][0]) != CLOUD_FILE_VERSION
+        ):
+            raise ValueError(f"{path}: not a semnav depth file of version {CLOUD_FILE_VERSION}")
+        if arrays["map"].shape != (len(map_key),) or arrays["map"].tolist() != list(map_key):
+            raise ValueError(f"{path}: written with another save of the map")
+        key = _camera_key(self.camera, self.step)
+        if arrays["camera"].shape != (len(key),) or not np.allclose(arrays["camera"], key):
+            raise ValueError(f"{path}: made with another camera or sampling step")
+        if any(
+            arrays[k].ndim != 1 or not np.all(np.isfinite(arrays[k]))
+            for k in ("keyframe_stamps", "frame_stamps")
+        ):
+            raise ValueError(f"{path}: timestamps damaged")
+        kf_t, kf_mm = arrays["keyframe_stamps"], arrays["keyframe_mm"]
+        fr_t, fr_T, fr_mm = arrays["frame_stamps"], arrays["frame_poses"], arrays["frame_mm"]
+        shape = (-(-self.camera.height // self.step), -(-self.camera.width // self.step))
+        for mm, stamps in ((kf_mm, kf_t), (fr_mm, fr_t)):
+            if len(stamps) and (mm.dtype != np.uint16 or mm.shape != (len(stamps), *shape)):
+                raise ValueError(f"{path}: clouds of the wrong shape or type")
+        if fr_T.shape != (len(fr_t), 4, 4) or not np.all(np.isfinite(fr_T)):
+            raise ValueError(f"{path}: frame poses damaged")
+        with self._lock:
+            for t, mm in zip(kf_t, kf_mm):
+                self.clouds[float(t)] = mm
+            for t, T, mm in zip(fr_t, fr_T, fr_mm):
+                self.clouds[float(t)] = mm
+                self.frame_poses[float(t)] = T
+        return {"keyframes": len(kf_t), "frames": len(fr_t)}
+
     def with_frames(self, stamps: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The keyframes' (stamps, T_w_c) and then the kept frames': what `place` and the live
         map place the clouds with."""
@@ -170,6 +249,17 @@ class KeyframeClouds:
             if T is not None:
                 scans.append((T[:3, 3].copy(), placed(self.points_c(stamp), T)))
         return scans
+
+
+def _camera_key(camera: CameraConfig, step: int) -> list[float]:
+    """What a depth file's clouds depend on: the image size, intrinsics and the sampling."""
+    c = camera
+    return [c.width, c.height, c.fx, c.fy, c.cx, c.cy, step]
+
+
+def map_depth_path(map_path: Path) -> Path:
+    """Where the depth clouds of a saved map are kept: beside it."""
+    return map_path.with_name(map_path.name + ".depth.npz")
 
 
 def _cloud_counts(integrated: dict[float, Any], clouds: KeyframeClouds) -> dict[str, int]:

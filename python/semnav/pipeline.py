@@ -23,6 +23,7 @@ from semnav.navigation import (
     SceneWorker,
     build_navigation,
     build_octree,
+    map_depth_path,
     nav_palette,
 )
 from semnav.navigation import write_outputs as write_navigation
@@ -164,6 +165,8 @@ def run_sequence(
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
     clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
+    if clouds is not None and loaded is not None and map_in is not None:
+        loaded["depth"] = _load_map_depth(clouds, Path(map_in), loaded, system)
     viewer = viewer or NullViewer()
     labeller = None
     if segmentation is not None:
@@ -204,6 +207,8 @@ def run_sequence(
             folder=folder,
             extra_objects=_learned_objects(system, segmentation),
         )
+        if len(clouds):  # a loaded map's clouds: its objects are known from the first frame
+            scene.keyframe_added()
     guidance = None
     if config.guidance.enabled:
         guidance = open_guidance(
@@ -248,6 +253,8 @@ def run_sequence(
                     labeller.close(wait=run.interrupted_by is None)
                 system.finish()
                 saved = system.save_map(map_out) if map_out is not None else None
+                if saved is not None and clouds is not None:
+                    saved["depth"] = _save_map_depth(clouds, Path(map_out), saved, system)
                 wall = time.perf_counter() - run.start
                 system.save_trajectory(paths["trajectory.txt"])
                 _save_other_maps(system, folder)
@@ -493,6 +500,51 @@ def _track_all(
             if progress:
                 elapsed = time.perf_counter() - run.start
                 progress(run.done, total, state, run.done / elapsed if elapsed > 0 else 0.0)
+
+
+def _load_map_depth(
+    clouds: KeyframeClouds, map_in: Path, loaded: dict[str, Any], system: System
+) -> dict[str, Any]:
+    """The depth clouds saved beside a loaded map, so the navigation map holds what the map's
+    walks saw: report.json's map.loaded.depth. A missing or damaged file only costs that."""
+    path = map_depth_path(map_in)
+    if not path.is_file():
+        return {"loaded": False, "reason": f"no {path.name} beside the map"}
+    try:
+        counts = clouds.load(path, _map_key(loaded))
+    except ValueError as error:
+        log.warning("%s: the navigation map starts from this walk's depth", error)
+        return {"loaded": False, "reason": str(error)}
+    stamps, poses = system.keyframe_trajectory()
+    with_cloud = {round(float(t), 6) for t in clouds.clouds}
+    for t, T in zip(stamps, poses):  # this walk keeps no frame's cloud of the same view
+        if round(float(t), 6) in with_cloud:
+            clouds.seen_from(T)
+    return {"loaded": True, **counts}
+
+
+def _save_map_depth(
+    clouds: KeyframeClouds, map_out: Path, saved: dict[str, Any], system: System
+) -> dict[str, Any]:
+    """The depth clouds beside a saved map (report.json's map.saved.depth); the map itself is
+    saved already, so a failure here only costs the next walk the map's objects."""
+    try:
+        return {"saved": True, **clouds.save(map_depth_path(map_out), _keyframe_stamps(system),
+                                             _map_key(saved))}  # fmt: skip
+    except OSError as error:
+        log.warning("%s: the map is saved without its depth clouds", error)
+        return {"saved": False, "reason": str(error)}
+
+
+def _map_key(info: dict[str, Any]) -> list[int]:
+    """A saved map file's identity for the depth file beside it: keyframes, points, bytes."""
+    return [int(info["keyframes"]), int(info["points"]), int(info["bytes"])]
+
+
+def _keyframe_stamps(system: System) -> np.ndarray:
+    """The timestamps of every keyframe of every map of the atlas."""
+    stamps = [system.keyframe_trajectory(m["id"])[0] for m in system.maps()]
+    return np.concatenate(stamps) if stamps else np.zeros(0)
 
 
 def _cloud_poses(system: System, clouds: KeyframeClouds) -> Any:

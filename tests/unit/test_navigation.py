@@ -151,6 +151,47 @@ def test_one_part_alone_is_not_believed_to_be_the_floor():
     assert fit_floor(points, first, scans) is None
 
 
+def test_depth_clouds_saved_beside_a_map_come_back_equal_and_damage_is_named(tmp_path: Path):
+    """The clouds of the keyframes still in the map and the kept frames' (with their poses) are
+    written beside a saved map and read back equal; a damaged, foreign or other-camera file is
+    refused with a ValueError that names it (200 mutated files: nothing else is raised)."""
+    from semnav.navigation import KeyframeClouds
+
+    rendered, stamps, poses = _rendered_keyframes(4)
+    clouds = KeyframeClouds(rendered.camera)
+    clouds.clouds.update(rendered.clouds)
+    clouds.add(
+        9.0, np.full((rendered.camera.height, rendered.camera.width), 2.0), 6.0, T_w_c=poses[1]
+    )
+    path = tmp_path / "walk.map.depth.npz"
+    key = [4, 1000, 123456]  # the map file's keyframes, points, bytes
+    written = clouds.save(path, stamps[:3], key)  # keyframe 3 was culled: not saved
+    assert written == {"keyframes": 3, "frames": 1, "bytes": path.stat().st_size}
+    with pytest.raises(ValueError, match="another save of the map"):
+        KeyframeClouds(rendered.camera).load(path, [4, 1000, 123457])
+    back = KeyframeClouds(rendered.camera)
+    assert back.load(path, key) == {"keyframes": 3, "frames": 1}
+    assert sorted(back.clouds) == [0.0, 1.0, 2.0, 9.0]
+    for t in back.clouds:
+        assert np.array_equal(back.clouds[t], clouds.clouds[t])
+    assert np.array_equal(back.frame_poses[9.0], poses[1])
+    other = rendered.camera.model_copy(update={"fx": rendered.camera.fx + 1})
+    with pytest.raises(ValueError, match="another camera"):
+        KeyframeClouds(other).load(path, key)
+    raw = path.read_bytes()
+    rng = np.random.default_rng(1)
+    for k in range(200):
+        damaged = bytearray(raw[: rng.integers(0, len(raw))] if k % 2 else raw)
+        for _ in range(1 + k % 5):
+            if damaged:
+                damaged[rng.integers(0, len(damaged))] = rng.integers(0, 256)
+        path.write_bytes(bytes(damaged))
+        try:
+            KeyframeClouds(rendered.camera).load(path, key)
+        except ValueError as error:
+            assert str(path) in str(error)
+
+
 def test_no_floor_no_navigation_map():
     from semnav import _core
 

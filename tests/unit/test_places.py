@@ -143,16 +143,35 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     first = np.loadtxt(tmp_path / "a" / "trajectory.txt")
     again = np.loadtxt(tmp_path / "b" / "trajectory.txt")
     assert np.abs(first[:, 1:4] - again[:, 1:4]).max() < 0.03
-    # No keyframes are made, so the navigation map is built from frames' depth at their poses.
-    # The floor lies where the whole sample's does, 1.39 m under the camera (the floors of
-    # 60-frame runs scatter by a few degrees and up to ~12 cm, the mapping run's too).
+    # The map's keyframes' depth was saved beside it: the localised walk's navigation map
+    # holds what the mapping walk saw, at the loaded keyframes' poses, even walking 20 frames.
+    mapped = json.loads((tmp_path / "a" / "report.json").read_text())["navigation"]
+    depth = saved_map.with_name(saved_map.name + ".depth.npz")
+    assert saved["depth"]["keyframes"] == saved["keyframes"] <= mapped["keyframes"]  # culled too
+    assert saved["depth"]["bytes"] == depth.stat().st_size
+    result = run_sample(tmp_path / "short", 20, "--map-in", str(saved_map), "--localize")
+    assert result.exit_code == 0, result.output
+    short = json.loads((tmp_path / "short" / "report.json").read_text())
+    assert short["map"]["loaded"]["depth"] == {"loaded": True, "keyframes": saved["keyframes"],
+                                               "frames": 0}  # fmt: skip
+    assert short["navigation"]["keyframes"] == saved["keyframes"]
+    assert len(short["navigation"]["objects"]) == len(mapped["objects"])
+    # Without it (a map saved before, or the file lost) no keyframes are made, so the
+    # navigation map is built from this walk's frames' depth at their poses. The floor lies
+    # where the whole sample's does, 1.39 m under the camera (60-frame runs scatter by a few
+    # centimetres).
+    depth.rename(tmp_path / "kept.npz")
+    result = run_sample(tmp_path / "b2", 60, "--map-in", str(saved_map), "--localize")
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "b2" / "report.json").read_text())
+    assert report["map"]["loaded"]["depth"]["loaded"] is False
     localised = report["navigation"]
     assert localised["enabled"], localised
     assert localised["keyframes"] == 0 and localised["frames"] >= 3
     assert 1.25 < localised["floor"]["camera_height"] < 1.55 and localised["objects"]
     assert localised["floor"]["camera"] == "the first frame kept"  # what the height is under
-    assert (tmp_path / "b" / "semantic_top_view.png").is_file()
-    written = json.loads((tmp_path / "b" / "objects.json").read_text())
+    assert (tmp_path / "b2" / "semantic_top_view.png").is_file()
+    written = json.loads((tmp_path / "b2" / "objects.json").read_text())
     assert written["keyframes"] == 0 and written["frames"] == localised["frames"]
     # Mapping on in the loaded map (as `semnav serve` does): where it has keyframes no new ones
     # are made, so frames' clouds fill in there too.
@@ -160,6 +179,13 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     assert result.exit_code == 0, result.output
     mapped_on = json.loads((tmp_path / "c" / "report.json").read_text())["navigation"]
     assert mapped_on["enabled"] and mapped_on["frames"] >= 3, mapped_on
+    # A damaged depth file costs only itself: the walk goes on, the report says why.
+    (tmp_path / "kept.npz").write_bytes(b"PK\x03\x04 not a zip")
+    (tmp_path / "kept.npz").rename(depth)
+    result = run_sample(tmp_path / "d", 10, "--map-in", str(saved_map), "--localize")
+    assert result.exit_code == 0, result.output
+    reason = json.loads((tmp_path / "d" / "report.json").read_text())["map"]["loaded"]["depth"]
+    assert reason["loaded"] is False and "not a readable depth file" in reason["reason"]
 
 
 def test_bad_map_files_are_named(tmp_path: Path):
