@@ -587,14 +587,22 @@ def serve(
         try:
             outputs = serve_with(map_file)
         except SourceError as error:
-            if not str(error).startswith(f"map {map_file}"):
-                raise
+            if not str(error).startswith(f"map {map_file}") or "cannot open" in str(error):
+                raise  # not about what the file holds (a permission, a failing disk)
             # A device must not stay silent (and under systemd restart every 2 s) for a map
-            # it cannot read: the file is kept aside for a person to look at, a new map begun.
+            # it cannot use: the file (and its depth) is kept aside for a person to look at,
+            # and a new map begun.
+            from semnav.navigation import map_depth_path
+            from semnav.outputs import write_json
+
             aside = map_file.with_name(f"{map_file.name}.unreadable-{stamp}")
             map_file.rename(aside)
+            if map_depth_path(map_file).is_file():
+                map_depth_path(map_file).rename(map_depth_path(aside))
             log.warning("%s; moved to %s, starting a new map", error, aside)
             outputs = serve_with(None, overwrite=True)  # the folder holds nothing yet
+            outputs.summary["map"]["set_aside"] = {"path": str(aside), "reason": str(error)}
+            write_json(outputs.report, outputs.summary)
     try:
         _print_run(outputs)
     except typer.Exit as stop:

@@ -73,6 +73,9 @@ class KeyframeClouds:
     frame_poses: dict[float, np.ndarray] = field(default_factory=dict)  # timestamp -> T_w_c
     max_frames: int = MAX_FRAME_CLOUDS
     _keyframe_views: list[np.ndarray] = field(default_factory=list, repr=False)
+    # stamp -> pose of the clouds loaded with a map: this walk's clouds of the same view
+    # replace them, so what changed since the map's walks shows
+    _loaded: dict[float, np.ndarray] = field(default_factory=dict, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     _rays: np.ndarray | None = field(default=None, repr=False)
 
@@ -101,25 +104,46 @@ class KeyframeClouds:
         mm = np.rint(np.where(ok, d, 0) * 1000.0).astype(np.uint16)
         with self._lock:
             self.clouds[float(timestamp)] = mm
+            # a replay's frame at a loaded keyframe's stamp: that very view, replaced here
+            replaced = self._loaded.pop(float(timestamp), None) is not None
             if T_w_c is None:
                 return
             self.frame_poses[float(timestamp)] = np.array(T_w_c, np.float64)
-            while len(self.frame_poses) > self.max_frames:
-                oldest = min(self.frame_poses)
+            if not replaced:
+                self._replace_loaded(float(timestamp), T_w_c)
+            while len(self.frame_poses) > self.max_frames:  # the first kept (loaded ones first)
+                oldest = next(iter(self.frame_poses))
                 del self.frame_poses[oldest], self.clouds[oldest]
+                self._loaded.pop(oldest, None)
 
     def seen_from(self, T_w_c: np.ndarray) -> None:
-        """Notes where a keyframe's cloud was taken (its pose as tracked), so that `covers`
-        keeps no frame's cloud of the same view beside it."""
+        """Notes where this walk's keyframe's cloud was taken (its pose as tracked), so that
+        `covers` keeps no frame's cloud of the same view beside it (and a loaded one goes)."""
         with self._lock:
             self._keyframe_views.append(np.array(T_w_c, np.float64))
+            self._replace_loaded(None, T_w_c)
+
+    def _replace_loaded(self, stamp: float | None, T_w_c: np.ndarray) -> None:
+        """Drops the loaded cloud nearest the view just taken, if (nearly) the same view: one
+        for one, so that the map's other views stay (under the lock)."""
+        near = [
+            (float(np.linalg.norm(T[:3, 3] - T_w_c[:3, 3])), t)
+            for t, T in self._loaded.items()
+            if t != stamp and _any_near(T[None], T_w_c, FRAME_SPACING_M, FRAME_SPACING_DEG)
+        ]
+        if near:
+            t = min(near)[1]
+            del self._loaded[t], self.clouds[t]
+            self.frame_poses.pop(t, None)
 
     def covers(self, T_w_c: np.ndarray) -> bool:
-        """Whether a kept frame's or a keyframe's cloud was taken from (nearly) this pose."""
+        """Whether this walk kept a frame's or a keyframe's cloud from (nearly) this pose (a
+        cloud loaded with the map does not count: this walk's replaces it)."""
         with self._lock:
-            if not self.frame_poses and not self._keyframe_views:
+            fresh = [T for t, T in self.frame_poses.items() if t not in self._loaded]
+            if not fresh and not self._keyframe_views:
                 return False
-            kept = np.stack(list(self.frame_poses.values()) + self._keyframe_views)
+            kept = np.stack(fresh + self._keyframe_views)
         return _any_near(kept, T_w_c, FRAME_SPACING_M, FRAME_SPACING_DEG)
 
     def wants(self, T_w_c: np.ndarray, mapped: np.ndarray | None = None) -> bool:
@@ -162,10 +186,14 @@ class KeyframeClouds:
         write_bytes_atomically(path, buffer.getvalue())
         return {"keyframes": len(keyframes), "frames": len(frames), "bytes": len(buffer.getvalue())}
 
-    def load(self, path: Path, map_key: list[int]) -> dict[str, int]:
-        """Adds the clouds saved beside a map (`save`) with the loaded map's `map_key`; raises
-        ValueError naming what is wrong with the file (a walk then goes on with its own frames'
-        clouds only)."""
+    def load(
+        self, path: Path, map_key: list[int], keyframes: dict[float, np.ndarray]
+    ) -> dict[str, Any]:
+        """Adds the clouds saved beside a map (`save`): those of the loaded map's `keyframes`
+        (stamp -> pose; placed by stamp, so a file from another save of the map still serves
+        them), and, if the file was written with this save (`map_key`), the kept frames' at
+        their poses (the newest `max_frames`). Raises ValueError naming what is wrong with the
+        file (a walk then goes on with its own frames' clouds only)."""
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
@@ -183,8 +211,9 @@ class KeyframeClouds:
             or int(arrays["version"][0]) != CLOUD_FILE_VERSION
         ):
             raise ValueError(f"{path}: not a semnav depth file of version {CLOUD_FILE_VERSION}")
-        if arrays["map"].shape != (len(map_key),) or arrays["map"].tolist() != list(map_key):
-            raise ValueError(f"{path}: written with another save of the map")
+        same_save = arrays["map"].shape == (len(map_key),) and arrays["map"].tolist() == list(
+            map_key
+        )
         key = _camera_key(self.camera, self.step)
         if arrays["camera"].shape != (len(key),) or not np.allclose(arrays["camera"], key):
             raise ValueError(f"{path}: made with another camera or sampling step")
@@ -201,13 +230,24 @@ class KeyframeClouds:
                 raise ValueError(f"{path}: clouds of the wrong shape or type")
         if fr_T.shape != (len(fr_t), 4, 4) or not np.all(np.isfinite(fr_T)):
             raise ValueError(f"{path}: frame poses damaged")
+        by_stamp = {round(float(t), 6): T for t, T in keyframes.items()}
+        kept = [(float(t), mm) for t, mm in zip(kf_t, kf_mm) if round(float(t), 6) in by_stamp]
+        frames = list(zip(fr_t, fr_T, fr_mm))[-self.max_frames :] if same_save else []
         with self._lock:
-            for t, mm in zip(kf_t, kf_mm):
-                self.clouds[float(t)] = mm
-            for t, T, mm in zip(fr_t, fr_T, fr_mm):
+            for t, mm in kept:
+                self.clouds[t] = mm
+                self._loaded[t] = by_stamp[round(t, 6)]
+            for t, T, mm in frames:
                 self.clouds[float(t)] = mm
                 self.frame_poses[float(t)] = T
-        return {"keyframes": len(kf_t), "frames": len(fr_t)}
+                self._loaded[float(t)] = T
+        counts: dict[str, Any] = {"keyframes": len(kept), "frames": len(frames)}
+        if not same_save:
+            counts["note"] = (
+                f"written with another save of the map: {len(kept)} of its {len(kf_t)} "
+                f"keyframes' clouds used, its {len(fr_t)} frames' not"
+            )
+        return counts
 
     def with_frames(self, stamps: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The keyframes' (stamps, T_w_c) and then the kept frames': what `place` and the live

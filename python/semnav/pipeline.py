@@ -157,7 +157,7 @@ def run_sequence(
         config.mapping.wait_for_mapper_max_s = 0.0
     system = System(source.camera, config)
     loaded = system.load_map(map_in) if map_in is not None else None
-    loaded_views = system.keyframe_trajectory()[1] if map_in is not None else None
+    loaded_views = _keyframe_poses(system) if map_in is not None else None
     known = len(source)  # 0: a live camera's frame count is unknown
     total = (max_frames or 0) if not known else min(max_frames or known, known)
     paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
@@ -510,16 +510,17 @@ def _load_map_depth(
     path = map_depth_path(map_in)
     if not path.is_file():
         return {"loaded": False, "reason": f"no {path.name} beside the map"}
+    keyframes: dict[float, np.ndarray] = {}
+    for m in system.maps():  # every map of the atlas, not only the one tracking starts in
+        stamps, poses = system.keyframe_trajectory(m["id"])
+        keyframes.update(zip((float(t) for t in stamps), poses))
     try:
-        counts = clouds.load(path, _map_key(loaded))
+        counts = clouds.load(path, _map_key(loaded), keyframes)
     except ValueError as error:
         log.warning("%s: the navigation map starts from this walk's depth", error)
         return {"loaded": False, "reason": str(error)}
-    stamps, poses = system.keyframe_trajectory()
-    with_cloud = {round(float(t), 6) for t in clouds.clouds}
-    for t, T in zip(stamps, poses):  # this walk keeps no frame's cloud of the same view
-        if round(float(t), 6) in with_cloud:
-            clouds.seen_from(T)
+    if "note" in counts:
+        log.warning("%s: %s", path, counts["note"])
     return {"loaded": True, **counts}
 
 
@@ -539,6 +540,13 @@ def _save_map_depth(
 def _map_key(info: dict[str, Any]) -> list[int]:
     """A saved map file's identity for the depth file beside it: keyframes, points, bytes."""
     return [int(info["keyframes"]), int(info["points"]), int(info["bytes"])]
+
+
+def _keyframe_poses(system: System) -> np.ndarray:
+    """(N, 4, 4) T_w_c of every keyframe of every map of the atlas (right after loading a map
+    the main map is map 0, not necessarily the one tracking will start in)."""
+    poses = [system.keyframe_trajectory(m["id"])[1] for m in system.maps()]
+    return np.concatenate(poses) if poses else np.zeros((0, 4, 4))
 
 
 def _keyframe_stamps(system: System) -> np.ndarray:

@@ -167,17 +167,22 @@ def test_depth_clouds_saved_beside_a_map_come_back_equal_and_damage_is_named(tmp
     key = [4, 1000, 123456]  # the map file's keyframes, points, bytes
     written = clouds.save(path, stamps[:3], key)  # keyframe 3 was culled: not saved
     assert written == {"keyframes": 3, "frames": 1, "bytes": path.stat().st_size}
-    with pytest.raises(ValueError, match="another save of the map"):
-        KeyframeClouds(rendered.camera).load(path, [4, 1000, 123457])
+    keyframes = dict(zip(stamps[:3].tolist(), poses[:3]))  # the loaded map's
     back = KeyframeClouds(rendered.camera)
-    assert back.load(path, key) == {"keyframes": 3, "frames": 1}
+    assert back.load(path, key, keyframes) == {"keyframes": 3, "frames": 1}
     assert sorted(back.clouds) == [0.0, 1.0, 2.0, 9.0]
     for t in back.clouds:
         assert np.array_equal(back.clouds[t], clouds.clouds[t])
     assert np.array_equal(back.frame_poses[9.0], poses[1])
+    # Another save of the map (written between the map and this file, or without it): its
+    # keyframes' clouds still serve, by stamp, those the map still has; the frames' do not.
+    older = KeyframeClouds(rendered.camera)
+    counts = older.load(path, [4, 1000, 123457], dict(list(keyframes.items())[:2]))
+    assert counts["keyframes"] == 2 and counts["frames"] == 0 and "another save" in counts["note"]
+    assert sorted(older.clouds) == [0.0, 1.0] and not older.frame_poses
     other = rendered.camera.model_copy(update={"fx": rendered.camera.fx + 1})
     with pytest.raises(ValueError, match="another camera"):
-        KeyframeClouds(other).load(path, key)
+        KeyframeClouds(other).load(path, key, keyframes)
     raw = path.read_bytes()
     rng = np.random.default_rng(1)
     for k in range(200):
@@ -187,9 +192,31 @@ def test_depth_clouds_saved_beside_a_map_come_back_equal_and_damage_is_named(tmp
                 damaged[rng.integers(0, len(damaged))] = rng.integers(0, 256)
         path.write_bytes(bytes(damaged))
         try:
-            KeyframeClouds(rendered.camera).load(path, key)
+            KeyframeClouds(rendered.camera).load(path, key, keyframes)
         except ValueError as error:
             assert str(path) in str(error)
+
+
+def test_this_walk_s_view_replaces_the_cloud_loaded_with_the_map(tmp_path: Path):
+    """What changed since the map's walks shows: a cloud loaded with the map does not keep this
+    walk from keeping its own of the same view, and goes when it does (a moved chair is seen
+    where it is now, not also where it was)."""
+    from semnav.navigation import KeyframeClouds
+
+    rendered, stamps, poses = _rendered_keyframes(3)
+    saved = KeyframeClouds(rendered.camera)
+    saved.clouds.update(rendered.clouds)
+    file = tmp_path / "m.depth.npz"
+    saved.save(file, stamps, [3, 1, 1])
+    walk = KeyframeClouds(rendered.camera)
+    walk.load(file, [3, 1, 1], dict(zip(stamps.tolist(), poses)))
+    assert sorted(walk.clouds) == [0.0, 1.0, 2.0]
+    assert not walk.covers(poses[1])  # loaded views do not count
+    depth = np.full((rendered.camera.height, rendered.camera.width), 1.5)
+    walk.add(50.0, depth, 6.0, T_w_c=poses[1])  # this walk looks where keyframe 1 did
+    assert sorted(walk.clouds) == [0.0, 2.0, 50.0] and walk.covers(poses[1])
+    walk.seen_from(poses[2])  # and makes a keyframe where keyframe 2 was
+    assert sorted(walk.clouds) == [0.0, 50.0]
 
 
 def test_no_floor_no_navigation_map():

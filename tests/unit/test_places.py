@@ -154,13 +154,20 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     short = json.loads((tmp_path / "short" / "report.json").read_text())
     assert short["map"]["loaded"]["depth"] == {"loaded": True, "keyframes": saved["keyframes"],
                                                "frames": 0}  # fmt: skip
-    assert short["navigation"]["keyframes"] == saved["keyframes"]
-    assert len(short["navigation"]["objects"]) == len(mapped["objects"])
+    # This walk's views replace the loaded clouds of the same views, one for one (what changed
+    # shows); the rest of the map stays known.
+    kept = short["navigation"]["keyframes"]
+    assert 0 < kept < saved["keyframes"] and short["navigation"]["frames"] >= 1
+    assert kept + short["navigation"]["frames"] >= saved["keyframes"]
     # Without it (a map saved before, or the file lost) no keyframes are made, so the
     # navigation map is built from this walk's frames' depth at their poses. The floor lies
     # where the whole sample's does, 1.39 m under the camera (60-frame runs scatter by a few
     # centimetres).
     depth.rename(tmp_path / "kept.npz")
+    result = run_sample(tmp_path / "short2", 20, "--map-in", str(saved_map), "--localize")
+    assert result.exit_code == 0, result.output
+    alone = json.loads((tmp_path / "short2" / "report.json").read_text())["navigation"]
+    assert alone["keyframes"] == 0 and short["navigation"]["points"] > 2 * alone["points"]
     result = run_sample(tmp_path / "b2", 60, "--map-in", str(saved_map), "--localize")
     assert result.exit_code == 0, result.output
     report = json.loads((tmp_path / "b2" / "report.json").read_text())
@@ -233,14 +240,19 @@ def test_serve_sets_an_unreadable_map_aside_and_starts_a_new_one(tmp_path: Path)
     read: the file is kept aside under another name and a new map is made and saved."""
     bad = tmp_path / "semnav.map"
     bad.write_bytes(b"\x00" * 300)
+    (tmp_path / "semnav.map.depth.npz").write_bytes(b"its depth")  # goes aside with it
     result = runner.invoke(
         app,
         ["serve", str(SAMPLE), "--out", str(tmp_path), "--speak", "none", "--max-frames", "20"],
     )
     assert result.exit_code == 0, result.output
-    aside = list(tmp_path.glob("semnav.map.unreadable-*"))
+    aside = [p for p in tmp_path.glob("semnav.map.unreadable-*") if p.suffix != ".npz"]
     assert len(aside) == 1 and aside[0].read_bytes() == b"\x00" * 300  # kept, not lost
     (run,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     report = json.loads((run / "report.json").read_text())
     assert report["tracked"] > 0 and report["map"]["loaded"] is None
     assert report["map"]["saved"]["bytes"] == (tmp_path / "semnav.map").stat().st_size
+    assert report["map"]["set_aside"]["path"] == str(aside[0])
+    assert "not a semnav map" in report["map"]["set_aside"]["reason"]
+    assert (tmp_path / f"{aside[0].name}.depth.npz").read_bytes() == b"its depth"
+    assert (tmp_path / "semnav.map.depth.npz").read_bytes() != b"its depth"  # the new map's
