@@ -562,6 +562,7 @@ def serve(
     stamp = datetime.datetime.now().strftime("%Y-%m-%dT%H-%M-%S")
     folder = out / stamp
     map_file = map_file or out / "semnav.map"
+    _point_latest(out, stamp)
     segmentation, segmentation_off = open_segmentation(cfg.semantics, src.camera)
     log.info("serving %s into %s (map %s)", src.root, folder, map_file)
 
@@ -615,6 +616,18 @@ def serve(
         # Not a stop anyone asked for: a non-zero exit lets systemd restart the service.
         log.error("the camera failed (%s); exiting so the service is restarted", ended)
         raise typer.Exit(code=EXIT_SOURCE_FAILED)
+
+
+def _point_latest(out: Path, name: str) -> None:
+    """OUT/latest -> the newest run folder (replaced atomically), so `semnav ask OUT ...` and
+    an integrator's scripts find the run that is going on."""
+    link, tmp = out / "latest", out / ".latest.tmp"
+    try:
+        tmp.unlink(missing_ok=True)
+        tmp.symlink_to(name, target_is_directory=True)
+        tmp.replace(link)
+    except OSError as error:  # a file system without links: the run goes on without one
+        logging.getLogger("semnav").warning("%s: not pointed at %s (%s)", link, name, error)
 
 
 @app.command("eval")

@@ -248,7 +248,7 @@ def test_semnav_serve_stops_cleanly_on_sigterm(folder_run, tmp_path):
     deadline = time.monotonic() + 60
     runs: list[Path] = []
     while time.monotonic() < deadline:
-        runs = [p for p in tmp_path.iterdir() if p.is_dir()]
+        runs = [p for p in tmp_path.iterdir() if p.is_dir() and not p.is_symlink()]
         if runs and (runs[0] / "trajectory.txt").is_file() and _poses_in(runs[0]) >= 10:
             break
         time.sleep(0.1)

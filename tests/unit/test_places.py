@@ -248,7 +248,12 @@ def test_serve_sets_an_unreadable_map_aside_and_starts_a_new_one(tmp_path: Path)
     assert result.exit_code == 0, result.output
     aside = [p for p in tmp_path.glob("semnav.map.unreadable-*") if p.suffix != ".npz"]
     assert len(aside) == 1 and aside[0].read_bytes() == b"\x00" * 300  # kept, not lost
-    (run,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    (run,) = [p for p in tmp_path.iterdir() if p.is_dir() and not p.is_symlink()]
+    assert (tmp_path / "latest").resolve() == run.resolve()  # OUT/latest: the newest run
+    answer = runner.invoke(app, ["ask", str(tmp_path), "where is the table?"])
+    assert answer.exit_code == 0 and "table" in answer.output, answer.output
+    missing = runner.invoke(app, ["ask", str(tmp_path / "nowhere"), "where is the table?"])
+    assert missing.exit_code == 2 and "no such folder" in missing.output
     report = json.loads((run / "report.json").read_text())
     assert report["tracked"] > 0 and report["map"]["loaded"] is None
     assert report["map"]["saved"]["bytes"] == (tmp_path / "semnav.map").stat().st_size

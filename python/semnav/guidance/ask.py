@@ -31,6 +31,10 @@ def ask(
     "doorway, 3 metres, at 2 o'clock"; "no door in the map" when there is none."""
     phrases = phrases or load_phrases("en")
     folder = Path(run)
+    if not folder.exists():
+        raise SourceError(f"{folder}: no such folder or file")
+    if folder.is_dir() and not (folder / "objects.json").exists() and (folder / "latest").is_dir():
+        folder = folder / "latest"  # `semnav serve`'s OUT: its newest run
     objects_file = folder / "objects.json" if folder.is_dir() else folder
     if not objects_file.is_file():
         raise SourceError(
