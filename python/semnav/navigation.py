@@ -126,13 +126,14 @@ class KeyframeClouds:
     def _replace_loaded(self, stamp: float | None, T_w_c: np.ndarray) -> None:
         """Drops the loaded cloud nearest the view just taken, if (nearly) the same view: one
         for one, so that the map's other views stay (under the lock)."""
-        near = [
-            (float(np.linalg.norm(T[:3, 3] - T_w_c[:3, 3])), t)
-            for t, T in self._loaded.items()
-            if t != stamp and _any_near(T[None], T_w_c, FRAME_SPACING_M, FRAME_SPACING_DEG)
-        ]
-        if near:
-            t = min(near)[1]
+        stamps = [t for t in self._loaded if t != stamp]
+        if not stamps:
+            return
+        poses = np.stack([self._loaded[t] for t in stamps])
+        near = _near(poses, T_w_c, FRAME_SPACING_M, FRAME_SPACING_DEG)
+        if near.any():
+            distance = np.linalg.norm(poses[:, :3, 3] - T_w_c[:3, 3], axis=1)
+            t = stamps[int(np.argmin(np.where(near, distance, np.inf)))]
             del self._loaded[t], self.clouds[t]
             self.frame_poses.pop(t, None)
 
@@ -309,14 +310,19 @@ def _cloud_counts(integrated: dict[float, Any], clouds: KeyframeClouds) -> dict[
     return {"keyframes": len(integrated) - in_frames, "frames": in_frames}
 
 
-def _any_near(poses: np.ndarray, T_w_c: np.ndarray, metres: float, degrees: float) -> bool:
-    """Whether any of `poses` (N, 4, 4) is within `metres` and `degrees` of T_w_c."""
+def _near(poses: np.ndarray, T_w_c: np.ndarray, metres: float, degrees: float) -> np.ndarray:
+    """(N,) whether each of `poses` (N, 4, 4) is within `metres` and `degrees` of T_w_c."""
     if not len(poses):
-        return False
+        return np.zeros(0, bool)
     near = np.linalg.norm(poses[:, :3, 3] - T_w_c[:3, 3], axis=1) <= metres
     # cos of the angle between rotations: (trace(R_i^T R) - 1) / 2
     cos = (np.einsum("nij,ij->n", poses[:, :3, :3], T_w_c[:3, :3]) - 1.0) / 2.0
-    return bool(np.any(near & (cos >= np.cos(np.radians(degrees)))))
+    return near & (cos >= np.cos(np.radians(degrees)))
+
+
+def _any_near(poses: np.ndarray, T_w_c: np.ndarray, metres: float, degrees: float) -> bool:
+    """Whether any of `poses` (N, 4, 4) is within `metres` and `degrees` of T_w_c."""
+    return bool(_near(poses, T_w_c, metres, degrees).any())
 
 
 def placed(points_c: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
@@ -610,10 +616,7 @@ class ObjectTracks:
 
 def moved(A: np.ndarray, B: np.ndarray, metres: float, degrees: float) -> bool:
     """Whether two poses differ by more than `metres` or `degrees`."""
-    if np.linalg.norm(A[:3, 3] - B[:3, 3]) > metres:
-        return True
-    cos = (np.trace(A[:3, :3].T @ B[:3, :3]) - 1) / 2
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))) > degrees
+    return not _any_near(A[None], B, metres, degrees)
 
 
 def refine_plane(

@@ -157,7 +157,9 @@ def run_sequence(
         config.mapping.wait_for_mapper_max_s = 0.0
     system = System(source.camera, config)
     loaded = system.load_map(map_in) if map_in is not None else None
-    loaded_views = _keyframe_poses(system) if map_in is not None else None
+    # every map of the atlas (right after a load the main map is map 0, not necessarily the
+    # one tracking will start in)
+    loaded_keyframes = _atlas_keyframes(system) if map_in is not None else None
     known = len(source)  # 0: a live camera's frame count is unknown
     total = (max_frames or 0) if not known else min(max_frames or known, known)
     paths = {name: folder / name for name in ("trajectory.txt", "keyframes.txt", "config.yaml")}
@@ -166,7 +168,7 @@ def run_sequence(
     run = _RunState(source, folder, realtime)
     clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
     if clouds is not None and loaded is not None and map_in is not None:
-        loaded["depth"] = _load_map_depth(clouds, Path(map_in), loaded, system)
+        loaded["depth"] = _load_map_depth(clouds, Path(map_in), loaded, loaded_keyframes)
     viewer = viewer or NullViewer()
     labeller = None
     if segmentation is not None:
@@ -236,7 +238,7 @@ def run_sequence(
                 guidance,
                 stop,
                 map_in is not None,
-                None if config.localization_only or map_in is None else loaded_views,
+                None if config.localization_only or map_in is None else loaded_keyframes[1],
             )
             run.interrupted_by = stop.signal_name
             # The rest is written even if a second signal arrives meanwhile.
@@ -503,19 +505,21 @@ def _track_all(
 
 
 def _load_map_depth(
-    clouds: KeyframeClouds, map_in: Path, loaded: dict[str, Any], system: System
+    clouds: KeyframeClouds,
+    map_in: Path,
+    loaded: dict[str, Any],
+    keyframes: tuple[np.ndarray, np.ndarray],
 ) -> dict[str, Any]:
-    """The depth clouds saved beside a loaded map, so the navigation map holds what the map's
-    walks saw: report.json's map.loaded.depth. A missing or damaged file only costs that."""
+    """The depth clouds saved beside a loaded map (`keyframes`: its (stamps, T_w_c)), so the
+    navigation map holds what the map's walks saw: report.json's map.loaded.depth. A missing
+    or damaged file only costs that."""
     path = map_depth_path(map_in)
     if not path.is_file():
         return {"loaded": False, "reason": f"no {path.name} beside the map"}
-    keyframes: dict[float, np.ndarray] = {}
-    for m in system.maps():  # every map of the atlas, not only the one tracking starts in
-        stamps, poses = system.keyframe_trajectory(m["id"])
-        keyframes.update(zip((float(t) for t in stamps), poses))
     try:
-        counts = clouds.load(path, _map_key(loaded), keyframes)
+        counts = clouds.load(
+            path, _map_key(loaded), dict(zip(map(float, keyframes[0]), keyframes[1]))
+        )
     except ValueError as error:
         log.warning("%s: the navigation map starts from this walk's depth", error)
         return {"loaded": False, "reason": str(error)}
@@ -530,7 +534,7 @@ def _save_map_depth(
     """The depth clouds beside a saved map (report.json's map.saved.depth); the map itself is
     saved already, so a failure here only costs the next walk the map's objects."""
     try:
-        return {"saved": True, **clouds.save(map_depth_path(map_out), _keyframe_stamps(system),
+        return {"saved": True, **clouds.save(map_depth_path(map_out), _atlas_keyframes(system)[0],
                                              _map_key(saved))}  # fmt: skip
     except OSError as error:
         log.warning("%s: the map is saved without its depth clouds", error)
@@ -542,17 +546,12 @@ def _map_key(info: dict[str, Any]) -> list[int]:
     return [int(info["keyframes"]), int(info["points"]), int(info["bytes"])]
 
 
-def _keyframe_poses(system: System) -> np.ndarray:
-    """(N, 4, 4) T_w_c of every keyframe of every map of the atlas (right after loading a map
-    the main map is map 0, not necessarily the one tracking will start in)."""
-    poses = [system.keyframe_trajectory(m["id"])[1] for m in system.maps()]
-    return np.concatenate(poses) if poses else np.zeros((0, 4, 4))
-
-
-def _keyframe_stamps(system: System) -> np.ndarray:
-    """The timestamps of every keyframe of every map of the atlas."""
-    stamps = [system.keyframe_trajectory(m["id"])[0] for m in system.maps()]
-    return np.concatenate(stamps) if stamps else np.zeros(0)
+def _atlas_keyframes(system: System) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps (N,), T_w_c (N, 4, 4)) of every keyframe of every map of the atlas."""
+    both = [system.keyframe_trajectory(m["id"]) for m in system.maps()]
+    if not both:
+        return np.zeros(0), np.zeros((0, 4, 4))
+    return np.concatenate([t for t, _ in both]), np.concatenate([T for _, T in both])
 
 
 def _cloud_poses(system: System, clouds: KeyframeClouds) -> Any:
