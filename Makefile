@@ -19,6 +19,9 @@ BUILD_DIR = $(firstword $(wildcard build/cp3*))
 demo: setup
 	$(VENV)/bin/semnav run data/sample --out outputs/demo --overwrite --map-out outputs/demo/map.bin
 	@echo "demo outputs: $(CURDIR)/outputs/demo"
+	@echo "-- asking the map (semnav ask): what is around me? is there a chair?"
+	$(VENV)/bin/semnav ask outputs/demo "what is around me?"
+	$(VENV)/bin/semnav ask outputs/demo "is there a chair?"
 	@echo "-- the same walk again, localised in the saved map (no new keyframes):"
 	$(VENV)/bin/semnav run data/sample --out outputs/demo-localize --overwrite --no-segment \
 	  --speak none --map-in outputs/demo/map.bin --localize

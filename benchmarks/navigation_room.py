@@ -64,6 +64,20 @@ OBJECTS = {  # kind: expected centroid (surfaces: top middle; others: box middle
     "doorway": (2.45, -2.05, 1.0),  # the gap's middle at 1 m
 }
 NAV_GT = ("floor", "wall", "obstacle", "overhang", "drop-off")
+FOOTPRINTS = {  # kind: the true footprint (x0, x1, y0, y1), for "what is around me?"
+    "obstacle": (1.5, 1.9, 0.6, 1.0),
+    "table-height surface": (2.5, 3.3, 0.7, 1.5),
+    "seat": (1.0, 1.8, -1.5, -1.1),
+    "low ceiling": (3.0, 3.4, -0.6, 0.2),
+    "doorway": (2.0, 2.9, -2.1, -2.0),
+    "steps down": (4.0, 7.0, -2.0, 2.0),
+}
+STANDING = (  # where the wearer stands and asks: (x, y), heading (degrees from +x, left +)
+    ((0.0, 0.0), 0.0),
+    ((2.2, -0.4), 90.0),
+    ((3.6, 0.2), 180.0),
+    ((1.2, 0.2), -45.0),
+)
 
 RISE, TREAD = 0.17, 0.28  # a common stair (17 cm risers, 28 cm treads)
 
@@ -298,7 +312,65 @@ def evaluate(frames: int = 80, step: int = 4) -> dict:
         "drop_edge_x": edge,
         "all_objects": objects,
         "octree": octree_accuracy(frames, step, nav),
+        "around": asked_around(objects, {"normal": list(map(float, normal)), "d": float(d)}),
     }
+
+
+def standing_pose(xy: tuple[float, float], heading_deg: float) -> np.ndarray:
+    """A level chest camera 1.3 m up at `xy`, looking along `heading_deg` (world z up)."""
+    h = np.radians(heading_deg)
+    z_c = np.array([np.cos(h), np.sin(h), 0.0])
+    y_c = np.array([0.0, 0.0, -1.0])
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([np.cross(y_c, z_c), y_c, z_c])
+    T[:3, 3] = [xy[0], xy[1], 1.3]
+    return T
+
+
+def asked_around(nav_objects: list[dict], floor: dict) -> list[dict]:
+    """`semnav ask RUN "what is around me?"` on the map's objects from each standing place,
+    against the same question answered from the true footprints."""
+    import tempfile
+
+    from semnav.guidance import ask
+    from semnav.guidance.ask import AROUND_M
+    from semnav.navigation import write_objects
+    from semnav.outputs import tum_line
+    from semnav.wearer import WearerFrame, clock_hour
+
+    rows = []
+    for xy, heading in STANDING:
+        T = standing_pose(xy, heading)
+        with tempfile.TemporaryDirectory() as folder:
+            write_objects(Path(folder), {"floor": floor, "objects": nav_objects})
+            (Path(folder) / "trajectory.txt").write_text(tum_line(0.0, T) + "\n")
+            answer = ask(folder, "what is around me?")
+        wearer = WearerFrame.from_pose(T, np.array([0.0, 0.0, 1.0]))
+        truth = {}
+        for kind, (x0, x1, y0, y1) in FOOTPRINTS.items():
+            o = {"centroid": [(x0 + x1) / 2, (y0 + y1) / 2, 0.0], "axis": [1.0, 0.0, 0.0]}
+            bearing, distance = wearer.locate_object(o | {"extent": [x1 - x0, y1 - y0, 0.0]})
+            truth[kind] = (distance, clock_hour(bearing))
+        said = []
+        for o in answer.objects:
+            true = truth.get(o["class"])
+            said.append(
+                {
+                    "kind": o["class"],
+                    "distance_error": None if true is None else o["distance"] - true[0],
+                    "hour_right": None if true is None else clock_hour(o["bearing_deg"]) == true[1],
+                }
+            )
+        near = sorted((d, k) for k, (d, _) in truth.items() if d <= AROUND_M)
+        rows.append(
+            {
+                "where": f"({xy[0]:.1f}, {xy[1]:.1f}) facing {heading:+.0f}°",
+                "answer": answer.text,
+                "said": said,
+                "true_near": [k for _, k in near],
+            }
+        )
+    return rows
 
 
 def _listing(objects: list[dict]) -> str:
@@ -356,6 +428,27 @@ def main() -> None:
         "| class (truth) | voxels with its points | occupied | occupied and labelled right |",
         "|---|---|---|---|",
         *[f"| {c} | {n} | {o:.1%} | {a:.1%} |" for c, (n, o, a) in tree["per_class"].items()],
+        "",
+        '## Asking the map: "what is around me?"',
+        "",
+        "`semnav ask` on this map's objects from four places in the room (a chest camera 1.3 m "
+        "up), against the same question answered from the true footprints. It names the nearest "
+        "object of each kind within 5 m, at most four kinds. Distance: to the footprint's "
+        "nearest point.",
+        "",
+        "| standing at | answer | distance error cm (each) | clock hour right | the true nearest four kinds said |",
+        "|---|---|---|---|---|",
+        *[
+            f"| {a['where']} | {a['answer']} | "
+            + ", ".join(
+                "-" if x["distance_error"] is None else f"{100 * x['distance_error']:+.0f}"
+                for x in a["said"]
+            )
+            + f" | {sum(bool(x['hour_right']) for x in a['said'])} of {len(a['said'])} | "
+            + f"{len(set(a['true_near'][:4]) & {x['kind'] for x in a['said']})} of "
+            + f"{min(4, len(a['true_near']))} |"
+            for a in r["around"]
+        ],
         "",
         f"## Stairs: a rendered stairwell ({args.frames // 2} frames)",
         "",

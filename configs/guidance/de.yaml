@@ -27,7 +27,11 @@ templates:
   answer_more: "{count} {plural}; die nächste {distance}, auf {hour} Uhr"
   not_in_map: "kein {query} in der Karte"
   no_pose: "{name} in der Karte, aber die letzte Position ist unbekannt"
-  unknown_question: "Ich kann suchen: {known}"
+  unknown_question: "Ich kann suchen: {known}; oder fragen Sie, was in der Nähe ist"
+  around: "um Sie herum: {items}"
+  nothing_around: "nichts in der Karte im Umkreis von {distance}"
+  position_unknown: "die letzte Position ist unbekannt"
+around: [herum, umgebung, nähe, nahe, umkreis]
 names:
   obstacle: {say: Hindernis, plural: Hindernisse, asks: [hindernis, kiste]}
   overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [überhang]}

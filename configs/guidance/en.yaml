@@ -29,7 +29,12 @@ templates:
   answer_more: "{count} {plural}; the nearest {distance}, at {hour} o'clock"
   not_in_map: "no {query} in the map"
   no_pose: "{name} in the map, but the last position is unknown"
-  unknown_question: "I can look for: {known}"
+  unknown_question: "I can look for: {known}; or ask what is around"
+  around: "around you: {items}"
+  nothing_around: "nothing in the map within {distance}"
+  position_unknown: "the last position is unknown"
+# Words of a question for everything near ("what is around me?"), whatever it is.
+around: [around, near, nearby, close, surroundings]
 # What the map knows (navigation objects, hazards, learned classes), the words it is said with,
 # and the words a question may use for it ("where is the door?").
 names:

@@ -317,6 +317,42 @@ def test_ask_answers_with_distance_and_clock_or_says_it_is_not_there(tmp_path: P
         ask(tmp_path, "where is the door")
 
 
+def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: Path):
+    def box(i: int, kind: str, x: float, y: float) -> dict:
+        return {"id": i, "class": kind, "centroid": [x, y, 0.4], "extent": [0.4, 0.4, 0.8]} | {
+            "axis": [1.0, 0.0, 0.0]
+        }
+
+    door = {"id": 1, "class": "doorway", "centroid": [2.0, -3.46, 1.0]}
+    door |= {"extent": [0.9, 0.1, 2.0], "axis": [0.0, 1.0, 0.0]}
+    seat = box(2, "seat", 0.8, 0.3)  # footprint's nearest point 0.6 m away; 11 o'clock
+    far = box(3, "obstacle", 8.0, 0.0)  # 7.8 m: not around
+    run = write_run(tmp_path / "run", [far, door, seat])
+    answer = ask(run, "What is around me?")
+    assert answer.text == (
+        "around you: seat, 0.6 metres, at 11 o'clock; doorway, 3.5 metres, at 2 o'clock"
+    )
+    assert [o["id"] for o in answer.objects] == [2, 1] and answer.kind is None
+    assert ask(run, "anything nearby").text == answer.text
+    assert ask(run, "is there a chair near me").text == "seat, 0.6 metres, at 11 o'clock"
+    assert ask(run, "hello").text.endswith("or ask what is around")
+    de = ask(run, "was ist um mich herum?", load_phrases("de"))
+    assert de.text.startswith("um Sie herum: Sitz, 0,6 Meter, auf 11 Uhr; ")
+    # The nearest of each kind, at most four kinds, nearest first; nothing near; no pose.
+    kinds = ["obstacle", "seat", "obstacle", "overhang", "drop-off", "low ceiling"]
+    many = [box(10 + i, kind, 1.0 + 0.5 * i, 0.0) for i, kind in enumerate(kinds)]
+    assert [o["id"] for o in ask(write_run(tmp_path / "m", many), "around").objects] == [
+        10,
+        11,
+        13,
+        14,
+    ]
+    lonely = write_run(tmp_path / "far", [far])
+    assert ask(lonely, "what is around").text == "nothing in the map within 5 metres"
+    (lonely / "trajectory.txt").write_text("")
+    assert ask(lonely, "what is around").text == "the last position is unknown"
+
+
 # --- the CLI --------------------------------------------------------------------------------
 
 

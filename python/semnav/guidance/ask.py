@@ -1,4 +1,5 @@
-"""Ask the map: "where is the door?" answered from a run's objects and its last pose."""
+"""Ask the map: "where is the door?" or "what is around me?" answered from a run's objects
+and its last pose."""
 
 from __future__ import annotations
 
@@ -21,6 +22,10 @@ class Answer:
     objects: list[dict[str, Any]] = field(default_factory=list)  # nearest first
 
 
+AROUND_M = 5.0  # "what is around me?": the nearest of each kind this near (footprint) ...
+AROUND_COUNT = 4  # ... at most this many kinds, nearest first: more is too long to listen to
+
+
 def ask(
     run: str | Path,
     question: str,
@@ -28,7 +33,8 @@ def ask(
     units: Units = "metres",
 ) -> Answer:
     """Answers `question` from RUN/objects.json and the last pose of RUN/trajectory.txt:
-    "doorway, 3 metres, at 2 o'clock"; "no door in the map" when there is none."""
+    "doorway, 3 metres, at 2 o'clock"; "no door in the map" when there is none; for "what is
+    around me?" the nearest object of each kind within AROUND_M, whatever they are."""
     phrases = phrases or load_phrases("en")
     folder = Path(run)
     if not folder.exists():
@@ -46,6 +52,8 @@ def ask(
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
         raise SourceError(f"{objects_file}: not a semnav objects file ({error})") from None
     kinds, word = phrases.kinds_asked(question)
+    if not kinds and phrases.asks_around(question):
+        return _around(folder, objects, up, phrases, units)
     if not kinds:
         known = sorted(
             {e.asks[0] for k, e in phrases.names.items() if e.asks and _in_map(k, objects)}
@@ -56,22 +64,14 @@ def ask(
     if not found:
         return Answer(phrases.say("not_in_map", query=word), kinds[0])
     kind = found[0]["class"]
-    pose = _last_pose(folder / "trajectory.txt") if folder.is_dir() else None
-    if pose is None:
+    located = _locate(folder, found, up)
+    if located is None:
         return Answer(phrases.say("no_pose", name=phrases.name(kind)), kind, found)
-    wearer = WearerFrame.from_pose(pose, up)
-    located = []
-    for o in found:
-        bearing, distance = wearer.locate_object(o)
-        located.append({**o, "bearing_deg": bearing, "distance": distance})
-    located.sort(key=lambda o: o["distance"])
     first = located[0]
     distance = phrases.distance(first["distance"], units)
     hour = clock_hour(first["bearing_deg"])
     if len(located) == 1:
-        text = phrases.say(
-            "answer", name=phrases.name(first["class"]), distance=distance, hour=hour
-        )
+        text = _one(first, phrases, units)
     else:
         text = phrases.say(
             "answer_more",
@@ -83,6 +83,49 @@ def ask(
     return Answer(text, first["class"], located)
 
 
+def _around(
+    folder: Path, objects: list[dict[str, Any]], up: np.ndarray, phrases: PhraseTable, units: Units
+) -> Answer:
+    located = _locate(folder, objects, up)
+    if located is None:
+        return Answer(phrases.say("position_unknown"))
+    near: list[dict[str, Any]] = []
+    for o in located:  # the nearest of each kind: an overview, not one kind four times
+        if o["distance"] <= AROUND_M and all(n["class"] != o["class"] for n in near):
+            near.append(o)
+    near = near[:AROUND_COUNT]
+    if not near:
+        return Answer(phrases.say("nothing_around", distance=phrases.distance(AROUND_M, units)))
+    items = "; ".join(_one(o, phrases, units) for o in near)
+    return Answer(phrases.say("around", items=items), None, near)
+
+
+def _one(o: dict[str, Any], phrases: PhraseTable, units: Units) -> str:
+    """'seat, 0.5 metres, at 1 o'clock'"""
+    return phrases.say(
+        "answer",
+        name=phrases.name(o["class"]),
+        distance=phrases.distance(o["distance"], units),
+        hour=clock_hour(o["bearing_deg"]),
+    )
+
+
+def _locate(
+    folder: Path, objects: list[dict[str, Any]], up: np.ndarray
+) -> list[dict[str, Any]] | None:
+    """The objects with bearing and distance from the run's last pose, nearest first; None
+    when the run has no pose."""
+    pose = _last_pose(folder / "trajectory.txt") if folder.is_dir() else None
+    if pose is None:
+        return None
+    wearer = WearerFrame.from_pose(pose, up)
+    located = []
+    for o in objects:
+        bearing, distance = wearer.locate_object(o)
+        located.append({**o, "bearing_deg": bearing, "distance": distance})
+    return sorted(located, key=lambda o: o["distance"])
+
+
 def _in_map(kind: str, objects: list[dict[str, Any]]) -> bool:
     return any(o.get("class") == kind for o in objects)
 
@@ -90,6 +133,9 @@ def _in_map(kind: str, objects: list[dict[str, Any]]) -> bool:
 def _last_pose(path: Path) -> np.ndarray | None:
     if not path.is_file():
         return None
+    text = path.read_text(encoding="utf-8", errors="replace")
+    if not any(line.strip() and not line.lstrip().startswith("#") for line in text.splitlines()):
+        return None  # nothing tracked yet (a live run's first seconds)
     from semnav.eval.trajectory import read_trajectory
 
     poses = read_trajectory(path).poses_se3

@@ -28,6 +28,9 @@ TEMPLATES = (
     "not_in_map",
     "no_pose",
     "unknown_question",
+    "around",
+    "nothing_around",
+    "position_unknown",
 )
 DIRECTIONS = (
     "ahead",
@@ -83,6 +86,7 @@ class PhraseTable(_Strict):
     units: dict[str, Unit]
     templates: dict[str, str]
     names: dict[str, Name]
+    around: list[str] = Field(min_length=1)  # words of "what is around me?"
 
     @model_validator(mode="after")
     def _complete(self) -> PhraseTable:
@@ -164,6 +168,11 @@ class PhraseTable(_Strict):
                     elif len(a) == best[0] and kind not in kinds:
                         kinds.append(kind)
         return kinds, (best[1] if best else None)
+
+    def asks_around(self, question: str) -> bool:
+        """Whether a question asks what is around ("what is around me?", "what's near")."""
+        text = " ".join(re.findall(r"[\w'-]+", question.lower()))
+        return any(re.search(rf"\b{re.escape(a.lower())}\b", text) for a in self.around)
 
 
 _warned: set[str] = set()
