@@ -582,3 +582,30 @@ def test_a_killed_data_loader_is_reported_as_resumable_not_as_a_bug(tmp_path: Pa
         result, "is killed by signal", "run the same command again", "from the start"
     )
     assert "semnav bug" not in result.output
+
+
+def test_a_network_behind_the_keyframes_says_so_once_and_counts_the_rest(caplog):
+    import logging
+    import threading
+
+    from semnav.segmentation.keyframes import KeyframeSegmentation
+
+    release = threading.Event()
+    delivered: list[int] = []
+
+    class Slow:
+        def segment(self, rgb):
+            release.wait(5.0)
+            return np.zeros(rgb.shape[:2], np.uint8), np.ones(rgb.shape[:2], np.float32)
+
+    caplog.set_level(logging.WARNING, logger="semnav.segmentation")
+    labeller = KeyframeSegmentation(Slow(), lambda k, *_: delivered.append(k) or True, queue_size=2)
+    for k in range(10):  # the first goes to the worker, two wait, the oldest waiting go
+        labeller.submit(k, np.zeros((8, 8, 3), np.uint8))
+    release.set()
+    labeller.close(wait=True)
+    behind = [r for r in caplog.records if "is behind" in r.getMessage()]
+    assert len(behind) == 1 and "counted in report.json" in behind[0].getMessage()
+    dropped = labeller.stats.dropped
+    assert dropped >= 6 and len(delivered) + dropped == 10 and delivered[-2:] == [8, 9]
+    assert f"segmentation dropped {dropped} of 10 keyframes" in caplog.text

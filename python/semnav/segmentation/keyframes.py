@@ -105,7 +105,15 @@ class KeyframeSegmentation:
             if len(self._queue) >= self._queue_size:
                 dropped, _, _ = self._queue.popleft()
                 self.stats.dropped += 1
-                log.warning("segmentation is behind: dropped keyframe %d", dropped)
+                # Said once, and counted at the end: a line per keyframe drowns the log of a
+                # long walk where keyframes come in bursts (a turn, a new room).
+                log.log(
+                    logging.WARNING if self.stats.dropped == 1 else logging.DEBUG,
+                    "segmentation is behind: dropped keyframe %d (the oldest waiting; its "
+                    "points keep other keyframes' votes)%s",
+                    dropped,
+                    "; later drops are counted in report.json" if self.stats.dropped == 1 else "",
+                )
             self._queue.append((keyframe_id, rgb, time.perf_counter()))
             self.stats.queued += 1
             self._lock.notify()
@@ -120,6 +128,13 @@ class KeyframeSegmentation:
             self._lock.notify_all()
         if not join_or_leave(self._thread, "keyframe segmentation"):
             self.stats.errors.append("the worker did not stop; later keyframes are unlabelled")
+        if self.stats.dropped > 1:
+            log.warning(
+                "segmentation dropped %d of %d keyframes (the network is slower than keyframes "
+                "came; their points keep other keyframes' votes)",
+                self.stats.dropped,
+                self.stats.queued,
+            )
 
     def _loop(self) -> None:
         from semnav.navigation import background_priority
