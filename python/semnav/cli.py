@@ -352,6 +352,8 @@ def _print_run(outputs: Any) -> None:
             f"{nav['octree']['occupied_voxels']} voxels, {nav['octree']['memory_mb']:.1f} MB; "
             "objects.json, octomap.ot, semantic_top_view.png"
         )
+        if nav["floor"].get("warning"):
+            typer.secho(f"warning: {nav['floor']['warning']}", fg=typer.colors.YELLOW)
     else:
         typer.echo(f"navigation: {nav['reason']}")
     if "evaluation" in s:

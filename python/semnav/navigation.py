@@ -262,6 +262,14 @@ class KeyframeClouds:
             np.concatenate([np.asarray(poses).reshape(-1, 4, 4), [T for _, T in frames]]),
         )
 
+    def loaded_median_depth(self) -> float | None:
+        """The median depth (m) of the clouds loaded with a map (None without any): what the
+        map's walks measured, to hold this walk's depth against."""
+        with self._lock:
+            mm = [self.clouds[t] for t in self._loaded if t in self.clouds]
+        values = np.concatenate([m[m > 0] for m in mm]) if mm else np.zeros(0)
+        return float(np.median(values)) / 1000.0 if len(values) else None
+
     def __len__(self) -> int:
         return len(self.clouds)
 
@@ -329,12 +337,32 @@ def placed(points_c: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(points_c @ T_w_c[:3, :3].T + T_w_c[:3, 3])
 
 
+WORN_HEIGHT_M = (0.5, 2.5)  # a worn camera's height above the floor: a wheelchair to a tall head
+
+
 def floor_entry(normal: Any, d: float, first_pose: np.ndarray) -> dict[str, Any]:
-    return {
-        "normal": [float(v) for v in normal],
-        "d": float(d),
-        "camera_height": float(np.dot(normal, first_pose[:3, 3]) + d),
-    }
+    height = float(np.dot(normal, first_pose[:3, 3]) + d)
+    entry = {"normal": [float(v) for v in normal], "d": float(d), "camera_height": height}
+    note = camera_height_note(height)
+    if note:
+        entry["warning"] = note
+    return entry
+
+
+def camera_height_note(height: float) -> str | None:
+    """Why a floor this far below a worn camera is suspect, or None. Depth read with the wrong
+    units scales the whole map: a TUM file (5000 per metre) read as millimetres puts the floor
+    5x farther, the other way round 5x nearer, and every distance said is wrong by as much,
+    while tracking goes on as if nothing were amiss."""
+    lo, hi = WORN_HEIGHT_M
+    if lo <= height <= hi:
+        return None
+    return (
+        f"the floor is {height:.2f} m below the camera, and a worn camera is {lo:g}-{hi:g} m "
+        "up: if this one is worn, its depth units are likely wrong and so is every distance "
+        "said (check the camera's depth_scale: units per metre, 5000 for TUM, 1000 for "
+        "millimetres)"
+    )
 
 
 def fit_floor(

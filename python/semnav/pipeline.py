@@ -78,10 +78,18 @@ def summarize_timings(samples: dict[str, list[float]]) -> dict[str, dict[str, fl
     return out
 
 
-def diagnose(stats: dict[str, Any], reasons: dict[str, int], skipped: int) -> str | None:
-    """Why a run tracked no frame, in a sentence a user can act on; None if it tracked."""
+DEPTH_SAMPLE_FRAMES = 30  # frames whose median depth is held against a loaded map's
+
+
+def diagnose(
+    stats: dict[str, Any], reasons: dict[str, int], skipped: int, depth_note: str | None = None
+) -> str | None:
+    """Why a run tracked no frame, in a sentence a user can act on; None if it tracked.
+    `depth_note`: this run's depth against a loaded map's (`depth_against_map`)."""
     if stats["tracked"] > 0:
         return None
+    if depth_note:
+        return f"no frame tracked: {depth_note}"
     frames = stats["frames"]
     if frames == 0:
         return "the source delivered no frames"
@@ -99,6 +107,24 @@ def diagnose(stats: dict[str, Any], reasons: dict[str, int], skipped: int) -> st
     elif "features" in reason:
         hint = "; the images may be blank, dark or out of focus, or orb settings too strict"
     return f"no frame tracked: {reason} in {count} of {frames} frames{hint}"
+
+
+def depth_against_map(
+    map_median_m: float | None, frame_medians_m: list[float], depth_scale: float
+) -> str | None:
+    """A sentence when this walk's depth is a factor of 2 or more from what the loaded map's
+    walks measured (the same place: the units are wrong, not the room), else None."""
+    if map_median_m is None or not frame_medians_m:
+        return None
+    here = float(np.median(frame_medians_m))
+    ratio = here / map_median_m
+    if 0.5 < ratio < 2.0:
+        return None
+    return (
+        f"these frames' depth is a median {here:.2f} m and the loaded map's {map_median_m:.2f} m "
+        f"({ratio:.2g} times): check the camera's depth_scale (this run's {depth_scale:g} units "
+        "per metre; 5000 for TUM, 1000 for millimetres)"
+    )
 
 
 def run_sequence(
@@ -254,6 +280,14 @@ def run_sequence(
                 if labeller is not None:
                     labeller.close(wait=run.interrupted_by is None)
                 system.finish()
+                if clouds is not None and map_in is not None:
+                    run.depth_note = depth_against_map(
+                        clouds.loaded_median_depth(),
+                        run.depth_medians,
+                        source.camera.depth_scale,
+                    )
+                    if run.depth_note and system.stats()["tracked"] > 0:
+                        log.warning("map %s: %s", map_in, run.depth_note)
                 saved = system.save_map(map_out) if map_out is not None else None
                 if saved is not None and clouds is not None:
                     saved["depth"] = _save_map_depth(clouds, Path(map_out), saved, system)
@@ -334,6 +368,8 @@ class _RunState:
         self.gaps: list[dict[str, float]] = []
         self.interrupted_by: str | None = None
         self.keyframe_stamps: dict[int, float] = {}
+        self.depth_medians: list[float] = []  # of the first frames with depth (metres)
+        self.depth_note: str | None = None  # their depth against a loaded map's
         self.start = time.perf_counter()
         self.last_checkpoint = self.start
 
@@ -357,7 +393,7 @@ class _RunState:
             "skipped": stats["skipped"],
             "skipped_frames": self.skipped,
             "lost_reasons": self.reasons,
-            "diagnosis": diagnose(stats, self.reasons, len(self.skipped)),
+            "diagnosis": diagnose(stats, self.reasons, len(self.skipped), self.depth_note),
             "keyframes": stats["keyframes"],
             "map_points": stats["map_points"],
             "keyframes_created": stats["keyframes_created"],
@@ -462,6 +498,15 @@ def _track_all(
                 if guidance is not None:
                     guidance.submit(GuidanceFrame(item.index, item.timestamp, arrival, None, None))
             else:
+                if (
+                    frame_clouds
+                    and item.depth is not None
+                    and len(run.depth_medians) < DEPTH_SAMPLE_FRAMES
+                ):
+                    d = item.depth[::8, ::8]
+                    d = d[(d > 0) & np.isfinite(d)]
+                    if len(d):
+                        run.depth_medians.append(float(np.median(d)))
                 result = system.track(item)
                 state = result.state
                 if result.reason:

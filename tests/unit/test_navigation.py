@@ -502,3 +502,22 @@ def test_objects_json_is_written_while_the_run_goes_on(tmp_path: Path):
     written = json.loads((tmp_path / "objects.json").read_text())
     assert written["live"] is True and written["keyframes"] == 6
     assert {"table-height surface", "seat"} <= {o["class"] for o in written["objects"]}
+
+
+def test_depth_in_the_wrong_units_is_named_against_a_map_and_by_the_floor_height():
+    from semnav.navigation import camera_height_note, floor_entry
+    from semnav.pipeline import depth_against_map
+
+    assert depth_against_map(1.7, [1.5, 1.9, 2.2], 5000) is None  # another view, same units
+    assert depth_against_map(None, [1.5], 5000) is None and depth_against_map(1.7, [], 5000) is None
+    note = depth_against_map(1.7, [8.4, 8.6, 8.5], 1000)
+    assert note is not None and "(5 times)" in note and "this run's 1000 units" in note
+    assert "(0.2 times)" in depth_against_map(1.7, [0.34], 25000)
+    # A worn camera is 0.5-2.5 m above the floor: outside, the floor entry says why to look.
+    assert camera_height_note(1.38) is None and camera_height_note(0.6) is None
+    assert "depth_scale" in camera_height_note(0.28) and "6.90 m" in camera_height_note(6.9)
+    pose = np.eye(4)
+    pose[2, 3] = 0.28
+    assert "warning" in floor_entry([0, 0, 1], 0.0, pose)
+    pose[2, 3] = 1.3
+    assert "warning" not in floor_entry([0, 0, 1], 0.0, pose)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -159,6 +160,19 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     kept = short["navigation"]["keyframes"]
     assert 0 < kept < saved["keyframes"] and short["navigation"]["frames"] >= 1
     assert kept + short["navigation"]["frames"] >= saved["keyframes"]
+    # Depth read in the wrong units does not localise; the error says so with the numbers
+    # (the map's walks measured metres that this walk's frames are 5 times off).
+    wrong = tmp_path / "wrong.yaml"
+    text = (
+        (SAMPLE / "camera.yaml").read_text().replace("depth_scale: 5000.0", "depth_scale: 1000.0")
+    )
+    wrong.write_text(text)
+    result = run_sample(
+        tmp_path / "units", 12, "--map-in", str(saved_map), "--localize", "--camera", str(wrong)
+    )
+    diagnosis = json.loads((tmp_path / "units" / "report.json").read_text())["diagnosis"]
+    assert "depth_scale (this run's 1000 units per metre" in diagnosis, result.output
+    assert 4.0 < float(re.search(r"\(([0-9.]+) times\)", diagnosis).group(1)) < 6.0, diagnosis
     # Without it (a map saved before, or the file lost) no keyframes are made, so the
     # navigation map is built from this walk's frames' depth at their poses. The floor lies
     # where the whole sample's does, 1.39 m under the camera (60-frame runs scatter by a few
