@@ -51,7 +51,7 @@ def row(label: str, r: dict) -> str:
         if live.get("enabled")
         else "–"
     )
-    octree = nav.get("octree", {}).get("insert_ms_per_keyframe")
+    octree = nav.get("octree", {}).get("insert_ms_per_cloud")
     return (
         f"| {label} | {r['tracked']} / {r['frames']} | {r['frames_per_second']:.1f} "
         f"| {t['track_total']['median_ms']:.1f} / {t['track_total']['p95_ms']:.1f} "

@@ -192,6 +192,8 @@ def run_sequence(
     dump_config(config, source.camera, paths["config.yaml"])
     live = LiveTrajectory(paths["trajectory.txt"])
     run = _RunState(source, folder, realtime)
+    if loaded is not None:
+        run.points_loaded = system.stats()["points_created"]
     clouds = KeyframeClouds(source.camera) if config.semantics.navigation else None
     if clouds is not None and loaded is not None and map_in is not None:
         loaded["depth"] = _load_map_depth(clouds, Path(map_in), loaded, loaded_keyframes)
@@ -370,6 +372,7 @@ class _RunState:
         self.keyframe_stamps: dict[int, float] = {}
         self.depth_medians: list[float] = []  # of the first frames with depth (metres)
         self.depth_note: str | None = None  # their depth against a loaded map's
+        self.points_loaded = 0  # point ids a loaded map used up: not created by this run
         self.start = time.perf_counter()
         self.last_checkpoint = self.start
 
@@ -398,7 +401,7 @@ class _RunState:
             "map_points": stats["map_points"],
             "keyframes_created": stats["keyframes_created"],
             "keyframes_culled": stats["keyframes_culled"],
-            "points_created": stats["points_created"],
+            "points_created": stats["points_created"] - self.points_loaded,  # this run's
             "points_triangulated": stats["points_triangulated"],
             "points_culled": stats["points_culled"],
             "points_fused": stats["points_fused"],
@@ -709,7 +712,8 @@ def _navigation(
             "occupied_voxels": tree["occupied_leaves"],
             "labelled_voxels": tree["labelled_voxels"],
             "memory_mb": tree["memory_bytes"] / 1e6,
-            "insert_ms_per_keyframe": summarize_timings({"insert": tree["insert_ms"]})["insert"]
+            # keyframes' clouds, and frames' on a loaded map
+            "insert_ms_per_cloud": summarize_timings({"insert": tree["insert_ms"]})["insert"]
             if tree["insert_ms"]
             else None,
         },

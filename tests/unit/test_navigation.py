@@ -250,7 +250,9 @@ def test_run_writes_objects_and_the_top_view(tmp_path: Path):
     assert octree.startswith(b"# Octomap OcTree file") and b"id ColorOcTree" in octree[:400]
     report = json.loads((tmp_path / "o" / "report.json").read_text())["navigation"]
     assert report["octree"]["occupied_voxels"] > 1000
-    assert report["octree"]["insert_ms_per_keyframe"]["count"] == report["keyframes"]
+    assert (
+        report["octree"]["insert_ms_per_cloud"]["count"] == report["keyframes"] + report["frames"]
+    )
 
 
 def test_rerun_recording_holds_the_run(tmp_path: Path):

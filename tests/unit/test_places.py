@@ -141,6 +141,7 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     report = json.loads((tmp_path / "b" / "report.json").read_text())
     assert report["tracked"] == 60
     assert report["keyframes_created"] == 0 and report["keyframes"] == saved["keyframes"]
+    assert report["points_created"] == 0  # the loaded map's points are not this run's
     first = np.loadtxt(tmp_path / "a" / "trajectory.txt")
     again = np.loadtxt(tmp_path / "b" / "trajectory.txt")
     assert np.abs(first[:, 1:4] - again[:, 1:4]).max() < 0.03
