@@ -65,13 +65,22 @@ class KeyframeClouds:
     was tracked at (`add(..., T_w_c=)`; a localisation-only map does not change, so neither does
     the pose; a map still being mapped moves its keyframes by millimetres) whenever no kept
     frame or keyframe is within `FRAME_SPACING_M` and `FRAME_SPACING_DEG` of it; the oldest go
-    first beyond `max_frames`, so a long walk keeps what is around the wearer."""
+    first beyond `max_frames`, so a long walk keeps what is around the wearer.
+
+    A frame's cloud is anchored to a keyframe of the map it was tracked in (`add(...,
+    anchor=)`, or the nearest keyframe when first placed): loop closing and map merging move
+    keyframes, and the cloud moves with its anchor (`follow`), as keyframes' own clouds do. A
+    culled anchor hands the cloud to the nearest keyframe left; one in a map that is no
+    longer the main map leaves the cloud out until it is again."""
 
     camera: CameraConfig
     step: int = CLOUD_STEP
     clouds: dict[float, np.ndarray] = field(default_factory=dict)  # timestamp -> mm
     frame_poses: dict[float, np.ndarray] = field(default_factory=dict)  # timestamp -> T_w_c
     max_frames: int = MAX_FRAME_CLOUDS
+    # frame stamp -> (its anchor keyframe's stamp, T_kf_c): what `follow` moves it with
+    _anchors: dict[float, tuple[float, np.ndarray]] = field(default_factory=dict, repr=False)
+    _away: set[float] = field(default_factory=set, repr=False)  # anchored outside the main map
     _keyframe_views: list[np.ndarray] = field(default_factory=list, repr=False)
     # stamp -> pose of the clouds loaded with a map: this walk's clouds of the same view
     # replace them, so what changed since the map's walks shows
@@ -88,6 +97,8 @@ class KeyframeClouds:
                 dict(self.clouds),
                 dict(self.frame_poses),
                 self.max_frames,
+                _anchors=dict(self._anchors),
+                _away=set(self._away),
                 _rays=self._rays,
             )
 
@@ -97,8 +108,10 @@ class KeyframeClouds:
         depth: np.ndarray,
         max_depth: float,
         T_w_c: np.ndarray | None = None,
+        anchor: tuple[float, np.ndarray] | None = None,
     ) -> None:
-        """A keyframe's cloud, or with `T_w_c` a frame's at a pose that will not change."""
+        """A keyframe's cloud, or with `T_w_c` a frame's at its tracked pose; `anchor`: (stamp,
+        T_w_kf) of a keyframe of the same map, now, which the cloud then moves with."""
         d = depth[:: self.step, :: self.step]
         ok = (d > 0) & (d < min(max_depth, 65.0)) & np.isfinite(d)
         mm = np.rint(np.where(ok, d, 0) * 1000.0).astype(np.uint16)
@@ -109,12 +122,13 @@ class KeyframeClouds:
             if T_w_c is None:
                 return
             self.frame_poses[float(timestamp)] = np.array(T_w_c, np.float64)
+            if anchor is not None:
+                self._anchor(float(timestamp), round(float(anchor[0]), 6), anchor[1])
             if not replaced:
                 self._replace_loaded(float(timestamp), T_w_c)
             while len(self.frame_poses) > self.max_frames:  # the first kept (loaded ones first)
                 oldest = next(iter(self.frame_poses))
-                del self.frame_poses[oldest], self.clouds[oldest]
-                self._loaded.pop(oldest, None)
+                self._forget(oldest)
 
     def seen_from(self, T_w_c: np.ndarray) -> None:
         """Notes where this walk's keyframe's cloud was taken (its pose as tracked), so that
@@ -134,14 +148,54 @@ class KeyframeClouds:
         if near.any():
             distance = np.linalg.norm(poses[:, :3, 3] - T_w_c[:3, 3], axis=1)
             t = stamps[int(np.argmin(np.where(near, distance, np.inf)))]
-            del self._loaded[t], self.clouds[t]
-            self.frame_poses.pop(t, None)
+            self._forget(t)
+
+    def _forget(self, t: float) -> None:
+        """Drops a kept cloud and all that is known of it (under the lock)."""
+        del self.clouds[t]
+        for held in (self.frame_poses, self._loaded, self._anchors):
+            held.pop(t, None)
+        self._away.discard(t)
+
+    def _anchor(self, t: float, keyframe: float, T_w_kf: np.ndarray) -> None:
+        self._anchors[t] = (keyframe, np.linalg.inv(T_w_kf) @ self.frame_poses[t])
+
+    def follow(
+        self, stamps: np.ndarray, poses: np.ndarray, elsewhere: set[float] | None = None
+    ) -> None:
+        """Moves each frame's cloud with its anchor keyframe (the main map's `stamps`, `poses`
+        now): after a loop correction or a merge the frame clouds lie where the keyframes
+        around them went. An anchor no longer there (culled) passes the cloud, where it last
+        lay, to the nearest keyframe; one in `elsewhere` (stamps of keyframes of the atlas's
+        other maps) leaves the cloud out of this map."""
+        by_stamp = {round(float(t), 6): T for t, T in zip(stamps, poses)}
+        if not by_stamp:
+            return
+        keys = list(by_stamp)
+        centres = np.stack([by_stamp[k][:3, 3] for k in keys])
+        away = {round(float(t), 6) for t in (elsewhere or ())}
+        with self._lock:
+            for t, T_w_c in self.frame_poses.items():
+                anchor = self._anchors.get(t)
+                if anchor is not None and anchor[0] in by_stamp:
+                    self.frame_poses[t] = by_stamp[anchor[0]] @ anchor[1]
+                    self._away.discard(t)
+                elif anchor is not None and anchor[0] in away:
+                    self._away.add(t)
+                else:  # never anchored (loaded with a map) or its keyframe was culled
+                    nearest = keys[int(np.argmin(np.linalg.norm(centres - T_w_c[:3, 3], axis=1)))]
+                    self._anchor(t, nearest, by_stamp[nearest])
+                    self._away.discard(t)
 
     def covers(self, T_w_c: np.ndarray) -> bool:
         """Whether this walk kept a frame's or a keyframe's cloud from (nearly) this pose (a
         cloud loaded with the map does not count: this walk's replaces it)."""
         with self._lock:
-            fresh = [T for t, T in self.frame_poses.items() if t not in self._loaded]
+            fresh = [
+                T
+                for t, T in self.frame_poses.items()
+                if t not in self._loaded and t not in self._away
+            ]
             if not fresh and not self._keyframe_views:
                 return False
             kept = np.stack(fresh + self._keyframe_views)
@@ -163,7 +217,7 @@ class KeyframeClouds:
         (the map file's keyframes, points, bytes) ties the file to that save of the map."""
         wanted = {round(float(t), 6) for t in keyframe_stamps}
         with self._lock:
-            frames = sorted(self.frame_poses)
+            frames = sorted(t for t in self.frame_poses if t not in self._away)
             keyframes = [
                 t
                 for t in sorted(self.clouds)
@@ -250,11 +304,14 @@ class KeyframeClouds:
             )
         return counts
 
-    def with_frames(self, stamps: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The keyframes' (stamps, T_w_c) and then the kept frames': what `place` and the live
-        map place the clouds with."""
+    def with_frames(
+        self, stamps: np.ndarray, poses: np.ndarray, elsewhere: set[float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The keyframes' (stamps, T_w_c) and then the kept frames' (moved with their anchors,
+        `follow`): what `place` and the live map place the clouds with."""
+        self.follow(stamps, poses, elsewhere)
         with self._lock:
-            frames = sorted(self.frame_poses.items())
+            frames = sorted((t, T) for t, T in self.frame_poses.items() if t not in self._away)
         if not frames:
             return stamps, poses
         return (

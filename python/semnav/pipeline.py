@@ -539,8 +539,11 @@ def _track_all(
                     and clouds is not None
                     and state == "ok"
                     and clouds.wants(result.T_w_c, mapped_area)
+                    and (anchor := _frame_anchor(system, result)) is not None
                 ):  # no keyframe here (the loaded map has them): what is around, from frames
-                    clouds.add(item.timestamp, item.depth, max_depth, T_w_c=result.T_w_c)
+                    clouds.add(
+                        item.timestamp, item.depth, max_depth, T_w_c=result.T_w_c, anchor=anchor
+                    )
                     if scene is not None:
                         scene.keyframe_added()
                 if live_source:
@@ -582,6 +585,7 @@ def _save_map_depth(
     """The depth clouds beside a saved map (report.json's map.saved.depth); the map itself is
     saved already, so a failure here only costs the next walk the map's objects."""
     try:
+        _cloud_poses(system, clouds)()  # the frames' clouds where their keyframes are now
         return {"saved": True, **clouds.save(map_depth_path(map_out), _atlas_keyframes(system)[0],
                                              _map_key(saved))}  # fmt: skip
     except OSError as error:
@@ -602,10 +606,37 @@ def _atlas_keyframes(system: System) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([t for t, _ in both]), np.concatenate([T for _, T in both])
 
 
+def _frame_anchor(system: System, result: Any) -> tuple[float, np.ndarray] | None:
+    """(stamp, T_w_kf) of the keyframe nearest a tracked frame, for its cloud to move with; None
+    when the frame is not in the main map (the navigation map's): a map begun when lost has
+    keyframes, and their clouds, of its own."""
+    if result.map_id != system.main_map():
+        return None
+    stamps, poses = system.keyframe_trajectory()
+    if not len(stamps):
+        return None
+    k = int(np.argmin(np.linalg.norm(poses[:, :3, 3] - result.T_w_c[:3, 3], axis=1)))
+    return float(stamps[k]), poses[k]
+
+
 def _cloud_poses(system: System, clouds: KeyframeClouds) -> Any:
-    """() -> (stamps, T_w_c) the depth clouds are placed with: the keyframes' current poses,
-    then the poses of the frames kept by a run on a loaded map."""
-    return lambda: clouds.with_frames(*system.keyframe_trajectory())
+    """() -> (stamps, T_w_c) the depth clouds are placed with: the main map's keyframes' current
+    poses, then those of the frames kept by a run on a loaded map, moved with their anchor
+    keyframes (left out while those are in another map of the atlas)."""
+
+    def poses() -> tuple[np.ndarray, np.ndarray]:
+        main = system.main_map()
+        elsewhere = None
+        if clouds.frame_poses and len(system.maps()) > 1:
+            elsewhere = {
+                float(t)
+                for m in system.maps()
+                if m["id"] != main
+                for t in system.keyframe_trajectory(m["id"])[0]
+            }
+        return clouds.with_frames(*system.keyframe_trajectory(main), elsewhere)
+
+    return poses
 
 
 def _semantics(

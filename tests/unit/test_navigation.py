@@ -379,6 +379,47 @@ def test_frame_clouds_are_kept_one_per_new_viewpoint_and_placed_at_their_poses()
     assert empty.with_frames(keyframe_stamps, keyframe_poses)[0] is keyframe_stamps
 
 
+def test_frame_clouds_move_with_their_keyframes_through_a_loop_correction(tmp_path: Path):
+    """A frame's cloud is anchored to a keyframe of its map: when loop closing or a merge moves
+    the keyframes, it moves with them (as keyframes' clouds do); a culled anchor hands it on
+    where it lay; one in another map of the atlas leaves it out, and out of the saved file."""
+    from semnav.navigation import KeyframeClouds
+
+    rendered, _, poses = _rendered_keyframes(3)
+    clouds = KeyframeClouds(rendered.camera)
+    depth = np.full((8, 8), 2.0)
+    kf_stamps = np.array([10.0, 11.0])
+    kf_poses = np.stack([poses[0], _nudged(poses[0], 1.0)])
+    frame = _nudged(poses[0], 0.3)
+    clouds.add(1.0, depth, 6.0, T_w_c=frame, anchor=(10.0, kf_poses[0]))
+    _, placed_poses = clouds.with_frames(kf_stamps, kf_poses)
+    assert np.allclose(placed_poses[-1], frame)  # nothing moved yet
+    # A loop correction turns keyframe 10 by 5 degrees about its camera and shifts it 20 cm:
+    # the frame keeps its place relative to it.
+    c, s_ = np.cos(np.radians(5)), np.sin(np.radians(5))
+    correction = np.eye(4)
+    correction[:3, :3] = [[c, -s_, 0], [s_, c, 0], [0, 0, 1]]
+    correction[:3, 3] = [0.2, 0.0, 0.0]
+    corrected = kf_poses.copy()
+    corrected[0] = correction @ kf_poses[0]
+    _, placed_poses = clouds.with_frames(kf_stamps, corrected)
+    assert np.allclose(placed_poses[-1], correction @ frame)
+    # Keyframe 10 culled: keyframe 11 (the nearest left) takes the cloud where it lay.
+    _, placed_poses = clouds.with_frames(kf_stamps[1:], corrected[1:])
+    assert np.allclose(placed_poses[-1], correction @ frame)
+    moved = corrected[1:].copy()
+    moved[0][:3, 3] += [0.0, 0.1, 0.0]
+    _, placed_poses = clouds.with_frames(kf_stamps[1:], moved)
+    assert np.allclose(placed_poses[-1][:3, 3], (correction @ frame)[:3, 3] + [0.0, 0.1, 0.0])
+    # Its anchor now in another map of the atlas (the main map changed): left out, and not saved.
+    stamps, placed_poses = clouds.with_frames(np.array([20.0]), poses[2:3], elsewhere={11.0})
+    assert stamps.tolist() == [20.0] and len(placed_poses) == 1
+    assert clouds.save(tmp_path / "d.npz", np.array([20.0]), [1, 2, 3])["frames"] == 0
+    assert not clouds.covers(clouds.frame_poses[1.0])  # its pose is another map's now
+    stamps, _ = clouds.with_frames(kf_stamps[1:], moved)  # main again: back in
+    assert stamps.tolist() == [11.0, 1.0]
+
+
 def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():
     from semnav import _core
     from semnav.navigation import LiveNavigation, placed
