@@ -31,7 +31,9 @@ templates:
   around: "um Sie herum: {items}"
   nothing_around: "nichts in der Karte im Umkreis von {distance}"
   position_unknown: "die letzte Position ist unbekannt"
-around: [herum, umgebung, nähe, nahe, umkreis]
+around: [herum, umgebung, nähe, nahe, umkreis, hier, neben]
+# Words for whatever is there: with an "around" word they ask what is around.
+anything: [etwas, ding, dinge]
 names:
   obstacle: {say: Hindernis, plural: Hindernisse, asks: [hindernis, kiste]}
   overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [überhang]}

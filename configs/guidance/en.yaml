@@ -34,7 +34,9 @@ templates:
   nothing_around: "nothing in the map within {distance}"
   position_unknown: "the last position is unknown"
 # Words of a question for everything near ("what is around me?"), whatever it is.
-around: [around, near, nearby, close, surroundings]
+around: [around, near, nearby, close, here, surroundings]
+# Words for whatever is there: with an "around" word they ask what is around.
+anything: [thing, things, something, anything]
 # What the map knows (navigation objects, hazards, learned classes), the words it is said with,
 # and the words a question may use for it ("where is the door?").
 names:

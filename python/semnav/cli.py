@@ -352,8 +352,6 @@ def _print_run(outputs: Any) -> None:
             f"{nav['octree']['occupied_voxels']} voxels, {nav['octree']['memory_mb']:.1f} MB; "
             "objects.json, octomap.ot, semantic_top_view.png"
         )
-        if nav["floor"].get("warning"):
-            typer.secho(f"warning: {nav['floor']['warning']}", fg=typer.colors.YELLOW)
     else:
         typer.echo(f"navigation: {nav['reason']}")
     if "evaluation" in s:
@@ -432,7 +430,10 @@ def _print_guidance(g: dict[str, Any], folder: Path) -> None:
 @user_facing
 def ask(
     run: Annotated[Path, typer.Argument(help="A run folder of `semnav run` (or objects.json).")],
-    question: Annotated[str, typer.Argument(help='What to find, e.g. "where is the door?"')],
+    question: Annotated[
+        str,
+        typer.Argument(help='What to find ("where is the door?") or "what is around me?"'),
+    ],
     language: Annotated[str, typer.Option(help="Phrase table: en, de or a YAML file.")] = "en",
     units: Annotated[str, typer.Option(help="metres, feet or steps.")] = "metres",
     speak: Annotated[
@@ -440,7 +441,7 @@ def ask(
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the answer as JSON.")] = False,
 ) -> None:
-    """Answer "where is ...?" from a run's objects and its last pose."""
+    """Answer "where is ...?" or "what is around me?" from a run's objects and its last pose."""
     from semnav.guidance import ask as ask_map
     from semnav.guidance import load_phrases
 

@@ -175,6 +175,7 @@ class KeyframeClouds:
         centres = np.stack([by_stamp[k][:3, 3] for k in keys])
         away = {round(float(t), 6) for t in (elsewhere or ())}
         with self._lock:
+            lost = []
             for t, T_w_c in self.frame_poses.items():
                 anchor = self._anchors.get(t)
                 if anchor is not None and anchor[0] in by_stamp:
@@ -182,10 +183,13 @@ class KeyframeClouds:
                     self._away.discard(t)
                 elif anchor is not None and anchor[0] in away:
                     self._away.add(t)
-                else:  # never anchored (loaded with a map) or its keyframe was culled
+                elif t in self._away:  # its pose is another map's, and that anchor is gone
+                    lost.append(t)
+                else:  # never anchored (an older depth file) or its keyframe was culled
                     nearest = keys[int(np.argmin(np.linalg.norm(centres - T_w_c[:3, 3], axis=1)))]
                     self._anchor(t, nearest, by_stamp[nearest])
-                    self._away.discard(t)
+            for t in lost:
+                self._forget(t)
 
     def covers(self, T_w_c: np.ndarray) -> bool:
         """Whether this walk kept a frame's or a keyframe's cloud from (nearly) this pose (a
@@ -235,6 +239,12 @@ class KeyframeClouds:
                 "frame_stamps": np.array(frames, np.float64),
                 "frame_poses": np.array([self.frame_poses[t] for t in frames]).reshape(-1, 4, 4),
                 "frame_mm": np.stack([self.clouds[t] for t in frames]) if frames else empty,
+                # each frame's anchor keyframe (NaN: none), so that a walk on the loaded map
+                # moves it with the keyframe of the right map
+                "frame_anchors": np.array(
+                    [self._anchors[t][0] if t in self._anchors else np.nan for t in frames],
+                    np.float64,
+                ),
             }
         buffer = io.BytesIO()
         np.savez_compressed(buffer, **arrays)
@@ -257,7 +267,7 @@ class KeyframeClouds:
         need = ("version", "map", "camera", "keyframe_stamps", "keyframe_mm", "frame_stamps",
                 "frame_poses", "frame_mm")  # fmt: skip
         numeric = {"version": "iu", "map": "iu", "camera": "fiu", "keyframe_stamps": "f", "frame_stamps": "f",
-                   "frame_poses": "f"}  # fmt: skip
+                   "frame_poses": "f", "frame_anchors": "f"}  # fmt: skip
         if any(k in arrays and arrays[k].dtype.kind not in kinds for k, kinds in numeric.items()):
             raise ValueError(f"{path}: not a semnav depth file (arrays of the wrong type)")
         if (
@@ -285,17 +295,23 @@ class KeyframeClouds:
                 raise ValueError(f"{path}: clouds of the wrong shape or type")
         if fr_T.shape != (len(fr_t), 4, 4) or not np.all(np.isfinite(fr_T)):
             raise ValueError(f"{path}: frame poses damaged")
+        fr_a = arrays.get("frame_anchors", np.full(len(fr_t), np.nan))  # none before
+        if fr_a.shape != (len(fr_t),):
+            raise ValueError(f"{path}: frame anchors damaged")
         by_stamp = {round(float(t), 6): T for t, T in keyframes.items()}
         kept = [(float(t), mm) for t, mm in zip(kf_t, kf_mm) if round(float(t), 6) in by_stamp]
-        frames = list(zip(fr_t, fr_T, fr_mm))[-self.max_frames :] if same_save else []
+        frames = list(zip(fr_t, fr_T, fr_mm, fr_a))[-self.max_frames :] if same_save else []
         with self._lock:
             for t, mm in kept:
                 self.clouds[t] = mm
                 self._loaded[t] = by_stamp[round(t, 6)]
-            for t, T, mm in frames:
+            for t, T, mm, a in frames:
                 self.clouds[float(t)] = mm
                 self.frame_poses[float(t)] = T
                 self._loaded[float(t)] = T
+                anchor = round(float(a), 6) if np.isfinite(a) else None
+                if anchor in by_stamp:  # the map's keyframe, as loaded: where it was saved
+                    self._anchor(float(t), anchor, by_stamp[anchor])
         counts: dict[str, Any] = {"keyframes": len(kept), "frames": len(frames)}
         if not same_save:
             counts["note"] = (
@@ -394,32 +410,41 @@ def placed(points_c: np.ndarray, T_w_c: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(points_c @ T_w_c[:3, :3].T + T_w_c[:3, 3])
 
 
-WORN_HEIGHT_M = (0.5, 2.5)  # a worn camera's height above the floor: a wheelchair to a tall head
-
-
 def floor_entry(normal: Any, d: float, first_pose: np.ndarray) -> dict[str, Any]:
-    height = float(np.dot(normal, first_pose[:3, 3]) + d)
-    entry = {"normal": [float(v) for v in normal], "d": float(d), "camera_height": height}
-    note = camera_height_note(height)
-    if note:
-        entry["warning"] = note
-    return entry
+    return {
+        "normal": [float(v) for v in normal],
+        "d": float(d),
+        "camera_height": float(np.dot(normal, first_pose[:3, 3]) + d),
+    }
 
 
-def camera_height_note(height: float) -> str | None:
-    """Why a floor this far below a worn camera is suspect, or None. Depth read with the wrong
-    units scales the whole map: a TUM file (5000 per metre) read as millimetres puts the floor
-    5x farther, the other way round 5x nearer, and every distance said is wrong by as much,
-    while tracking goes on as if nothing were amiss."""
-    lo, hi = WORN_HEIGHT_M
-    if lo <= height <= hi:
-        return None
-    return (
-        f"the floor is {height:.2f} m below the camera, and a worn camera is {lo:g}-{hi:g} m "
-        "up: if this one is worn, its depth units are likely wrong and so is every distance "
-        "said (check the camera's depth_scale: units per metre, 5000 for TUM, 1000 for "
-        "millimetres)"
-    )
+# Depth read in the wrong units scales the whole map (tracking is consistent in any units):
+# a TUM file (5000 per metre) read as millimetres is 5 times too far, the other way round 5
+# times too near; decimetres and metres mixed up, 10.
+UNIT_ERRORS = (5.0, 0.2, 10.0, 0.1)
+
+
+def floor_at_other_scale(points: np.ndarray, first_pose: np.ndarray) -> str | None:
+    """When no floor is found: whether one would be with the map scaled by a usual unit error
+    (the floor is looked for 0.9-2.2 m below the camera, where a worn camera is), as a
+    sentence naming depth_scale; None if no scale finds one."""
+    from semnav import _core
+
+    up = list(-first_pose[:3, 1])
+    for scale in UNIT_ERRORS:
+        fit = _core.fit_floor(
+            np.ascontiguousarray(points * scale), up, list(first_pose[:3, 3] * scale)
+        )
+        if fit is not None:
+            normal, d = np.asarray(fit[0]), float(fit[1])
+            height = float(normal @ (first_pose[:3, 3] * scale) + d) / scale
+            return (
+                f"with depth {scale:g} times {'farther' if scale > 1 else 'nearer'} there "
+                f"would be a floor {height * scale:.2f} m below the camera ({height:.2f} m as "
+                "read): if the camera is worn, check its depth_scale (units per metre: 5000 "
+                "for TUM, 1000 for millimetres); every distance said is off by as much"
+            )
+    return None
 
 
 def fit_floor(

@@ -23,6 +23,7 @@ from semnav.navigation import (
     SceneWorker,
     build_navigation,
     build_octree,
+    floor_at_other_scale,
     map_depth_path,
     nav_palette,
 )
@@ -79,6 +80,7 @@ def summarize_timings(samples: dict[str, list[float]]) -> dict[str, dict[str, fl
 
 
 DEPTH_SAMPLE_FRAMES = 30  # frames whose median depth is held against a loaded map's
+DEPTH_UNITS_RATIO = 3.0
 
 
 def diagnose(
@@ -88,8 +90,6 @@ def diagnose(
     `depth_note`: this run's depth against a loaded map's (`depth_against_map`)."""
     if stats["tracked"] > 0:
         return None
-    if depth_note:
-        return f"no frame tracked: {depth_note}"
     frames = stats["frames"]
     if frames == 0:
         return "the source delivered no frames"
@@ -99,7 +99,9 @@ def diagnose(
         return f"no frame of {frames} could be tracked"
     reason, count = max(reasons.items(), key=lambda kv: kv[1])
     hint = ""
-    if "depth" in reason:
+    if depth_note:
+        hint = f"; {depth_note}"
+    elif "depth" in reason:
         hint = (
             "; check the camera's depth_scale (units per metre: 5000 for TUM, 1000 for "
             "millimetres) and depth.min_depth / max_depth"
@@ -112,17 +114,19 @@ def diagnose(
 def depth_against_map(
     map_median_m: float | None, frame_medians_m: list[float], depth_scale: float
 ) -> str | None:
-    """A sentence when this walk's depth is a factor of 2 or more from what the loaded map's
-    walks measured (the same place: the units are wrong, not the room), else None."""
+    """A sentence when this walk's depth is a factor of DEPTH_UNITS_RATIO or more from what the
+    loaded map's walks measured, else None. Another view of the same place differs by less
+    (facing a wall: half the map's median), a unit error by 5 or more."""
     if map_median_m is None or not frame_medians_m:
         return None
     here = float(np.median(frame_medians_m))
     ratio = here / map_median_m
-    if 0.5 < ratio < 2.0:
+    if 1 / DEPTH_UNITS_RATIO < ratio < DEPTH_UNITS_RATIO:
         return None
     return (
         f"these frames' depth is a median {here:.2f} m and the loaded map's {map_median_m:.2f} m "
-        f"({ratio:.2g} times): check the camera's depth_scale (this run's {depth_scale:g} units "
+        f"({ratio:.2g} times), so its units may be wrong (or the map is of another place): "
+        f"check the camera's depth_scale (this run's {depth_scale:g} units "
         "per metre; 5000 for TUM, 1000 for millimetres)"
     )
 
@@ -507,6 +511,8 @@ def _track_all(
                     and len(run.depth_medians) < DEPTH_SAMPLE_FRAMES
                 ):
                     d = item.depth[::8, ::8]
+                    # Not cut at max_depth as the map's clouds were: depth 5 times too far
+                    # would be mostly cut, and its median with it.
                     d = d[(d > 0) & np.isfinite(d)]
                     if len(d):
                         run.depth_medians.append(float(np.median(d)))
@@ -706,7 +712,11 @@ def _navigation(
     seen_from = "first frame kept" if by_stamp and min(by_stamp) in frames else "first keyframe"
     navigation = build_navigation(points, first, scans)
     if navigation is None:
-        return {"enabled": False, "reason": f"no floor found in {len(points)} depth points"}, None
+        reason = f"no floor found in {len(points)} depth points"
+        units = floor_at_other_scale(points, first) if len(points) >= 100 else None
+        if units:
+            log.warning("navigation: %s", units)
+        return {"enabled": False, "reason": f"{reason}; {units}" if units else reason}, None
     if learned is not None:
         floor = navigation["floor"]
         navigation["objects"] += learned(np.asarray(floor["normal"]), floor["d"])

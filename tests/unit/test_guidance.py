@@ -335,6 +335,12 @@ def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: 
     assert [o["id"] for o in answer.objects] == [2, 1] and answer.kind is None
     assert ask(run, "anything nearby").text == answer.text
     assert ask(run, "is there a chair near me").text == "seat, 0.6 metres, at 11 o'clock"
+    assert ask(run, "is there something near me?").text == answer.text  # not one kind
+    assert ask(run, "what things are around me").text == answer.text
+    assert ask(run, "is there something?").text == "obstacle, 8 metres, at 12 o'clock"
+    doors = write_run(tmp_path / "doors", [door])
+    assert ask(doors, "is there something?").text == "no obstacle in the map"
+    assert ask(run, "was ist hier?", load_phrases("de")).objects == answer.objects
     assert ask(run, "hello").text.endswith("or ask what is around")
     de = ask(run, "was ist um mich herum?", load_phrases("de"))
     assert de.text.startswith("um Sie herum: Sitz, 0,6 Meter, auf 11 Uhr; ")
@@ -347,6 +353,18 @@ def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: 
         13,
         14,
     ]
+    # A phrase table written before this question still loads (the English words, a warning).
+    text = (Path(__file__).resolve().parents[2] / "configs/guidance/en.yaml").read_text()
+    older = tmp_path / "older.yaml"
+    older.write_text(
+        "\n".join(
+            line
+            for line in text.splitlines()
+            if not line.startswith(("around:", "anything:", "  around:", "  nothing_around:",
+                                    "  position_unknown:"))
+        )
+    )  # fmt: skip
+    assert ask(run, "what is around me?", load_phrases(older)).text == answer.text
     lonely = write_run(tmp_path / "far", [far])
     assert ask(lonely, "what is around").text == "nothing in the map within 5 metres"
     (lonely / "trajectory.txt").write_text("")

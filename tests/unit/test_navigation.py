@@ -387,7 +387,7 @@ def test_frame_clouds_move_with_their_keyframes_through_a_loop_correction(tmp_pa
 
     rendered, _, poses = _rendered_keyframes(3)
     clouds = KeyframeClouds(rendered.camera)
-    depth = np.full((8, 8), 2.0)
+    depth = np.full((rendered.camera.height, rendered.camera.width), 2.0)
     kf_stamps = np.array([10.0, 11.0])
     kf_poses = np.stack([poses[0], _nudged(poses[0], 1.0)])
     frame = _nudged(poses[0], 0.3)
@@ -418,6 +418,19 @@ def test_frame_clouds_move_with_their_keyframes_through_a_loop_correction(tmp_pa
     assert not clouds.covers(clouds.frame_poses[1.0])  # its pose is another map's now
     stamps, _ = clouds.with_frames(kf_stamps[1:], moved)  # main again: back in
     assert stamps.tolist() == [11.0, 1.0]
+    # Saved with its anchor: loaded into an atlas where keyframe 11 is in another map than the
+    # main one, it stays out, though another map's keyframe 20 lies nearer its pose.
+    key = [1, 2, 3]
+    assert clouds.save(tmp_path / "d.npz", np.array([11.0]), key)["frames"] == 1
+    back = KeyframeClouds(rendered.camera)
+    near = clouds.frame_poses[1.0].copy()
+    back.load(tmp_path / "d.npz", key, {11.0: moved[0], 20.0: near})
+    assert back.with_frames(np.array([20.0]), near[None], elsewhere={11.0})[0].tolist() == [20.0]
+    assert back.with_frames(kf_stamps[1:], moved)[0].tolist() == [11.0, 1.0]
+    # Away, and then its anchor gone from every map: dropped, not placed in the wrong map.
+    back.with_frames(np.array([20.0]), near[None], elsewhere={11.0})
+    assert back.with_frames(np.array([20.0]), near[None])[0].tolist() == [20.0]
+    assert 1.0 not in back.frame_poses and 1.0 not in back.clouds
 
 
 def test_live_map_integrates_only_what_changed_and_equals_a_rebuild():
@@ -547,20 +560,52 @@ def test_objects_json_is_written_while_the_run_goes_on(tmp_path: Path):
     assert {"table-height surface", "seat"} <= {o["class"] for o in written["objects"]}
 
 
-def test_depth_in_the_wrong_units_is_named_against_a_map_and_by_the_floor_height():
-    from semnav.navigation import camera_height_note, floor_entry
+def test_depth_in_the_wrong_units_is_named_against_a_map_and_by_the_floor_it_hides():
+    from semnav.navigation import floor_at_other_scale
     from semnav.pipeline import depth_against_map
 
     assert depth_against_map(1.7, [1.5, 1.9, 2.2], 5000) is None  # another view, same units
+    assert depth_against_map(1.8, [0.85] * 30, 5000) is None  # facing a wall: 0.47 times
     assert depth_against_map(None, [1.5], 5000) is None and depth_against_map(1.7, [], 5000) is None
     note = depth_against_map(1.7, [8.4, 8.6, 8.5], 1000)
     assert note is not None and "(5 times)" in note and "this run's 1000 units" in note
     assert "(0.2 times)" in depth_against_map(1.7, [0.34], 25000)
-    # A worn camera is 0.5-2.5 m above the floor: outside, the floor entry says why to look.
-    assert camera_height_note(1.38) is None and camera_height_note(0.6) is None
-    assert "depth_scale" in camera_height_note(0.28) and "6.90 m" in camera_height_note(6.9)
-    pose = np.eye(4)
-    pose[2, 3] = 0.28
-    assert "warning" in floor_entry([0, 0, 1], 0.0, pose)
-    pose[2, 3] = 1.3
-    assert "warning" not in floor_entry([0, 0, 1], 0.0, pose)
+    # No floor where a worn camera's is (0.9-2.2 m below): one 5 times nearer, as a TUM file
+    # read with 25000 units per metre puts it, is named with the scale that would find it.
+    rng = np.random.default_rng(2)
+    first = np.eye(4)
+    first[:3, :3] = np.array([[0, 0, 1.0], [-1, 0, 0], [0, -1, 0]])  # looking along x, z up
+    first[:3, 3] = [0.0, 0.0, 1.4]
+    floor = np.column_stack([rng.uniform(0.5, 4, 20_000), rng.uniform(-2, 2, 20_000),
+                             rng.normal(0, 0.003, 20_000)])  # fmt: skip
+    wall = np.column_stack(
+        [np.full(5_000, 4.0), rng.uniform(-2, 2, 5_000), rng.uniform(0, 2.5, 5_000)]
+    )
+    shrunk, shrunk_pose = np.vstack([floor, wall]) * 0.2, first.copy()
+    shrunk_pose[:3, 3] *= 0.2
+    note = floor_at_other_scale(shrunk, shrunk_pose)
+    assert note is not None and "5 times farther" in note and "1.40 m below" in note, note
+    assert "depth_scale" in note
+    assert floor_at_other_scale(wall, first) is None  # no plane at any usual scale
+
+
+def test_a_frame_outside_the_main_map_keeps_no_cloud_and_one_inside_is_anchored_nearest():
+    from types import SimpleNamespace
+
+    from semnav.pipeline import _frame_anchor
+
+    poses = np.stack([np.eye(4)] * 3)
+    poses[:, 0, 3] = [0.0, 1.0, 2.0]
+
+    class Atlas:  # the two calls _frame_anchor makes of a System
+        def main_map(self) -> int:
+            return 0
+
+        def keyframe_trajectory(self):
+            return np.array([5.0, 6.0, 7.0]), poses
+
+    T = np.eye(4)
+    T[0, 3] = 1.2
+    stamp, T_w_kf = _frame_anchor(Atlas(), SimpleNamespace(map_id=0, T_w_c=T))
+    assert stamp == 6.0 and np.allclose(T_w_kf, poses[1])
+    assert _frame_anchor(Atlas(), SimpleNamespace(map_id=1, T_w_c=T)) is None  # a new map's

@@ -52,7 +52,7 @@ def ask(
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
         raise SourceError(f"{objects_file}: not a semnav objects file ({error})") from None
     kinds, word = phrases.kinds_asked(question)
-    if not kinds and phrases.asks_around(question):
+    if (not kinds or phrases.asks_anything(word)) and phrases.asks_around(question):
         return _around(folder, objects, up, phrases, units)
     if not kinds:
         known = sorted(
@@ -61,8 +61,9 @@ def ask(
         )
         return Answer(phrases.say("unknown_question", known=", ".join(known)))
     found = [o for o in objects if o.get("class") in kinds]
-    if not found:
-        return Answer(phrases.say("not_in_map", query=word), kinds[0])
+    if not found:  # "no door in the map"; "is there something?": "no obstacle in the map"
+        query = phrases.name(kinds[0]) if phrases.asks_anything(word) else word
+        return Answer(phrases.say("not_in_map", query=query), kinds[0])
     kind = found[0]["class"]
     located = _locate(folder, found, up)
     if located is None:

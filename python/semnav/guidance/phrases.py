@@ -28,10 +28,15 @@ TEMPLATES = (
     "not_in_map",
     "no_pose",
     "unknown_question",
-    "around",
-    "nothing_around",
-    "position_unknown",
 )
+# Added with "what is around me?": a table written before has none of them, and gets these
+# (English) with a warning rather than failing to load.
+LATER_TEMPLATES = {
+    "around": "around you: {items}",
+    "nothing_around": "nothing in the map within {distance}",
+    "position_unknown": "the last position is unknown",
+}
+LATER_AROUND = ["around", "near", "nearby", "close", "here", "surroundings"]
 DIRECTIONS = (
     "ahead",
     "front-left",
@@ -87,13 +92,36 @@ class PhraseTable(_Strict):
     templates: dict[str, str]
     names: dict[str, Name]
     around: list[str] = Field(min_length=1)  # words of "what is around me?"
+    # Words that ask for whatever is there ("is something near me?"): with an `around` word
+    # they ask what is around, not for one kind that lists them among its question words.
+    anything: list[str] = Field(default_factory=list)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _later_fields(cls, data: object) -> object:
+        if not isinstance(data, dict):
+            return data
+        templates = data.get("templates")
+        missing = [k for k in LATER_TEMPLATES if isinstance(templates, dict) and k not in templates]
+        if missing or "around" not in data:
+            log.warning(
+                "the %s phrase table has no %s (written before 'what is around me?'): the "
+                "English ones are used",
+                data.get("language", "given"),
+                ", ".join(missing + ([] if "around" in data else ["around words"])),
+            )
+            data = dict(data)
+            if isinstance(templates, dict):
+                data["templates"] = {**{k: LATER_TEMPLATES[k] for k in missing}, **templates}
+            data.setdefault("around", LATER_AROUND)
+        return data
 
     @model_validator(mode="after")
     def _complete(self) -> PhraseTable:
         for field, needed in (
             ("directions", DIRECTIONS),
             ("units", UNITS),
-            ("templates", TEMPLATES),
+            ("templates", (*TEMPLATES, *LATER_TEMPLATES)),
         ):
             missing = [k for k in needed if k not in getattr(self, field)]
             if missing:
@@ -173,6 +201,10 @@ class PhraseTable(_Strict):
         """Whether a question asks what is around ("what is around me?", "what's near")."""
         text = " ".join(re.findall(r"[\w'-]+", question.lower()))
         return any(re.search(rf"\b{re.escape(a.lower())}\b", text) for a in self.around)
+
+    def asks_anything(self, word: str | None) -> bool:
+        """Whether the word a question matched asks for whatever is there ("something")."""
+        return word is not None and word.lower() in {w.lower() for w in self.anything}
 
 
 _warned: set[str] = set()
