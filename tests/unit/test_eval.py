@@ -73,3 +73,16 @@ def test_top_view_plot_is_written(tmp_path: Path):
     es = _write(tmp_path / "est.txt", stamps, path * 1.02)
     out = plot_top_view(gt, es, tmp_path / "top.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_tum_row_is_the_pose_evo_reads():
+    from scipy.spatial.transform import Rotation
+
+    from semnav.eval.trajectory import pose_of_row
+
+    rng = np.random.default_rng(3)
+    for q in rng.normal(size=(20, 4)):
+        row = np.concatenate([[1.0], rng.normal(size=3), 3.0 * q])  # not unit: normalised
+        T = pose_of_row(row)
+        assert np.allclose(T[:3, :3], Rotation.from_quat(q).as_matrix(), atol=1e-12)
+        assert np.allclose(T[:3, 3], row[1:4]) and np.allclose(T[3], [0, 0, 0, 1])

@@ -367,6 +367,10 @@ def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: 
     assert ask(run, "what is around me?", load_phrases(older)).text == answer.text
     lonely = write_run(tmp_path / "far", [far])
     assert ask(lonely, "what is around").text == "nothing in the map within 5 metres"
+    # A live run's trajectory.txt may end in a line being written: the last whole one counts.
+    with (run / "trajectory.txt").open("a") as f:
+        f.write("3.0 5 5 1.3 0.5 -0.5")
+    assert ask(run, "what is around me?").text == answer.text
     (lonely / "trajectory.txt").write_text("")
     assert ask(lonely, "what is around").text == "the last position is unknown"
 

@@ -44,6 +44,18 @@ def read_trajectory(path: str | Path):
     increasing timestamps. Raises SourceError naming the file and line."""
     from evo.core.trajectory import PoseTrajectory3D
 
+    data = parse_tum(read_text(path), Path(path))
+    if not len(data):
+        raise SourceError(f"{path}: no poses in the file")
+    quat = data[:, [7, 4, 5, 6]]  # evo wants w x y z
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return PoseTrajectory3D(
+        positions_xyz=data[:, 1:4], orientations_quat_wxyz=quat, timestamps=data[:, 0]
+    )
+
+
+def read_text(path: str | Path) -> str:
+    """A trajectory file's text; SourceError names a missing, special, huge or binary file."""
     path = Path(path)
     if not path.exists():
         raise SourceError(f"{path}: trajectory file not found")
@@ -52,12 +64,16 @@ def read_trajectory(path: str | Path):
     if path.stat().st_size > MAX_TRAJECTORY_BYTES:
         raise SourceError(f"{path}: larger than 256 MiB; not a trajectory file")
     try:
-        text = path.read_bytes().decode("utf-8")
+        return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError:
         raise SourceError(f"{path}: not a text file") from None
     except OSError as error:
         raise SourceError(f"{path}: cannot read ({error.strerror})") from None
-    rows = []
+
+
+def parse_tum(text: str, path: Path) -> np.ndarray:
+    """(N, 8) rows of TUM trajectory text, each checked (see `read_trajectory`); N may be 0."""
+    rows: list[list[float]] = []
     for number, line in enumerate(text.splitlines(), start=1):
         line = line.strip()
         if not line or line.startswith("#"):
@@ -84,14 +100,20 @@ def read_trajectory(path: str | Path):
                 f"(previous {rows[-1][0]:.6f})"
             )
         rows.append(values)
-    if not rows:
-        raise SourceError(f"{path}: no poses in the file")
-    data = np.asarray(rows, dtype=np.float64)
-    quat = data[:, [7, 4, 5, 6]]  # evo wants w x y z
-    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-    return PoseTrajectory3D(
-        positions_xyz=data[:, 1:4], orientations_quat_wxyz=quat, timestamps=data[:, 0]
-    )
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 8)
+
+
+def pose_of_row(row: np.ndarray) -> np.ndarray:
+    """T_w_c (4x4) of one TUM row (timestamp tx ty tz qx qy qz qw)."""
+    x, y, z, w = np.asarray(row[4:8], float) / np.linalg.norm(row[4:8])
+    T = np.eye(4)
+    T[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    T[:3, 3] = row[1:4]
+    return T
 
 
 def _synced(groundtruth: str | Path, estimate: str | Path):

@@ -132,12 +132,14 @@ def _in_map(kind: str, objects: list[dict[str, Any]]) -> bool:
 
 
 def _last_pose(path: Path) -> np.ndarray | None:
+    """The run's last pose; None before anything was tracked (a live run's first seconds). A
+    live run's trajectory.txt may end in a line being written: that line is not read."""
     if not path.is_file():
         return None
-    text = path.read_text(encoding="utf-8", errors="replace")
-    if not any(line.strip() and not line.lstrip().startswith("#") for line in text.splitlines()):
-        return None  # nothing tracked yet (a live run's first seconds)
-    from semnav.eval.trajectory import read_trajectory
+    from semnav.eval.trajectory import parse_tum, pose_of_row, read_text
 
-    poses = read_trajectory(path).poses_se3
-    return np.asarray(poses[-1]) if len(poses) else None
+    text = read_text(path)
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    rows = parse_tum(text, path)
+    return pose_of_row(rows[-1]) if len(rows) else None
