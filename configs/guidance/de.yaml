@@ -24,30 +24,33 @@ templates:
   tracking_lost: "Position verloren, Führung angehalten"
   tracking_back: "Position gefunden, Führung an"
   answer: "{name}, {distance}, auf {hour} Uhr"
-  answer_more: "{count} {plural}; die nächste {distance}, auf {hour} Uhr"
-  not_in_map: "kein {query} in der Karte"
+  answer_more: "{count} {plural}; am nächsten {distance}, auf {hour} Uhr"
+  not_in_map: "{Query} ist nicht in der Karte"
   no_pose: "{name} in der Karte, aber die letzte Position ist unbekannt"
   unknown_question: "Ich kann suchen: {known}; oder fragen Sie, was in der Nähe ist"
   around: "um Sie herum: {items}"
   nothing_around: "nichts in der Karte im Umkreis von {distance}"
+  ahead: "vor Ihnen: {items}"
+  nothing_ahead: "nichts in der Karte vor Ihnen im Umkreis von {distance}"
   position_unknown: "die letzte Position ist unbekannt"
 around: [herum, umgebung, nähe, nahe, umkreis, hier, neben]
 # Words for whatever is there: with an "around" word they ask what is around.
 anything: [etwas, ding, dinge]
+ahead: [vor mir, vorne, geradeaus, weg]
 names:
-  obstacle: {say: Hindernis, plural: Hindernisse, asks: [hindernis, kiste]}
-  overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [überhang]}
-  drop-off: {say: Absturzkante, plural: Absturzkanten, asks: [kante, absturz]}
-  low ceiling: {say: niedrige Decke, plural: niedrige Decken, asks: [decke, balken, regal]}
+  obstacle: {say: Hindernis, plural: Hindernisse, asks: [Hindernis, Kiste]}
+  overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [Überhang]}
+  drop-off: {say: Absturzkante, plural: Absturzkanten, asks: [Kante, Absturz]}
+  low ceiling: {say: niedrige Decke, plural: niedrige Decken, asks: [Decke, Balken, Regal]}
   table-height surface:
     say: Fläche in Tischhöhe
     plural: Flächen in Tischhöhe
-    asks: [tisch, theke, schreibtisch, arbeitsplatte]
-  seat: {say: Sitz, plural: Sitze, asks: [sitz, stuhl, bank, sofa, hocker]}
-  doorway: {say: Durchgang, plural: Durchgänge, asks: [tür, durchgang, eingang, ausgang]}
-  stairs up: {say: Treppe aufwärts, plural: Treppen aufwärts, asks: [treppe, treppenhaus, hoch]}
-  stairs down: {say: Treppe abwärts, plural: Treppen abwärts, asks: [treppe, treppenhaus, runter]}
-  steps down: {say: Stufen abwärts, plural: Stufen abwärts, asks: [treppe, stufen]}
-  step up: {say: Stufe aufwärts, plural: Stufen aufwärts, asks: [stufe, bordstein]}
-  car: {say: Auto, plural: Autos, asks: [auto, wagen]}
-  pedestrian: {say: Person, plural: Personen, asks: [person, fußgänger]}
+    asks: [Tisch, Theke, Schreibtisch, Arbeitsplatte]
+  seat: {say: Sitz, plural: Sitze, asks: [Sitz, Stuhl, Stühle, Bank, Sofa, Hocker, sitzen]}
+  doorway: {say: Durchgang, plural: Durchgänge, asks: [Tür, Durchgang, Eingang, Ausgang]}
+  stairs up: {say: Treppe aufwärts, plural: Treppen aufwärts, asks: [Treppe, Treppenhaus, hoch]}
+  stairs down: {say: Treppe abwärts, plural: Treppen abwärts, asks: [Treppe, Treppenhaus, runter]}
+  steps down: {say: Stufen abwärts, plural: Stufen abwärts, asks: [Treppe, Stufe]}
+  step up: {say: Stufe aufwärts, plural: Stufen aufwärts, asks: [Stufe, Bordstein]}
+  car: {say: Auto, plural: Autos, asks: [Auto, Wagen]}
+  pedestrian: {say: Person, plural: Personen, asks: [Person, Fußgänger]}

@@ -32,11 +32,15 @@ templates:
   unknown_question: "I can look for: {known}; or ask what is around"
   around: "around you: {items}"
   nothing_around: "nothing in the map within {distance}"
+  ahead: "ahead: {items}"
+  nothing_ahead: "nothing in the map ahead within {distance}"
   position_unknown: "the last position is unknown"
 # Words of a question for everything near ("what is around me?"), whatever it is.
 around: [around, near, nearby, close, here, surroundings]
 # Words for whatever is there: with an "around" word they ask what is around.
 anything: [thing, things, something, anything]
+# Words for what is before the body (10 to 2 o'clock): "what's in front of me?", "anything ahead?"
+ahead: [ahead, in front, front of me, way]
 # What the map knows (navigation objects, hazards, learned classes), the words it is said with,
 # and the words a question may use for it ("where is the door?").
 names:
@@ -48,11 +52,11 @@ names:
     say: table-height surface
     plural: table-height surfaces
     asks: [table, counter, desk, worktop, surface]
-  seat: {say: seat, plural: seats, asks: [seat, chair, bench, sofa, couch, stool]}
+  seat: {say: seat, plural: seats, asks: [seat, chair, bench, sofa, couch, stool, sit]}
   doorway: {say: doorway, plural: doorways, asks: [door, doorway, entrance, exit, opening]}
   stairs up: {say: stairs up, plural: stairs up, asks: [stairs, staircase, upstairs]}
   stairs down: {say: stairs down, plural: stairs down, asks: [stairs, staircase, downstairs]}
-  steps down: {say: steps down, plural: steps down, asks: [stairs, steps, staircase]}
+  steps down: {say: steps down, plural: steps down, asks: [stairs, steps, step, staircase]}
   step up: {say: step up, plural: steps up, asks: [step, kerb, curb]}
   # Learned classes (CamVid's table); said only where the class table lets them be believed.
   car: {say: car, plural: cars, asks: [car, vehicle]}

@@ -424,10 +424,12 @@ def floor_entry(normal: Any, d: float, first_pose: np.ndarray) -> dict[str, Any]
 UNIT_ERRORS = (5.0, 0.2, 10.0, 0.1)
 
 
-def floor_at_other_scale(points: np.ndarray, first_pose: np.ndarray) -> str | None:
+def floor_at_other_scale(
+    points: np.ndarray, first_pose: np.ndarray, depth_scale: float
+) -> str | None:
     """When no floor is found: whether one would be with the map scaled by a usual unit error
     (the floor is looked for 0.9-2.2 m below the camera, where a worn camera is), as a
-    sentence naming depth_scale; None if no scale finds one."""
+    sentence naming the depth_scale that would find it; None if no scale finds one."""
     from semnav import _core
 
     up = list(-first_pose[:3, 1])
@@ -441,10 +443,23 @@ def floor_at_other_scale(points: np.ndarray, first_pose: np.ndarray) -> str | No
             return (
                 f"with depth {scale:g} times {'farther' if scale > 1 else 'nearer'} there "
                 f"would be a floor {height * scale:.2f} m below the camera ({height:.2f} m as "
-                "read): if the camera is worn, check its depth_scale (units per metre: 5000 "
-                "for TUM, 1000 for millimetres); every distance said is off by as much"
+                f"read): if the camera is worn, its depth_scale is likely "
+                f"{suggested_depth_scale(depth_scale / scale)} (this run's {depth_scale:g} "
+                "units per metre), and every distance said is off by as much"
             )
     return None
+
+
+COMMON_DEPTH_SCALES = (1.0, 1000.0, 4000.0, 5000.0, 10000.0)  # metres, mm, 0.25 mm, TUM, 0.1 mm
+
+
+def suggested_depth_scale(value: float) -> str:
+    """A depth_scale near `value` as a user would write it: a common one within 25 %, else
+    `value` to two figures."""
+    for common in COMMON_DEPTH_SCALES:
+        if abs(value / common - 1.0) < 0.25:
+            return f"{common:g}"
+    return f"{float(f'{value:.2g}'):g}"
 
 
 def fit_floor(

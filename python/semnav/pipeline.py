@@ -24,6 +24,7 @@ from semnav.navigation import (
     build_navigation,
     build_octree,
     floor_at_other_scale,
+    suggested_depth_scale,
     map_depth_path,
     nav_palette,
 )
@@ -123,11 +124,12 @@ def depth_against_map(
     ratio = here / map_median_m
     if 1 / DEPTH_UNITS_RATIO < ratio < DEPTH_UNITS_RATIO:
         return None
+    how = f"{ratio:.2g} times farther" if ratio > 1 else f"{1 / ratio:.2g} times nearer"
     return (
-        f"these frames' depth is a median {here:.2f} m and the loaded map's {map_median_m:.2f} m "
-        f"({ratio:.2g} times), so its units may be wrong (or the map is of another place): "
-        f"check the camera's depth_scale (this run's {depth_scale:g} units "
-        "per metre; 5000 for TUM, 1000 for millimetres)"
+        f"these frames' depth is a median {here:.2f} m, the loaded map's {map_median_m:.2f} m "
+        f"({how}), so its units may be wrong (or the map is of another place): depth_scale "
+        f"{suggested_depth_scale(depth_scale * ratio)} would match the map (this run's "
+        f"{depth_scale:g} units per metre)"
     )
 
 
@@ -713,7 +715,11 @@ def _navigation(
     navigation = build_navigation(points, first, scans)
     if navigation is None:
         reason = f"no floor found in {len(points)} depth points"
-        units = floor_at_other_scale(points, first) if len(points) >= 100 else None
+        units = (
+            floor_at_other_scale(points, first, clouds.camera.depth_scale)
+            if len(points) >= 100
+            else None
+        )
         if units:
             log.warning("navigation: %s", units)
         return {"enabled": False, "reason": f"{reason}; {units}" if units else reason}, None

@@ -77,7 +77,20 @@ def test_questions_find_the_map_kind_by_its_synonyms():
     assert en.kinds_asked("Where is the door?") == (["doorway"], "door")
     assert en.kinds_asked("any chairs here") == (["seat"], "chair")
     assert en.kinds_asked("find the kitchen counter")[0] == ["table-height surface"]
-    assert en.kinds_asked("where are the stairs")[0] == ["stairs up", "stairs down", "steps down"]
+    assert sorted(en.kinds_asked("where are the stairs")[0]) == [
+        "stairs down",
+        "stairs up",
+        "steps down",
+    ]
+    assert en.things_asked("is there a table or a chair?") == [
+        ("table", ["table-height surface"]),
+        ("chair", ["seat"]),
+    ]
+    assert en.things_asked("where can I sit") == [("sit", ["seat"])]
+    assert sorted(en.kinds_asked("is there a step")[0]) == ["step up", "steps down"]
+    de = load_phrases("de")
+    assert de.things_asked("gibt es Treppen?")[0][0] == "treppe"  # a German plural ending
+    assert de.things_asked("wo sind Stühle")[0][1] == ["seat"]
     assert en.kinds_asked("the way downstairs")[0] == ["stairs down"]
     assert en.kinds_asked("hello") == ([], None)
 
@@ -315,6 +328,16 @@ def test_ask_answers_with_distance_and_clock_or_says_it_is_not_there(tmp_path: P
     assert ask(run, "good morning").text.startswith("I can look for: door")
     with pytest.raises(SourceError, match="no objects.json"):
         ask(tmp_path, "where is the door")
+    # objects.json given itself: the run's last pose beside it still counts.
+    assert ask(run / "objects.json", "where is the door?").text == answer.text
+    # A run that made no navigation map says why, from its report.
+    failed = tmp_path / "failed"
+    failed.mkdir()
+    (failed / "report.json").write_text(
+        json.dumps({"navigation": {"enabled": False, "reason": "no floor found in 9 depth points"}})
+    )
+    with pytest.raises(SourceError, match=r"no navigation map \(no floor found in 9 depth"):
+        ask(failed, "where is the door")
 
 
 def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: Path):
@@ -338,6 +361,18 @@ def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: 
     assert ask(run, "is there something near me?").text == answer.text  # not one kind
     assert ask(run, "what things are around me").text == answer.text
     assert ask(run, "is there something?").text == "obstacle, 8 metres, at 12 o'clock"
+    # Ahead: only what is before the body (the door at 2 o'clock is 60 degrees off).
+    assert ask(run, "what's in front of me?").text == "ahead: seat, 0.6 metres, at 11 o'clock"
+    assert ask(run, "ist etwas vor mir?", load_phrases("de")).text == (
+        "vor Ihnen: Sitz, 0,6 Meter, auf 11 Uhr"
+    )
+    # Two things in one question: each answered, in the question's order.
+    assert ask(run, "is there a door or a chair?").text == (
+        "doorway, 3.5 metres, at 2 o'clock; seat, 0.6 metres, at 11 o'clock"
+    )
+    assert ask(run, "wo ist ein Fenster oder eine Tür", load_phrases("de")).text == (
+        "Durchgang, 3,5 Meter, auf 2 Uhr"
+    )
     doors = write_run(tmp_path / "doors", [door])
     assert ask(doors, "is there something?").text == "no obstacle in the map"
     assert ask(run, "was ist hier?", load_phrases("de")).objects == answer.objects

@@ -561,15 +561,17 @@ def test_objects_json_is_written_while_the_run_goes_on(tmp_path: Path):
 
 
 def test_depth_in_the_wrong_units_is_named_against_a_map_and_by_the_floor_it_hides():
-    from semnav.navigation import floor_at_other_scale
+    from semnav.navigation import floor_at_other_scale, suggested_depth_scale
     from semnav.pipeline import depth_against_map
 
     assert depth_against_map(1.7, [1.5, 1.9, 2.2], 5000) is None  # another view, same units
     assert depth_against_map(1.8, [0.85] * 30, 5000) is None  # facing a wall: 0.47 times
     assert depth_against_map(None, [1.5], 5000) is None and depth_against_map(1.7, [], 5000) is None
     note = depth_against_map(1.7, [8.4, 8.6, 8.5], 1000)
-    assert note is not None and "(5 times)" in note and "this run's 1000 units" in note
-    assert "(0.2 times)" in depth_against_map(1.7, [0.34], 25000)
+    assert note is not None and "(5 times farther)" in note and "this run's 1000 units" in note
+    assert "depth_scale 5000 would match the map" in note
+    note = depth_against_map(1.7, [0.34], 25000)
+    assert "(5 times nearer)" in note and "depth_scale 5000 would" in note
     # No floor where a worn camera's is (0.9-2.2 m below): one 5 times nearer, as a TUM file
     # read with 25000 units per metre puts it, is named with the scale that would find it.
     rng = np.random.default_rng(2)
@@ -583,10 +585,11 @@ def test_depth_in_the_wrong_units_is_named_against_a_map_and_by_the_floor_it_hid
     )
     shrunk, shrunk_pose = np.vstack([floor, wall]) * 0.2, first.copy()
     shrunk_pose[:3, 3] *= 0.2
-    note = floor_at_other_scale(shrunk, shrunk_pose)
+    note = floor_at_other_scale(shrunk, shrunk_pose, 25000.0)
     assert note is not None and "5 times farther" in note and "1.40 m below" in note, note
-    assert "depth_scale" in note
-    assert floor_at_other_scale(wall, first) is None  # no plane at any usual scale
+    assert "its depth_scale is likely 5000 (this run's 25000" in note
+    assert floor_at_other_scale(wall, first, 5000.0) is None  # no plane at any usual scale
+    assert suggested_depth_scale(5400.0) == "5000" and suggested_depth_scale(2500.0) == "2500"
 
 
 def test_a_frame_outside_the_main_map_keeps_no_cloud_and_one_inside_is_anchored_nearest():

@@ -172,8 +172,8 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
         tmp_path / "units", 12, "--map-in", str(saved_map), "--localize", "--camera", str(wrong)
     )
     diagnosis = json.loads((tmp_path / "units" / "report.json").read_text())["diagnosis"]
-    assert "depth_scale (this run's 1000 units per metre" in diagnosis, result.output
-    assert 4.0 < float(re.search(r"\(([0-9.]+) times\)", diagnosis).group(1)) < 6.0, diagnosis
+    assert "depth_scale 5000 would match the map (this run's 1000 units" in diagnosis, diagnosis
+    assert 4.0 < float(re.search(r"\(([0-9.]+) times farther\)", diagnosis).group(1)) < 6.0
     assert diagnosis.startswith("no frame tracked: relocalisation failed")  # the reason first
     # Five times too near, without a map: tracking goes on in a map a fifth of the size, no
     # floor is where a worn camera's is, and the navigation line names the units.
@@ -181,6 +181,7 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     result = run_sample(tmp_path / "near", 40, "--camera", str(wrong))
     reason = json.loads((tmp_path / "near" / "report.json").read_text())["navigation"]["reason"]
     assert "with depth 5 times farther there would be a floor" in reason, reason
+    assert "its depth_scale is likely 5000 (this run's 25000" in reason
     assert "5 times farther" in result.output
     # Without it (a map saved before, or the file lost) no keyframes are made, so the
     # navigation map is built from this walk's frames' depth at their poses. The floor lies

@@ -213,7 +213,8 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
         }
     }
     reason += std::string(reason.empty() ? "" : "; ") + "relocalisation failed against " + std::to_string(by_place) +
-              " recognised places and " + std::to_string(added) + " recent keyframes";
+              (by_place == 1 ? " recognised place and " : " recognised places and ") + std::to_string(added) +
+              (added == 1 ? " recent keyframe" : " recent keyframes");
     return false;
 }
 

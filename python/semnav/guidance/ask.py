@@ -24,6 +24,7 @@ class Answer:
 
 AROUND_M = 5.0  # "what is around me?": the nearest of each kind this near (footprint) ...
 AROUND_COUNT = 4  # ... at most this many kinds, nearest first: more is too long to listen to
+AHEAD_DEG = 45.0  # "what is ahead?": within this of the heading
 
 
 def ask(
@@ -43,62 +44,99 @@ def ask(
         folder = folder / "latest"  # `semnav serve`'s OUT: its newest run
     objects_file = folder / "objects.json" if folder.is_dir() else folder
     if not objects_file.is_file():
-        raise SourceError(
-            f"{objects_file}: no objects.json (a run folder of `semnav run` with navigation on)"
-        )
+        raise SourceError(f"{objects_file}: {_why_no_objects(folder)}")
+    folder = objects_file.parent  # an objects.json given itself: the run it is in
     try:
         data = json.loads(objects_file.read_text(encoding="utf-8"))
         objects, up = data["objects"], np.asarray(data["floor"]["normal"], float)
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as error:
         raise SourceError(f"{objects_file}: not a semnav objects file ({error})") from None
-    kinds, word = phrases.kinds_asked(question)
-    if (not kinds or phrases.asks_anything(word)) and phrases.asks_around(question):
+    asked = phrases.things_asked(question)
+    anything = not asked or all(phrases.asks_anything(word) for word, _ in asked)
+    if anything and phrases.asks_ahead(question):
+        return _around(folder, objects, up, phrases, units, ahead=True)
+    if anything and phrases.asks_around(question):
         return _around(folder, objects, up, phrases, units)
-    if not kinds:
+    if not asked:
         known = sorted(
             {e.asks[0] for k, e in phrases.names.items() if e.asks and _in_map(k, objects)}
             or {e.asks[0] for e in phrases.names.values() if e.asks}
         )
         return Answer(phrases.say("unknown_question", known=", ".join(known)))
+    answers = [_answer(folder, objects, up, phrases, units, word, kinds) for word, kinds in asked]
+    if len(answers) == 1:
+        return answers[0]
+    return Answer(
+        "; ".join(a.text for a in answers),
+        answers[0].kind,
+        [o for a in answers for o in a.objects],
+    )
+
+
+def _answer(
+    folder: Path,
+    objects: list[dict[str, Any]],
+    up: np.ndarray,
+    phrases: PhraseTable,
+    units: Units,
+    word: str,
+    kinds: list[str],
+) -> Answer:
+    """One thing asked for: the nearest of each of its kinds in the map, nearest kind first
+    ("2 seats; the nearest 0.5 metres, at 1 o'clock"), or that it is not in the map."""
     found = [o for o in objects if o.get("class") in kinds]
     if not found:  # "no door in the map"; "is there something?": "no obstacle in the map"
         query = phrases.name(kinds[0]) if phrases.asks_anything(word) else word
-        return Answer(phrases.say("not_in_map", query=query), kinds[0])
-    kind = found[0]["class"]
+        return Answer(phrases.say("not_in_map", query=query, Query=query[:1].upper() + query[1:]),
+                      kinds[0])  # fmt: skip
     located = _locate(folder, found, up)
     if located is None:
-        return Answer(phrases.say("no_pose", name=phrases.name(kind)), kind, found)
-    first = located[0]
-    distance = phrases.distance(first["distance"], units)
-    hour = clock_hour(first["bearing_deg"])
-    if len(located) == 1:
-        text = _one(first, phrases, units)
-    else:
-        text = phrases.say(
-            "answer_more",
-            count=len(located),
-            plural=phrases.plural(first["class"]),
-            distance=distance,
-            hour=hour,
-        )
-    return Answer(text, first["class"], located)
+        return Answer(phrases.say("no_pose", name=phrases.name(found[0]["class"])), None, found)
+    parts = []
+    for kind in dict.fromkeys(o["class"] for o in located):  # nearest kind first
+        of_kind = [o for o in located if o["class"] == kind]
+        first = of_kind[0]
+        if len(of_kind) == 1:
+            parts.append(_one(first, phrases, units))
+        else:
+            parts.append(
+                phrases.say(
+                    "answer_more",
+                    count=len(of_kind),
+                    plural=phrases.plural(kind),
+                    distance=phrases.distance(first["distance"], units),
+                    hour=clock_hour(first["bearing_deg"]),
+                )
+            )
+    return Answer("; ".join(parts), located[0]["class"], located)
 
 
 def _around(
-    folder: Path, objects: list[dict[str, Any]], up: np.ndarray, phrases: PhraseTable, units: Units
+    folder: Path,
+    objects: list[dict[str, Any]],
+    up: np.ndarray,
+    phrases: PhraseTable,
+    units: Units,
+    ahead: bool = False,
 ) -> Answer:
+    """The nearest of each kind within AROUND_M; `ahead`: only those within AHEAD_DEG of the
+    heading (10 to 2 o'clock)."""
     located = _locate(folder, objects, up)
     if located is None:
         return Answer(phrases.say("position_unknown"))
     near: list[dict[str, Any]] = []
     for o in located:  # the nearest of each kind: an overview, not one kind four times
+        if ahead and abs(o["bearing_deg"]) > AHEAD_DEG:
+            continue
         if o["distance"] <= AROUND_M and all(n["class"] != o["class"] for n in near):
             near.append(o)
     near = near[:AROUND_COUNT]
+    which = "ahead" if ahead else "around"
     if not near:
-        return Answer(phrases.say("nothing_around", distance=phrases.distance(AROUND_M, units)))
+        distance = phrases.distance(AROUND_M, units)
+        return Answer(phrases.say(f"nothing_{which}", distance=distance))
     items = "; ".join(_one(o, phrases, units) for o in near)
-    return Answer(phrases.say("around", items=items), None, near)
+    return Answer(phrases.say(which, items=items), None, near)
 
 
 def _one(o: dict[str, Any], phrases: PhraseTable, units: Units) -> str:
@@ -125,6 +163,16 @@ def _locate(
         bearing, distance = wearer.locate_object(o)
         located.append({**o, "bearing_deg": bearing, "distance": distance})
     return sorted(located, key=lambda o: o["distance"])
+
+
+def _why_no_objects(folder: Path) -> str:
+    """Why a run folder has no objects.json, from its report when it says."""
+    try:
+        report = json.loads((folder / "report.json").read_text(encoding="utf-8"))
+        reason = report["navigation"]["reason"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "no objects.json (a run folder of `semnav run` with navigation on)"
+    return f"no objects.json: this run made no navigation map ({reason})"
 
 
 def _in_map(kind: str, objects: list[dict[str, Any]]) -> bool:

@@ -34,9 +34,14 @@ TEMPLATES = (
 LATER_TEMPLATES = {
     "around": "around you: {items}",
     "nothing_around": "nothing in the map within {distance}",
+    "ahead": "ahead: {items}",
+    "nothing_ahead": "nothing in the map ahead within {distance}",
     "position_unknown": "the last position is unknown",
 }
 LATER_AROUND = ["around", "near", "nearby", "close", "here", "surroundings"]
+# A question word matches with a plural ending too: English -s / -es, German -e, -n, -en, -er
+# (a word that changes inside, Stuhl / Stühle, is listed as both).
+PLURAL_ENDING = r"(?:s|es|e|n|en|er)?"
 DIRECTIONS = (
     "ahead",
     "front-left",
@@ -95,6 +100,7 @@ class PhraseTable(_Strict):
     # Words that ask for whatever is there ("is something near me?"): with an `around` word
     # they ask what is around, not for one kind that lists them among its question words.
     anything: list[str] = Field(default_factory=list)
+    ahead: list[str] = Field(default_factory=list)  # words of "what is ahead?" (before the body)
 
     @model_validator(mode="before")
     @classmethod
@@ -114,6 +120,7 @@ class PhraseTable(_Strict):
             if isinstance(templates, dict):
                 data["templates"] = {**{k: LATER_TEMPLATES[k] for k in missing}, **templates}
             data.setdefault("around", LATER_AROUND)
+            data.setdefault("ahead", ["ahead", "in front"])
         return data
 
     @model_validator(mode="after")
@@ -182,29 +189,56 @@ class PhraseTable(_Strict):
 
     def kinds_asked(self, question: str) -> tuple[list[str], str | None]:
         """The map kinds a question asks for ("where is the door?" -> ['doorway']) and the
-        word that matched; ([], None) when none."""
-        words = re.findall(r"[\w'-]+", question.lower())
-        text = " ".join(words)
-        best: tuple[int, str] | None = None
-        kinds: list[str] = []
+        word that matched, the first thing asked for; ([], None) when none."""
+        asked = self.things_asked(question)
+        return (asked[0][1], asked[0][0]) if asked else ([], None)
+
+    def things_asked(self, question: str) -> list[tuple[str, list[str]]]:
+        """Each thing a question asks for, in its order, as (the question word, the map kinds
+        it names): "is there a table or a chair?" -> [('table', ['table-height surface']),
+        ('chair', ['seat'])]. A word inside a longer one asked for ("counter" in "kitchen
+        counter"... "stairs" is not inside "downstairs") does not count on its own."""
+        text = " ".join(re.findall(r"[\w'-]+", question.lower()))
+        spans: list[tuple[int, int, str, str]] = []  # start, end, question word, kind
         for kind, entry in self.names.items():
             for ask in entry.asks:
                 a = ask.lower()
-                if re.search(rf"\b{re.escape(a)}s?\b", text):
-                    if best is None or len(a) > best[0]:
-                        best, kinds = (len(a), a), [kind]
-                    elif len(a) == best[0] and kind not in kinds:
-                        kinds.append(kind)
-        return kinds, (best[1] if best else None)
+                for m in re.finditer(rf"\b{re.escape(a)}{PLURAL_ENDING}\b", text):
+                    spans.append((m.start(), m.end(), a, kind))
+        kept = [
+            s
+            for s in spans
+            if not any(o[0] <= s[0] and s[1] <= o[1] and o[1] - o[0] > s[1] - s[0] for o in spans)
+        ]
+        things: dict[tuple[int, int], tuple[str, list[str]]] = {}
+        for start, end, word, kind in sorted(kept):
+            held = things.setdefault((start, end), (word, []))
+            if len(word) > len(held[0]):  # the span's longest question word names it
+                things[(start, end)] = held = (word, held[1])
+            if kind not in held[1]:
+                held[1].append(kind)
+        out: list[tuple[str, list[str]]] = []
+        for word, kinds in things.values():  # "door or doorway": one thing
+            if all(set(kinds) != set(k) for _, k in out):
+                out.append((word, kinds))
+        return out
 
     def asks_around(self, question: str) -> bool:
         """Whether a question asks what is around ("what is around me?", "what's near")."""
-        text = " ".join(re.findall(r"[\w'-]+", question.lower()))
-        return any(re.search(rf"\b{re.escape(a.lower())}\b", text) for a in self.around)
+        return _has_any(question, self.around)
+
+    def asks_ahead(self, question: str) -> bool:
+        """Whether a question asks what is ahead ("what's in front of me?", "ist etwas vor mir")."""
+        return _has_any(question, self.ahead)
 
     def asks_anything(self, word: str | None) -> bool:
         """Whether the word a question matched asks for whatever is there ("something")."""
         return word is not None and word.lower() in {w.lower() for w in self.anything}
+
+
+def _has_any(question: str, words: list[str]) -> bool:
+    text = " ".join(re.findall(r"[\w'-]+", question.lower()))
+    return any(re.search(rf"\b{re.escape(w.lower())}\b", text) for w in words)
 
 
 _warned: set[str] = set()
