@@ -39,14 +39,14 @@ anything: [etwas, ding, dinge]
 ahead: [vor mir, vorne, geradeaus, weg]
 names:
   obstacle: {say: Hindernis, plural: Hindernisse, asks: [Hindernis, Kiste]}
-  overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [Überhang]}
+  overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [Überhang, Hindernis]}
   drop-off: {say: Absturzkante, plural: Absturzkanten, asks: [Kante, Absturz]}
-  low ceiling: {say: niedrige Decke, plural: niedrige Decken, asks: [Decke, Balken, Regal]}
+  low ceiling: {say: niedrige Decke, plural: niedrige Decken, asks: [Decke, Balken, Regal, Hindernis]}
   table-height surface:
     say: Fläche in Tischhöhe
     plural: Flächen in Tischhöhe
-    asks: [Tisch, Theke, Schreibtisch, Arbeitsplatte]
-  seat: {say: Sitz, plural: Sitze, asks: [Sitz, Stuhl, Stühle, Bank, Sofa, Hocker, sitzen]}
+    asks: [Tisch, Theke, Schreibtisch, Arbeitsplatte, Hindernis]
+  seat: {say: Sitz, plural: Sitze, asks: [Sitz, Stuhl, Stühle, Bank, Sofa, Hocker, sitzen, Hindernis]}
   doorway: {say: Durchgang, plural: Durchgänge, asks: [Tür, Durchgang, Eingang, Ausgang]}
   stairs up: {say: Treppe aufwärts, plural: Treppen aufwärts, asks: [Treppe, Treppenhaus, hoch]}
   stairs down: {say: Treppe abwärts, plural: Treppen abwärts, asks: [Treppe, Treppenhaus, runter]}

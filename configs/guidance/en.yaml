@@ -42,17 +42,18 @@ anything: [thing, things, something, anything]
 # Words for what is before the body (10 to 2 o'clock): "what's in front of me?", "anything ahead?"
 ahead: [ahead, in front, front of me, way]
 # What the map knows (navigation objects, hazards, learned classes), the words it is said with,
-# and the words a question may use for it ("where is the door?").
+# and the words a question may use for it ("where is the door?"). "obstacle" asks for all that
+# stands in the way of a cane or a head, as the guidance's warnings do.
 names:
   obstacle: {say: obstacle, plural: obstacles, asks: [obstacle, box, thing, something]}
-  overhang: {say: head-height obstacle, plural: head-height obstacles, asks: [overhang]}
+  overhang: {say: head-height obstacle, plural: head-height obstacles, asks: [overhang, obstacle]}
   drop-off: {say: drop-off, plural: drop-offs, asks: [drop, drop-off, edge]}
-  low ceiling: {say: low ceiling, plural: low ceilings, asks: [ceiling, beam, shelf]}
+  low ceiling: {say: low ceiling, plural: low ceilings, asks: [ceiling, beam, shelf, obstacle]}
   table-height surface:
     say: table-height surface
     plural: table-height surfaces
-    asks: [table, counter, desk, worktop, surface]
-  seat: {say: seat, plural: seats, asks: [seat, chair, bench, sofa, couch, stool, sit]}
+    asks: [table, counter, desk, worktop, surface, obstacle]
+  seat: {say: seat, plural: seats, asks: [seat, chair, bench, sofa, couch, stool, sit, obstacle]}
   doorway: {say: doorway, plural: doorways, asks: [door, doorway, entrance, exit, opening]}
   stairs up: {say: stairs up, plural: stairs up, asks: [stairs, staircase, upstairs]}
   stairs down: {say: stairs down, plural: stairs down, asks: [stairs, staircase, downstairs]}

@@ -360,7 +360,11 @@ def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: 
     assert ask(run, "is there a chair near me").text == "seat, 0.6 metres, at 11 o'clock"
     assert ask(run, "is there something near me?").text == answer.text  # not one kind
     assert ask(run, "what things are around me").text == answer.text
-    assert ask(run, "is there something?").text == "obstacle, 8 metres, at 12 o'clock"
+    assert ask(run, "is there something?").text == answer.text  # whatever is there
+    # "obstacle" asks for all that stands in the way (the seat), the far box too.
+    assert ask(run, "any obstacles?").text == (
+        "seat, 0.6 metres, at 11 o'clock; obstacle, 8 metres, at 12 o'clock"
+    )
     # Ahead: only what is before the body (the door at 2 o'clock is 60 degrees off).
     assert ask(run, "what's in front of me?").text == "ahead: seat, 0.6 metres, at 11 o'clock"
     assert ask(run, "ist etwas vor mir?", load_phrases("de")).text == (
@@ -373,8 +377,6 @@ def test_what_is_around_names_the_nearest_of_each_kind_whatever_it_is(tmp_path: 
     assert ask(run, "wo ist ein Fenster oder eine Tür", load_phrases("de")).text == (
         "Durchgang, 3,5 Meter, auf 2 Uhr"
     )
-    doors = write_run(tmp_path / "doors", [door])
-    assert ask(doors, "is there something?").text == "no obstacle in the map"
     assert ask(run, "was ist hier?", load_phrases("de")).objects == answer.objects
     assert ask(run, "hello").text.endswith("or ask what is around")
     de = ask(run, "was ist um mich herum?", load_phrases("de"))

@@ -55,7 +55,7 @@ def ask(
     anything = not asked or all(phrases.asks_anything(word) for word, _ in asked)
     if anything and phrases.asks_ahead(question):
         return _around(folder, objects, up, phrases, units, ahead=True)
-    if anything and phrases.asks_around(question):
+    if anything and (asked or phrases.asks_around(question)):  # "is there something?" too
         return _around(folder, objects, up, phrases, units)
     if not asked:
         known = sorted(
@@ -93,7 +93,8 @@ def _answer(
     if located is None:
         return Answer(phrases.say("no_pose", name=phrases.name(found[0]["class"])), None, found)
     parts = []
-    for kind in dict.fromkeys(o["class"] for o in located):  # nearest kind first
+    kinds_near = list(dict.fromkeys(o["class"] for o in located))[:AROUND_COUNT]
+    for kind in kinds_near:  # nearest kind first ("obstacle" asks for five kinds)
         of_kind = [o for o in located if o["class"] == kind]
         first = of_kind[0]
         if len(of_kind) == 1:
