@@ -24,32 +24,34 @@ templates:
   tracking_lost: "Position verloren, Führung angehalten"
   tracking_back: "Position gefunden, Führung an"
   answer: "{name}, {distance}, auf {hour} Uhr"
-  answer_more: "{count} {plural}; am nächsten {distance}, auf {hour} Uhr"
-  not_in_map: "{Query} ist nicht in der Karte"
-  no_pose: "{name} in der Karte, aber die letzte Position ist unbekannt"
+  answer_more: "{count} {plural}; am nächsten: {distance}, auf {hour} Uhr"
+  not_in_map: "{Query} ist nicht auf der Karte"
+  no_pose: "{name} auf der Karte, aber die letzte Position ist unbekannt"
   unknown_question: "Ich kann suchen: {known}; oder fragen Sie, was in der Nähe ist"
   around: "um Sie herum: {items}"
-  nothing_around: "nichts in der Karte im Umkreis von {distance}"
+  nothing_around: "nichts auf der Karte bis {distance} um Sie herum"
   ahead: "vor Ihnen: {items}"
-  nothing_ahead: "nichts in der Karte vor Ihnen im Umkreis von {distance}"
+  nothing_ahead: "nichts auf der Karte bis {distance} vor Ihnen"
   position_unknown: "die letzte Position ist unbekannt"
 around: [herum, umgebung, nähe, nahe, umkreis, hier, neben]
 # Words for whatever is there: with an "around" word they ask what is around.
 anything: [etwas, ding, dinge]
-ahead: [vor mir, vorne, geradeaus, weg]
+ahead: [vor mir, vor uns, vorne, geradeaus]
+# Endungen, mit denen ein Fragewort auch passt (Plurale: Tische, Treppen, Hindernisse).
+plural_endings: [e, n, en, er, s, se, sen]
 names:
   obstacle: {say: Hindernis, plural: Hindernisse, asks: [Hindernis, Kiste]}
-  overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [Überhang, Hindernis]}
-  drop-off: {say: Absturzkante, plural: Absturzkanten, asks: [Kante, Absturz]}
+  overhang: {say: Hindernis auf Kopfhöhe, plural: Hindernisse auf Kopfhöhe, asks: [Überhang, Überhänge, Hindernis]}
+  drop-off: {say: Absturzkante, plural: Absturzkanten, asks: [Kante, Absturz, Abstürze]}
   low ceiling: {say: niedrige Decke, plural: niedrige Decken, asks: [Decke, Balken, Regal, Hindernis]}
   table-height surface:
     say: Fläche in Tischhöhe
     plural: Flächen in Tischhöhe
     asks: [Tisch, Theke, Schreibtisch, Arbeitsplatte, Hindernis]
-  seat: {say: Sitz, plural: Sitze, asks: [Sitz, Stuhl, Stühle, Bank, Sofa, Hocker, sitzen, Hindernis]}
-  doorway: {say: Durchgang, plural: Durchgänge, asks: [Tür, Durchgang, Eingang, Ausgang]}
-  stairs up: {say: Treppe aufwärts, plural: Treppen aufwärts, asks: [Treppe, Treppenhaus, hoch]}
-  stairs down: {say: Treppe abwärts, plural: Treppen abwärts, asks: [Treppe, Treppenhaus, runter]}
+  seat: {say: Sitz, plural: Sitze, asks: [Sitz, Stuhl, Stühle, Bank, Bänke, Sofa, Hocker, sitzen, Hindernis]}
+  doorway: {say: Durchgang, plural: Durchgänge, asks: [Tür, Durchgang, Durchgänge, Eingang, Eingänge, Ausgang, Ausgänge]}
+  stairs up: {say: Treppe aufwärts, plural: Treppen aufwärts, asks: [Treppe, Treppenhaus, Treppenhäuser, Treppe hoch, Treppe rauf]}
+  stairs down: {say: Treppe abwärts, plural: Treppen abwärts, asks: [Treppe, Treppenhaus, Treppenhäuser, Treppe runter]}
   steps down: {say: Stufen abwärts, plural: Stufen abwärts, asks: [Treppe, Stufe]}
   step up: {say: Stufe aufwärts, plural: Stufen aufwärts, asks: [Stufe, Bordstein]}
   car: {say: Auto, plural: Autos, asks: [Auto, Wagen]}

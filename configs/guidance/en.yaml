@@ -39,8 +39,10 @@ templates:
 around: [around, near, nearby, close, here, surroundings]
 # Words for whatever is there: with an "around" word they ask what is around.
 anything: [thing, things, something, anything]
-# Words for what is before the body (10 to 2 o'clock): "what's in front of me?", "anything ahead?"
-ahead: [ahead, in front, front of me, way]
+# Words for what is before the body (within 45 degrees): "what's in front of me?", "anything ahead?"
+ahead: [ahead, in front of me, in front of us]
+# Endings a question word may carry ("chairs", "boxes").
+plural_endings: [s, es]
 # What the map knows (navigation objects, hazards, learned classes), the words it is said with,
 # and the words a question may use for it ("where is the door?"). "obstacle" asks for all that
 # stands in the way of a cane or a head, as the guidance's warnings do.

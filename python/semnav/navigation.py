@@ -440,12 +440,12 @@ def floor_at_other_scale(
         if fit is not None:
             normal, d = np.asarray(fit[0]), float(fit[1])
             height = float(normal @ (first_pose[:3, 3] * scale) + d) / scale
+            likely = suggested_depth_scale(depth_scale / scale) or f"{depth_scale / scale:g}"
             return (
                 f"with depth {scale:g} times {'farther' if scale > 1 else 'nearer'} there "
                 f"would be a floor {height * scale:.2f} m below the camera ({height:.2f} m as "
-                f"read): if the camera is worn, its depth_scale is likely "
-                f"{suggested_depth_scale(depth_scale / scale)} (this run's {depth_scale:g} "
-                "units per metre), and every distance said is off by as much"
+                f"read): if the camera is worn, its depth_scale is likely {likely} (this run's "
+                f"{depth_scale:g}), and every distance said is off by as much"
             )
     return None
 
@@ -453,13 +453,11 @@ def floor_at_other_scale(
 COMMON_DEPTH_SCALES = (1.0, 1000.0, 4000.0, 5000.0, 10000.0)  # metres, mm, 0.25 mm, TUM, 0.1 mm
 
 
-def suggested_depth_scale(value: float) -> str:
-    """A depth_scale near `value` as a user would write it: a common one within 25 %, else
-    `value` to two figures."""
-    for common in COMMON_DEPTH_SCALES:
-        if abs(value / common - 1.0) < 0.25:
-            return f"{common:g}"
-    return f"{float(f'{value:.2g}'):g}"
+def suggested_depth_scale(value: float) -> str | None:
+    """The common depth_scale nearest `value` (by ratio), if within 25 % of it; None when no
+    usual unit is near (then only the factor is told)."""
+    common = min(COMMON_DEPTH_SCALES, key=lambda c: abs(np.log(value / c)))
+    return f"{common:g}" if abs(value / common - 1.0) < 0.25 else None
 
 
 def fit_floor(

@@ -125,11 +125,12 @@ def depth_against_map(
     if 1 / DEPTH_UNITS_RATIO < ratio < DEPTH_UNITS_RATIO:
         return None
     how = f"{ratio:.2g} times farther" if ratio > 1 else f"{1 / ratio:.2g} times nearer"
+    likely = suggested_depth_scale(depth_scale * ratio)
+    fix = f"depth_scale {likely} would match the map" if likely else "check the depth_scale"
     return (
         f"these frames' depth is a median {here:.2f} m, the loaded map's {map_median_m:.2f} m "
-        f"({how}), so its units may be wrong (or the map is of another place): depth_scale "
-        f"{suggested_depth_scale(depth_scale * ratio)} would match the map (this run's "
-        f"{depth_scale:g} units per metre)"
+        f"({how}), so its units may be wrong (or the map is of another place): {fix} (this "
+        f"run's {depth_scale:g} units per metre)"
     )
 
 

@@ -324,7 +324,7 @@ def test_ask_answers_with_distance_and_clock_or_says_it_is_not_there(tmp_path: P
     run = write_run(tmp_path / "run", [door])
     answer = ask(run, "where is the door?")
     assert answer.text == "doorway, 3.5 metres, at 2 o'clock", answer.objects
-    assert ask(run, "where is a chair").text == "no chair in the map"
+    assert ask(run, "where is a chair").text == "no seat in the map"  # the map's word for it
     assert ask(run, "good morning").text.startswith("I can look for: door")
     with pytest.raises(SourceError, match="no objects.json"):
         ask(tmp_path, "where is the door")

@@ -587,9 +587,10 @@ def test_depth_in_the_wrong_units_is_named_against_a_map_and_by_the_floor_it_hid
     shrunk_pose[:3, 3] *= 0.2
     note = floor_at_other_scale(shrunk, shrunk_pose, 25000.0)
     assert note is not None and "5 times farther" in note and "1.40 m below" in note, note
-    assert "its depth_scale is likely 5000 (this run's 25000" in note
+    assert "its depth_scale is likely 5000 (this run's 25000)" in note
     assert floor_at_other_scale(wall, first, 5000.0) is None  # no plane at any usual scale
-    assert suggested_depth_scale(5400.0) == "5000" and suggested_depth_scale(2500.0) == "2500"
+    assert suggested_depth_scale(5400.0) == "5000" and suggested_depth_scale(4700.0) == "5000"
+    assert suggested_depth_scale(2500.0) is None  # no usual unit near: the factor alone
 
 
 def test_a_frame_outside_the_main_map_keeps_no_cloud_and_one_inside_is_anchored_nearest():

@@ -181,7 +181,7 @@ def test_map_saved_reloaded_and_localised_in(tmp_path: Path):
     result = run_sample(tmp_path / "near", 40, "--camera", str(wrong))
     reason = json.loads((tmp_path / "near" / "report.json").read_text())["navigation"]["reason"]
     assert "with depth 5 times farther there would be a floor" in reason, reason
-    assert "its depth_scale is likely 5000 (this run's 25000" in reason
+    assert "its depth_scale is likely 5000 (this run's 25000)" in reason
     assert "5 times farther" in result.output
     # Without it (a map saved before, or the file lost) no keyframes are made, so the
     # navigation map is built from this walk's frames' depth at their poses. The floor lies

@@ -55,7 +55,9 @@ def ask(
     anything = not asked or all(phrases.asks_anything(word) for word, _ in asked)
     if anything and phrases.asks_ahead(question):
         return _around(folder, objects, up, phrases, units, ahead=True)
-    if anything and (asked or phrases.asks_around(question)):  # "is there something?" too
+    if anything and (
+        asked or phrases.asks_around(question) or phrases.asks_for_anything(question)
+    ):  # "what is around me?"; "is there something / anything?" alone
         return _around(folder, objects, up, phrases, units)
     if not asked:
         known = sorted(
@@ -63,7 +65,10 @@ def ask(
             or {e.asks[0] for e in phrases.names.values() if e.asks}
         )
         return Answer(phrases.say("unknown_question", known=", ".join(known)))
-    answers = [_answer(folder, objects, up, phrases, units, word, kinds) for word, kinds in asked]
+    ahead = phrases.asks_ahead(question)
+    answers = [
+        _answer(folder, objects, up, phrases, units, word, kinds, ahead) for word, kinds in asked
+    ]
     if len(answers) == 1:
         return answers[0]
     return Answer(
@@ -81,17 +86,22 @@ def _answer(
     units: Units,
     word: str,
     kinds: list[str],
+    ahead: bool = False,
 ) -> Answer:
     """One thing asked for: the nearest of each of its kinds in the map, nearest kind first
-    ("2 seats; the nearest 0.5 metres, at 1 o'clock"), or that it is not in the map."""
+    ("2 seats; the nearest 0.5 metres, at 1 o'clock"), or that it is not in the map. `ahead`
+    ("any obstacles ahead?"): those within AHEAD_DEG of the heading, if there are any."""
     found = [o for o in objects if o.get("class") in kinds]
-    if not found:  # "no door in the map"; "is there something?": "no obstacle in the map"
-        query = phrases.name(kinds[0]) if phrases.asks_anything(word) else word
+    if not found:  # "no door in the map" (for "doorway", "doors", "entrance")
+        query = phrases.noun(kinds[0])
         return Answer(phrases.say("not_in_map", query=query, Query=query[:1].upper() + query[1:]),
                       kinds[0])  # fmt: skip
     located = _locate(folder, found, up)
     if located is None:
         return Answer(phrases.say("no_pose", name=phrases.name(found[0]["class"])), None, found)
+    in_front = [o for o in located if abs(o["bearing_deg"]) <= AHEAD_DEG]
+    if ahead and in_front:
+        located = in_front
     parts = []
     kinds_near = list(dict.fromkeys(o["class"] for o in located))[:AROUND_COUNT]
     for kind in kinds_near:  # nearest kind first ("obstacle" asks for five kinds)
@@ -121,7 +131,7 @@ def _around(
     ahead: bool = False,
 ) -> Answer:
     """The nearest of each kind within AROUND_M; `ahead`: only those within AHEAD_DEG of the
-    heading (10 to 2 o'clock)."""
+    heading (about 11 to 1 o'clock)."""
     located = _locate(folder, objects, up)
     if located is None:
         return Answer(phrases.say("position_unknown"))

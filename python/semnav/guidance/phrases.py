@@ -38,10 +38,11 @@ LATER_TEMPLATES = {
     "nothing_ahead": "nothing in the map ahead within {distance}",
     "position_unknown": "the last position is unknown",
 }
-LATER_AROUND = ["around", "near", "nearby", "close", "here", "surroundings"]
-# A question word matches with a plural ending too: English -s / -es, German -e, -n, -en, -er
-# (a word that changes inside, Stuhl / Stühle, is listed as both).
-PLURAL_ENDING = r"(?:s|es|e|n|en|er)?"
+LATER_FIELDS = {
+    "around": ["around", "near", "nearby", "close", "here", "surroundings"],
+    "ahead": ["ahead", "in front of me"],
+    "plural_endings": ["s", "es"],
+}
 DIRECTIONS = (
     "ahead",
     "front-left",
@@ -101,6 +102,9 @@ class PhraseTable(_Strict):
     # they ask what is around, not for one kind that lists them among its question words.
     anything: list[str] = Field(default_factory=list)
     ahead: list[str] = Field(default_factory=list)  # words of "what is ahead?" (before the body)
+    # Endings a question word may carry (plurals): English s, es; German e, n, en, er, se...
+    # (a plural that changes inside, Stuhl / Stühle, is listed as a word of its own).
+    plural_endings: list[str] = Field(default_factory=lambda: ["s", "es"])
 
     @model_validator(mode="before")
     @classmethod
@@ -109,18 +113,19 @@ class PhraseTable(_Strict):
             return data
         templates = data.get("templates")
         missing = [k for k in LATER_TEMPLATES if isinstance(templates, dict) and k not in templates]
-        if missing or "around" not in data:
+        fields = [k for k in LATER_FIELDS if k not in data]
+        if missing or fields:
             log.warning(
-                "the %s phrase table has no %s (written before 'what is around me?'): the "
-                "English ones are used",
+                "the %s phrase table has no %s (written for an older semnav): the English "
+                "ones are used",
                 data.get("language", "given"),
-                ", ".join(missing + ([] if "around" in data else ["around words"])),
+                ", ".join(missing + fields),
             )
             data = dict(data)
             if isinstance(templates, dict):
                 data["templates"] = {**{k: LATER_TEMPLATES[k] for k in missing}, **templates}
-            data.setdefault("around", LATER_AROUND)
-            data.setdefault("ahead", ["ahead", "in front"])
+            for k in fields:
+                data[k] = LATER_FIELDS[k]
         return data
 
     @model_validator(mode="after")
@@ -199,11 +204,12 @@ class PhraseTable(_Strict):
         ('chair', ['seat'])]. A word inside a longer one asked for ("counter" in "kitchen
         counter"... "stairs" is not inside "downstairs") does not count on its own."""
         text = " ".join(re.findall(r"[\w'-]+", question.lower()))
+        ending = "(?:" + "|".join(re.escape(e) for e in self.plural_endings) + ")?"
         spans: list[tuple[int, int, str, str]] = []  # start, end, question word, kind
         for kind, entry in self.names.items():
             for ask in entry.asks:
                 a = ask.lower()
-                for m in re.finditer(rf"\b{re.escape(a)}{PLURAL_ENDING}\b", text):
+                for m in re.finditer(rf"\b{re.escape(a)}{ending}\b", text):
                     spans.append((m.start(), m.end(), a, kind))
         kept = [
             s
@@ -211,16 +217,19 @@ class PhraseTable(_Strict):
             if not any(o[0] <= s[0] and s[1] <= o[1] and o[1] - o[0] > s[1] - s[0] for o in spans)
         ]
         things: dict[tuple[int, int], tuple[str, list[str]]] = {}
-        for start, end, word, kind in sorted(kept):
+        for start, end, word, kind in sorted(kept, key=lambda s: s[:2]):  # the table's order
             held = things.setdefault((start, end), (word, []))
             if len(word) > len(held[0]):  # the span's longest question word names it
                 things[(start, end)] = held = (word, held[1])
             if kind not in held[1]:
                 held[1].append(kind)
         out: list[tuple[str, list[str]]] = []
-        for word, kinds in things.values():  # "door or doorway": one thing
-            if all(set(kinds) != set(k) for _, k in out):
-                out.append((word, kinds))
+        answered: set[str] = set()
+        for word, kinds in things.values():  # "door or doorway": one thing; each kind once
+            new = [k for k in kinds if k not in answered]
+            if new:
+                out.append((word, new))
+                answered.update(new)
         return out
 
     def asks_around(self, question: str) -> bool:
@@ -230,6 +239,16 @@ class PhraseTable(_Strict):
     def asks_ahead(self, question: str) -> bool:
         """Whether a question asks what is ahead ("what's in front of me?", "ist etwas vor mir")."""
         return _has_any(question, self.ahead)
+
+    def noun(self, kind: str) -> str:
+        """The word a question for `kind` is answered with when it is not there ("no door in
+        the map" for "doorway"): its first question word."""
+        entry = self.names.get(kind)
+        return entry.asks[0] if entry is not None and entry.asks else self.name(kind)
+
+    def asks_for_anything(self, question: str) -> bool:
+        """Whether the question has a word for whatever is there ("is there anything?")."""
+        return _has_any(question, self.anything)
 
     def asks_anything(self, word: str | None) -> bool:
         """Whether the word a question matched asks for whatever is there ("something")."""
