@@ -415,6 +415,9 @@ void NavigationMap::add_stairs(std::vector<NavObject>& out, std::map<Cell, bool>
             treads = depth >= config_.tread_min && depth <= config_.tread_max;
         }
         if (!treads) continue;
+        // A flight the wearer can walk starts or ends at their floor level; one with both
+        // ends above it is furniture (things stacked on a counter read as three risers).
+        if (!at_floor_level(surfaces[chain.front()]) && !at_floor_level(surfaces[chain.back()])) continue;
         // Which way the wearer meets it: from the end at their floor level.
         const double bottom_h = surfaces[chain.front()].height, top_h = surfaces[chain.back()].height;
         const bool down = std::abs(top_h) <= config_.floor_tolerance || (std::abs(bottom_h) > config_.floor_tolerance && top_h < 0);

@@ -143,6 +143,33 @@ TEST(NavigationMap, StairsUpAndDownAreStairsNotStepsSeatsAndTables) {
     EXPECT_EQ(down, 1);
 }
 
+TEST(NavigationMap, StepsThatStartAboveTheFloorAreNotStairs) {
+    // Things stacked on a counter 0.7 m up read as treads and risers (a localised kitchen
+    // walk called them "stairs up", bottom 0.70 m, top 0.96 m): no one walks a flight that
+    // neither starts nor ends at their floor.
+    std::vector<Vec3> p;
+    auto patch = [&p](double x0, double x1, double z) {
+        for (double x = x0; x < x1; x += 0.02)
+            for (double y = -0.5; y < 0.5; y += 0.02) p.emplace_back(x, y, z);
+    };
+    auto riser = [&p](double x, double z0, double z1) {
+        for (double y = -0.5; y < 0.5; y += 0.02)
+            for (double z = z0; z < z1; z += 0.02) p.emplace_back(x, y, z);
+    };
+    for (double x = -1.5; x < 0.0; x += 0.02)
+        for (double y = -1.0; y < 1.0; y += 0.02) p.emplace_back(x, y, 0.0);
+    const double rise = 0.13, tread = 0.28;
+    patch(0.0, 0.6, 0.70);  // the counter top
+    for (int i = 0; i < 3; ++i) {
+        const double x0 = 0.6 + i * tread;
+        riser(x0, 0.70 + i * rise, 0.70 + (i + 1) * rise);
+        patch(x0, i == 2 ? x0 + 0.6 : x0 + tread, 0.70 + (i + 1) * rise);
+    }
+    NavigationMap map(Plane{Vec3::UnitZ(), 0.0}, NavigationConfig{});
+    map.integrate(p);
+    for (const NavObject& o : map.objects()) EXPECT_EQ(o.kind.rfind("stairs", 0), std::string::npos) << o.kind;
+}
+
 TEST(NavigationMap, OneStepIsAStepNotStairs) {
     std::vector<Vec3> p;
     for (double x = -1; x < 1; x += 0.02)
