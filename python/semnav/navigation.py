@@ -186,7 +186,7 @@ class KeyframeClouds:
                 elif t in self._away:  # its pose is another map's, and that anchor is gone
                     lost.append(t)
                 else:  # never anchored (an older depth file) or its keyframe was culled
-                    nearest = keys[int(np.argmin(np.linalg.norm(centres - T_w_c[:3, 3], axis=1)))]
+                    nearest = keys[nearest_index(centres, T_w_c[:3, 3])]
                     self._anchor(t, nearest, by_stamp[nearest])
             for t in lost:
                 self._forget(t)
@@ -389,6 +389,11 @@ def _cloud_counts(integrated: dict[float, Any], clouds: KeyframeClouds) -> dict[
     frames = {round(float(t), 6) for t in clouds.frame_poses}
     in_frames = sum(1 for key in integrated if key in frames)
     return {"keyframes": len(integrated) - in_frames, "frames": in_frames}
+
+
+def nearest_index(positions: np.ndarray, position: np.ndarray) -> int:
+    """The row of `positions` (N, 3), N > 0, nearest `position`."""
+    return int(np.argmin(np.linalg.norm(positions - position, axis=1)))
 
 
 def _near(poses: np.ndarray, T_w_c: np.ndarray, metres: float, degrees: float) -> np.ndarray:

@@ -24,9 +24,10 @@ from semnav.navigation import (
     build_navigation,
     build_octree,
     floor_at_other_scale,
-    suggested_depth_scale,
     map_depth_path,
     nav_palette,
+    nearest_index,
+    suggested_depth_scale,
 )
 from semnav.navigation import write_outputs as write_navigation
 from semnav.outputs import LiveTrajectory, check_output_file, prepare_run_folder, write_json
@@ -619,12 +620,13 @@ def _frame_anchor(system: System, result: Any) -> tuple[float, np.ndarray] | Non
     """(stamp, T_w_kf) of the keyframe nearest a tracked frame, for its cloud to move with; None
     when the frame is not in the main map (the navigation map's): a map begun when lost has
     keyframes, and their clouds, of its own."""
-    if result.map_id != system.main_map():
+    main = system.main_map()
+    if result.map_id != main:
         return None
-    stamps, poses = system.keyframe_trajectory()
+    stamps, poses = system.keyframe_trajectory(main)
     if not len(stamps):
         return None
-    k = int(np.argmin(np.linalg.norm(poses[:, :3, 3] - result.T_w_c[:3, 3], axis=1)))
+    k = nearest_index(poses[:, :3, 3], result.T_w_c[:3, 3])
     return float(stamps[k]), poses[k]
 
 
@@ -634,15 +636,11 @@ def _cloud_poses(system: System, clouds: KeyframeClouds) -> Any:
     keyframes (left out while those are in another map of the atlas)."""
 
     def poses() -> tuple[np.ndarray, np.ndarray]:
-        main = system.main_map()
+        maps = system.maps()  # the main map first
+        main = maps[0]["id"] if maps else system.main_map()
         elsewhere = None
-        if clouds.frame_poses and len(system.maps()) > 1:
-            elsewhere = {
-                float(t)
-                for m in system.maps()
-                if m["id"] != main
-                for t in system.keyframe_trajectory(m["id"])[0]
-            }
+        if clouds.frame_poses and len(maps) > 1:
+            elsewhere = {float(t) for m in maps[1:] for t in system.keyframe_trajectory(m["id"])[0]}
         return clouds.with_frames(*system.keyframe_trajectory(main), elsewhere)
 
     return poses

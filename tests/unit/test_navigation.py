@@ -605,7 +605,7 @@ def test_a_frame_outside_the_main_map_keeps_no_cloud_and_one_inside_is_anchored_
         def main_map(self) -> int:
             return 0
 
-        def keyframe_trajectory(self):
+        def keyframe_trajectory(self, map_id=None):
             return np.array([5.0, 6.0, 7.0]), poses
 
     T = np.eye(4)

@@ -104,7 +104,8 @@ def parse_tum(text: str, path: Path) -> np.ndarray:
 
 
 def pose_of_row(row: np.ndarray) -> np.ndarray:
-    """T_w_c (4x4) of one TUM row (timestamp tx ty tz qx qy qz qw)."""
+    """T_w_c (4x4) of one TUM row (timestamp tx ty tz qx qy qz qw). Written out rather than
+    scipy's Rotation: `semnav ask` reads one pose, and importing scipy.spatial costs it 0.4 s."""
     x, y, z, w = np.asarray(row[4:8], float) / np.linalg.norm(row[4:8])
     T = np.eye(4)
     T[:3, :3] = [

@@ -53,7 +53,8 @@ def ask(
         raise SourceError(f"{objects_file}: not a semnav objects file ({error})") from None
     asked = phrases.things_asked(question)
     anything = not asked or all(phrases.asks_anything(word) for word, _ in asked)
-    if anything and phrases.asks_ahead(question):
+    ahead = phrases.asks_ahead(question)
+    if anything and ahead:
         return _around(folder, objects, up, phrases, units, ahead=True)
     if anything and (
         asked or phrases.asks_around(question) or phrases.asks_for_anything(question)
@@ -65,7 +66,6 @@ def ask(
             or {e.asks[0] for e in phrases.names.values() if e.asks}
         )
         return Answer(phrases.say("unknown_question", known=", ".join(known)))
-    ahead = phrases.asks_ahead(question)
     answers = [
         _answer(folder, objects, up, phrases, units, word, kinds, ahead) for word, kinds in asked
     ]
@@ -165,7 +165,7 @@ def _locate(
 ) -> list[dict[str, Any]] | None:
     """The objects with bearing and distance from the run's last pose, nearest first; None
     when the run has no pose."""
-    pose = _last_pose(folder / "trajectory.txt") if folder.is_dir() else None
+    pose = _last_pose(folder / "trajectory.txt")
     if pose is None:
         return None
     wearer = WearerFrame.from_pose(pose, up)

@@ -203,7 +203,7 @@ class PhraseTable(_Strict):
         it names): "is there a table or a chair?" -> [('table', ['table-height surface']),
         ('chair', ['seat'])]. A word inside a longer one asked for ("counter" in "kitchen
         counter"... "stairs" is not inside "downstairs") does not count on its own."""
-        text = " ".join(re.findall(r"[\w'-]+", question.lower()))
+        text = _words(question)
         ending = "(?:" + "|".join(re.escape(e) for e in self.plural_endings) + ")?"
         spans: list[tuple[int, int, str, str]] = []  # start, end, question word, kind
         for kind, entry in self.names.items():
@@ -255,8 +255,13 @@ class PhraseTable(_Strict):
         return word is not None and word.lower() in {w.lower() for w in self.anything}
 
 
+def _words(question: str) -> str:
+    """The question's words, lower case, one space apart."""
+    return " ".join(re.findall(r"[\w'-]+", question.lower()))
+
+
 def _has_any(question: str, words: list[str]) -> bool:
-    text = " ".join(re.findall(r"[\w'-]+", question.lower()))
+    text = _words(question)
     return any(re.search(rf"\b{re.escape(w.lower())}\b", text) for w in words)
 
 
