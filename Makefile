@@ -26,6 +26,10 @@ demo: setup
 	$(VENV)/bin/semnav run data/sample --out outputs/demo-localize --overwrite --no-segment \
 	  --speak none --map-in outputs/demo/map.bin --localize
 	@echo "demo outputs: $(CURDIR)/outputs/demo-localize"
+	@echo "-- the lights go off for 1.7 s (frames 60-109 black, depth kept): posed by depth alone:"
+	$(VENV)/bin/semnav run data/sample-lights-off --out outputs/demo-lights-off --overwrite \
+	  --no-segment --speak none
+	@echo "demo outputs: $(CURDIR)/outputs/demo-lights-off"
 	@echo "-- device mode: the sample replayed as a live camera (semnav serve; Ctrl-C or SIGTERM stops it):"
 	$(VENV)/bin/semnav serve data/sample --out outputs/serve --speak wav
 	@echo "-- recorded as a TUM RGB-D folder (semnav record works the same on a camera):"

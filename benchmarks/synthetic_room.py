@@ -41,9 +41,37 @@ WALLS = [
 ]
 
 
-def render(textures, rays_c: np.ndarray, R_w_c: np.ndarray, t_w_c: np.ndarray):
-    """Colour, depth (along the optical axis) and index (into WALLS) of the first wall each
-    pixel's ray hits."""
+# Furniture (the lights-off benchmark's room): boxes (lo, hi) in metres, y down, the floor at
+# y = 1.5; a low cabinet front-left, a tall shelf front-right, a table-height box behind, a
+# seat-height one by the right wall and a cupboard by the left: depth alone sees more than the
+# walls and the floor in every direction.
+FURNITURE = [
+    ((-1.2, 0.75, 1.0), (-0.2, 1.5, 1.8)),
+    ((0.6, 0.0, 1.2), (1.4, 1.5, 1.6)),
+    ((0.3, 0.7, -1.6), (1.2, 1.5, -0.9)),
+    ((1.0, 0.9, 0.3), (1.9, 1.5, 0.9)),
+    ((-1.9, 0.5, -0.3), (-1.5, 1.5, 0.5)),
+]
+
+
+def _texture_at(texture: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear lookup at texel coordinates (wrapping)."""
+    h, w = texture.shape[:2]
+    x, y = x % w, y % h
+    x0, y0 = np.floor(x).astype(int) % w, np.floor(y).astype(int) % h
+    x1, y1 = (x0 + 1) % w, (y0 + 1) % h
+    fx, fy = (x - np.floor(x))[:, None], (y - np.floor(y))[:, None]
+    return (
+        texture[y0, x0] * (1 - fx) * (1 - fy)
+        + texture[y0, x1] * fx * (1 - fy)
+        + texture[y1, x0] * (1 - fx) * fy
+        + texture[y1, x1] * fx * fy
+    )
+
+
+def render(textures, rays_c: np.ndarray, R_w_c: np.ndarray, t_w_c: np.ndarray, boxes=()):
+    """Colour, depth (along the optical axis) and index (into WALLS, then `boxes`) of the first
+    surface each pixel's ray hits."""
     d = rays_c @ R_w_c.T
     nearest = np.full(len(d), np.inf)
     colour = np.zeros((len(d), 3), np.float32)
@@ -53,23 +81,23 @@ def render(textures, rays_c: np.ndarray, R_w_c: np.ndarray, t_w_c: np.ndarray):
             t = (value - t_w_c[axis]) / d[:, axis]
         hit = (t > 0) & (t < nearest)
         p = t_w_c + t[hit, None] * d[hit]
-        h, w = texture.shape[:2]
-        x, y = (p[:, ua] / TEXEL) % w, (p[:, va] / TEXEL) % h
-        x0, y0 = np.floor(x).astype(int) % w, np.floor(y).astype(int) % h
-        x1, y1, fx, fy = (
-            (x0 + 1) % w,
-            (y0 + 1) % h,
-            (x - np.floor(x))[:, None],
-            (y - np.floor(y))[:, None],
-        )
-        colour[hit] = (
-            texture[y0, x0] * (1 - fx) * (1 - fy)
-            + texture[y0, x1] * fx * (1 - fy)
-            + texture[y1, x0] * (1 - fx) * fy
-            + texture[y1, x1] * fx * fy
-        )
+        colour[hit] = _texture_at(texture, p[:, ua] / TEXEL, p[:, va] / TEXEL)
         nearest[hit] = t[hit]
         wall[hit] = index
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        for k, (lo, hi) in enumerate(boxes):
+            t0, t1 = (np.array(lo) - t_w_c) * inv, (np.array(hi) - t_w_c) * inv
+            entry = np.minimum(t0, t1)
+            near, far = np.nanmax(entry, axis=1), np.nanmin(np.maximum(t0, t1), axis=1)
+            hit = (far >= near) & (near > 0) & (near < nearest)
+            p = t_w_c + near[hit, None] * d[hit]
+            axis = np.nanargmax(entry[hit], axis=1)  # the face the ray enters by
+            u = np.take_along_axis(p, ((axis + 1) % 3)[:, None], 1)[:, 0]
+            v = np.take_along_axis(p, ((axis + 2) % 3)[:, None], 1)[:, 0]
+            colour[hit] = _texture_at(textures[k % len(textures)], u / TEXEL + 97, v / TEXEL + 31)
+            nearest[hit] = near[hit]
+            wall[hit] = len(WALLS) + k
     return colour, nearest, wall  # rays have z = 1 in the camera, so t is the depth
 
 
@@ -90,8 +118,10 @@ def write_sequence(
     rate: float = 30.0,
     exposure: float = 0.0,
     blur_steps: int = 1,
+    boxes=(),
 ) -> list[np.ndarray]:
     """Writes the rendered TUM folder; returns each frame's wall-index image (480, 640).
+    `boxes` (e.g. FURNITURE) stand in the room.
     With `exposure` (seconds) each colour image averages `blur_steps` renders over the
     exposure ending at the frame's time: motion blur."""
     photos = sorted((ROOT / "data" / "sample" / "rgb").glob("*.jpg"))
@@ -107,10 +137,10 @@ def write_sequence(
     for i in range(frames):
         s = i / rate
         R_w_c, t_w_c = pose(s)
-        colour, depth, wall = render(textures, rays_c, R_w_c.as_matrix(), t_w_c)
+        colour, depth, wall = render(textures, rays_c, R_w_c.as_matrix(), t_w_c, boxes)
         for k in range(1, blur_steps):
             R_k, t_k = pose(s - exposure * k / (blur_steps - 1))
-            colour += render(textures, rays_c, R_k.as_matrix(), t_k)[0]
+            colour += render(textures, rays_c, R_k.as_matrix(), t_k, boxes)[0]
         colour /= blur_steps
         walls.append(wall.reshape(480, 640))
         stamp = f"{1000 + s:.6f}"

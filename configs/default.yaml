@@ -26,6 +26,10 @@ tracking:
   relocalization_candidates: 10
   new_map_after_s: 0.5
   new_map_after_frames: 5
+  depth_tracking_max_s: 10.0
+  depth_min_overlap: 0.6
+  depth_max_rmse: 0.015
+  depth_min_constraint: 0.01
   seed: 42
 mapping:
   local_ba: true

@@ -94,6 +94,7 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["ba_outliers"] = s.mapping.ba_outliers;
     d["max_mapper_queue"] = s.max_queue;
     d["mapper_wait_timeouts"] = s.mapper_wait_timeouts;
+    d["tracked_by_depth"] = s.tracked_by_depth;
     d["frames_refined"] = s.frames_refined;
     d["refinement_matches"] = s.refinement_matches;
     d["keyframes_labelled"] = s.keyframes_labelled;
@@ -276,6 +277,10 @@ NB_MODULE(_core, m) {
         .def_rw("relocalization_candidates", &TrackingConfig::relocalization_candidates)
         .def_rw("new_map_after_s", &TrackingConfig::new_map_after_s)
         .def_rw("new_map_after_frames", &TrackingConfig::new_map_after_frames)
+        .def_rw("depth_tracking_max_s", &TrackingConfig::depth_tracking_max_s)
+        .def_rw("depth_min_overlap", &TrackingConfig::depth_min_overlap)
+        .def_rw("depth_max_rmse", &TrackingConfig::depth_max_rmse)
+        .def_rw("depth_min_constraint", &TrackingConfig::depth_min_constraint)
         .def_rw("seed", &TrackingConfig::seed);
 
     nb::class_<MappingConfig>(m, "MappingConfig")
@@ -369,7 +374,8 @@ NB_MODULE(_core, m) {
         .def_ro("reason", &TrackResult::reason)
         .def_ro("map_id", &TrackResult::map_id)
         .def_ro("new_map", &TrackResult::new_map)
-        .def_ro("relocalized", &TrackResult::relocalized);
+        .def_ro("relocalized", &TrackResult::relocalized)
+        .def_ro("by_depth", &TrackResult::by_depth);
 
     nb::class_<System>(m, "System")
         .def(nb::init<const SystemConfig&>(), "config"_a)

@@ -308,12 +308,18 @@ def _print_run(outputs: Any) -> None:
         or atlas["relocalisations"]
         or atlas["times_lost"]
         or atlas["loops_closed"]
+        or atlas.get("tracked_by_depth")
     ):
         others = [m for m in atlas["maps"][1:] if m["frames"]]
         typer.echo(
             f"atlas: lost {atlas['times_lost']} times, relocalised {atlas['relocalisations']} times, "
             f"{atlas['maps_created']} maps started, {atlas['maps_merged']} merged, "
             f"{atlas['loops_closed']} loops closed"
+            + (
+                f", {atlas['tracked_by_depth']} frames tracked by depth alone"
+                if atlas.get("tracked_by_depth")
+                else ""
+            )
             + (
                 "; unmerged: "
                 + ", ".join(f"{m['trajectory']} ({m['frames']} frames)" for m in others)

@@ -181,6 +181,14 @@ class TrackingSettings(_Strict):
     # Lost this long and this many frames (both): a new map starts from the current frame.
     new_map_after_s: float = Field(default=0.5, ge=0)
     new_map_after_frames: int = Field(default=5, ge=1)
+    # Where features fail but depth does not (lights off, a blank wall), frames are posed by
+    # aligning their depth to the last tracked frame's, for at most this long in a row (0: off).
+    depth_tracking_max_s: float = Field(default=10.0, ge=0)
+    # A depth pose is believed when this share of the depth agrees, the fit's RMSE (m) is at
+    # most depth_max_rmse and the scene pins every direction of motion (not a blank wall).
+    depth_min_overlap: float = Field(default=0.6, gt=0, le=1)
+    depth_max_rmse: float = Field(default=0.015, gt=0)
+    depth_min_constraint: float = Field(default=0.01, ge=0)
     seed: int = Field(default=42, ge=0)
 
 

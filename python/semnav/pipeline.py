@@ -351,6 +351,8 @@ def _atlas(system: System, stats: dict[str, Any]) -> dict[str, Any]:
         "loops_closed": stats["loops_closed"],
         "relocalisations": stats["relocalisations"],
         "times_lost": stats["times_lost"],
+        # Frames posed by depth alone where features failed (dark, blank, blurred colour).
+        "tracked_by_depth": stats["tracked_by_depth"],
         "events": events[:500],
         "events_left_out": max(0, len(events) - 500),
     }

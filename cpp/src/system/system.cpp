@@ -106,6 +106,7 @@ System::System(const SystemConfig& config)
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     }
     tracker_ = std::make_unique<Tracker>(map_, config_.camera, pyramid_, config_.tracking, vocabulary_);
+    tracker_->set_depth_range(config_.depth.min_depth, config_.depth.max_depth);
     tracker_->set_localization_only(config_.localization_only);
     if (config_.local_mapping && !config_.localization_only) mapper_ = std::make_unique<LocalMapper>(map_, config_.camera, pyramid_, config_.mapping);
     if (vocabulary_ && mapper_ && config_.places.merge)
@@ -287,6 +288,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         features = FrameFeatures::build(gray, depth_m, config_.camera, extractor_, config_.depth);
     }
     Frame frame(next_frame_id_++, timestamp, std::move(features));
+    if (config_.tracking.depth_tracking_max_s > 0) frame.depth = depth_m.clone();  // the caller's buffer
     const MapperStatus mapper{queue_.idle(), queue_.size()};
     TrackResult result;
     const TrackingState before = tracker_->state();
@@ -311,6 +313,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         std::lock_guard<std::mutex> lock(merges_mutex_);
         merge_requests_.push_back(request);
     }
+    if (result.by_depth) ++tracked_by_depth_;
     if (result.lost_now)
         add_event({SystemEvent::Kind::TrackingLost, timestamp, frame_id, tracker_->map_id(), 0, result.reason});
     if (result.relocalized)
@@ -595,6 +598,7 @@ RunStats System::stats() const {
         }
     }
     s.mapper_wait_timeouts = mapper_wait_timeouts_;
+    s.tracked_by_depth = tracked_by_depth_;
     s.keyframes = map_->num_keyframes();
     s.map_points = map_->num_points();
     s.keyframes_created = keyframes_created_;

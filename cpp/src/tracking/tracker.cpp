@@ -4,6 +4,7 @@
 
 #include "semnav/core/log.hpp"
 #include "semnav/geometry/rigid_alignment.hpp"
+#include "semnav/optimization/depth_alignment.hpp"
 #include "semnav/optimization/pose_optimizer.hpp"
 
 namespace semnav {
@@ -44,6 +45,7 @@ void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_move
     if (map_id_ == moved || map_id_ == anchor) frames_in_young_map_ = 0;  // joined again
     if (map_id_ != moved) return;
     last_.T_c_w = last_.T_c_w * T_anchor_moved.inverse();
+    if (depth_anchor_) depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_anchor_moved.inverse();
     map_id_ = anchor;
 }
 
@@ -53,6 +55,7 @@ void Tracker::follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w)
     if (it == old_T_c_w.end()) return;
     const SE3 T_c_r = last_.T_c_w * it->second.inverse();
     last_.T_c_w = T_c_r * reference_->T_c_w();
+    if (depth_anchor_) depth_anchor_->T_c_w = depth_anchor_->T_c_w * it->second.inverse() * reference_->T_c_w();
 }
 
 TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper, bool may_create_map) {
@@ -79,7 +82,22 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     std::string reason;
     const bool recently_relocalized =
         last_relocalization_frame_ > 0 && frame.id < last_relocalization_frame_ + config_.max_frames_between_keyframes;
-    if (state_ == TrackingState::Ok) {
+    // While posed by depth alone, depth stays first: the last frame has no matched points, and
+    // matching a far-off reference keyframe can latch onto repeated texture; features take
+    // over only where they agree with the depth pose (rejoin_local_map).
+    const bool in_depth_mode = state_ == TrackingState::Ok && depth_frames_ > 0;
+    const auto try_depth = [&] {
+        if (!(config_.depth_tracking_max_s > 0)) return false;
+        ScopedTimer timer(timings, "track_depth");
+        if (!track_by_depth(frame, reason)) return false;
+        result.by_depth = !rejoin_local_map(frame);
+        if (result.by_depth && relocalize_from_depth(frame)) {
+            result.by_depth = false;
+            result.relocalized = true;
+        }
+        return true;
+    };
+    if (state_ == TrackingState::Ok && !in_depth_mode) {
         {
             ScopedTimer timer(timings, "track_motion");
             ok = velocity_ && track_with_motion_model(frame);
@@ -91,18 +109,46 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         }
         if (!ok) reason = "too few inliers against the local map";
     }
+    if (in_depth_mode) ok = try_depth();
     if (!ok) {
+        // Features before depth: relocalisation gives a pose in the map; depth alone drifts.
         ScopedTimer timer(timings, "relocalize");
+        std::optional<LocalState> before;
+        if (state_ == TrackingState::Ok) before = save_local_state();
+        const uint32_t map_before = map_id_;
         ok = relocalize(frame, reason);
+        // Out of depth mode the camera's whereabouts are known to centimetres, so a place
+        // recognised far from them is repeated texture, not a move.
+        if (ok && in_depth_mode && !plausible_after(frame, map_before)) {
+            ok = false;
+            reason += "; a place recognised too far from where the camera was a moment ago (refused)";
+        }
+        if (ok && state_ == TrackingState::Lost)
+            log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against " + relocalized_against_);
         result.relocalized = ok;
+        if (!ok && before) restore_local_state(*before);  // a failed try may have moved to another map
     }
+    if (!ok && state_ == TrackingState::Ok && !in_depth_mode) ok = try_depth();
 
     if (ok) {
         // A velocity over a gap of lost frames would mislead the next prediction.
         if (state_ == TrackingState::Ok) velocity_ = frame.T_c_w * last_.T_c_w.inverse();
         else velocity_.reset();
         state_ = TrackingState::Ok;
-        result.new_keyframe = !localization_only_ && need_keyframe(frame, mapper);
+        if (result.by_depth) {
+            if (depth_frames_++ == 0)
+                log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": features lost, tracking by depth");
+        } else {
+            if (depth_frames_ > 0)
+                log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": features found again after " +
+                                        std::to_string(depth_frames_) + " frames tracked by depth");
+            depth_frames_ = 0;
+            depth_anchor_.reset();
+        }
+        // Colour back in a place the map does not cover: a keyframe at the depth pose starts
+        // mapping it, joined to the map through that pose (see insert_keyframe).
+        const bool extend_by_depth = result.by_depth && mapper.queued < 3 && with_depth(frame) >= config_.min_init_features;
+        result.new_keyframe = !localization_only_ && (result.by_depth ? extend_by_depth : need_keyframe(frame, mapper));
         frame.reference_keyframe = reference_;
         map_id_ = reference_->map_id();
         // Tracking on in a map started after being lost: every 10th frame, look for the
@@ -118,6 +164,8 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         }
         state_ = TrackingState::Lost;
         velocity_.reset();
+        depth_frames_ = 0;
+        depth_anchor_.reset();
         ++lost_frames_;
         if (may_create_map) {
             // Lost for long: a new map from this frame (depth makes one frame enough); the
@@ -149,29 +197,149 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     result.state = state_;
     result.map_id = map_id_;
     result.T_w_c = frame.T_c_w.inverse();
-    result.inliers = ok ? (result.new_map ? frame.num_matches() : inliers_) : 0;
+    result.inliers = ok && !result.by_depth ? (result.new_map ? frame.num_matches() : inliers_) : 0;
     if (ok) last_ = std::move(frame);
     return result;
+}
+
+bool Tracker::plausible_after(const Frame& frame, uint32_t map_before) const {
+    // Repeated texture can pass relocalisation's checks at a wrong place far away, while the
+    // wearer walks at most ~2 m/s: a pose farther than that from the last tracked frame (plus
+    // a quarter metre for the prediction) is refused. Another map's coordinates are not
+    // comparable, nor is a map loaded without a last frame.
+    if (!reference_ || reference_->map_id() != map_before || last_.features == nullptr) return true;
+    const SE3 predicted_T_c_w = velocity_ && state_ == TrackingState::Ok ? *velocity_ * last_.T_c_w : last_.T_c_w;
+    const double moved = (frame.T_c_w.inverse().translation() - predicted_T_c_w.inverse().translation()).norm();
+    return moved <= 0.25 + 2.0 * std::max(0.0, frame.timestamp - last_tracked_timestamp_);
+}
+
+std::shared_ptr<const DepthSurface> Tracker::surface_of(Frame& frame) const {
+    // Every 4th pixel: 160x120 cells at VGA, ~0.5 ms to build, so only frames that need it.
+    constexpr int kStride = 4;
+    if (!frame.surface && !frame.depth.empty())
+        frame.surface =
+            std::make_shared<const DepthSurface>(DepthSurface::build(frame.depth, camera_, kStride, min_depth_, max_depth_));
+    return frame.surface;
+}
+
+bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
+    if (!(config_.depth_tracking_max_s > 0) || frame.depth.empty()) return false;
+    if (surface_of(frame)->valid == 0) {
+        reason += std::string(reason.empty() ? "" : "; ") + "no depth to track by";
+        return false;
+    }
+    if (depth_frames_ == 0) {
+        if (last_.depth.empty() || surface_of(last_)->valid == 0) return false;
+        depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w};
+        depth_since_ = last_.timestamp;
+    }
+    if (frame.timestamp - depth_since_ > config_.depth_tracking_max_s) {
+        reason += std::string(reason.empty() ? "" : "; ") +
+                  (depth_frames_ == 0 ? "the last tracked frame is too long ago to track by depth"
+                                      : "tracked by depth alone for as long as allowed (tracking.depth_tracking_max_s)");
+        return false;
+    }
+    const SE3 predicted_T_c_w = velocity_ ? *velocity_ * last_.T_c_w : last_.T_c_w;
+    const DepthAlignment fit =
+        align_depth(*frame.surface, *depth_anchor_->surface, depth_anchor_->T_c_w * predicted_T_c_w.inverse());
+    const bool trusted = fit.converged && fit.inlier_fraction() >= config_.depth_min_overlap &&
+                         fit.rmse <= config_.depth_max_rmse && fit.weakest >= config_.depth_min_constraint;
+    if (log_enabled(LogLevel::Debug))
+        log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth fit " + std::to_string(fit.inliers) + "/" +
+                                 std::to_string(fit.candidates) + " overlap " + std::to_string(fit.overlap()) +
+                                 " rmse " + std::to_string(fit.rmse) + " weakest " + std::to_string(fit.weakest) +
+                                 (fit.converged ? "" : " (not converged)"));
+    if (!trusted) {
+        const char* why = fit.inliers == 0 ? "depth does not overlap the last tracked frame's"
+                          : fit.weakest < config_.depth_min_constraint
+                              ? "depth alone leaves the motion free (a plane or a corridor)"
+                              : "depth does not align with the last tracked frame's";
+        reason += std::string(reason.empty() ? "" : "; ") + why;
+        return false;
+    }
+    frame.T_c_w = fit.T_target_source.inverse() * depth_anchor_->T_c_w;
+    frame.clear_matches();
+    // One anchor as long as it overlaps well keeps the drift of a standing or turning wearer
+    // from growing frame by frame; once its fit weakens (the view moved on), well before it
+    // would fail the trust bar, the next frames align to this one.
+    if (fit.overlap() < 0.9 || fit.inlier_fraction() < 0.75) depth_anchor_ = DepthAnchor{frame.surface, frame.T_c_w};
+    return true;
+}
+
+int Tracker::with_depth(const Frame& frame) {
+    int count = 0;
+    for (float d : frame.features->depth)
+        if (d > 0) ++count;
+    return count;
+}
+
+bool Tracker::relocalize_from_depth(Frame& frame) {
+    // On a copy: where it fails (or lands implausibly far), the depth pose stands.
+    if (frame.size() < static_cast<size_t>(config_.min_inliers_after_relocal)) return false;
+    Frame copy = frame;
+    copy.clear_matches();
+    const LocalState before = save_local_state();
+    const uint32_t map_before = map_id_;
+    std::string ignored;
+    if (relocalize(copy, ignored) && plausible_after(copy, map_before)) {
+        frame = std::move(copy);
+        log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against " + relocalized_against_);
+        return true;
+    }
+    restore_local_state(before);
+    return false;
+}
+
+bool Tracker::rejoin_local_map(Frame& frame) {
+    if (local_points_.empty() || frame.size() < static_cast<size_t>(config_.min_inliers_after_relocal)) return false;
+    const SE3 depth_pose = frame.T_c_w;
+    const LocalState before = save_local_state();
+    int in_view = 0;
+    for (const auto& point : local_points_) {
+        point->in_view = false;
+        if (!point->is_bad() && matcher_.is_in_frustum(*point, frame, 0.5)) ++in_view;
+    }
+    bool ok = in_view > 0 && matcher_.search_local_points(frame, before.points, 2 * config_.local_radius) >= 20;
+    if (ok) {
+        optimize_pose(frame, camera_, pyramid_);
+        ok = discard_outliers(frame) >= 10 && track_local_map(frame, config_.min_inliers_after_relocal);
+    }
+    if (ok) {
+        // The depth pose is trusted (its drift is centimetres); features that pull the camera
+        // far from it matched the wrong places (repeated texture), so they do not take over.
+        const SE3 change = frame.T_c_w * depth_pose.inverse();
+        ok = change.translation().norm() <= 0.2 && so3_log(change.linear()).norm() <= 5.0 * M_PI / 180.0;
+    }
+    if (!ok) {
+        frame.T_c_w = depth_pose;
+        frame.clear_matches();
+        restore_local_state(before);
+    }
+    return ok;
+}
+
+Tracker::LocalState Tracker::save_local_state() const {
+    return {reference_, local_keyframes_, local_points_, inliers_, last_relocalization_frame_};
+}
+
+void Tracker::restore_local_state(const LocalState& state) {
+    reference_ = state.reference;
+    local_keyframes_ = state.keyframes;
+    local_points_ = state.points;
+    inliers_ = state.inliers;
+    last_relocalization_frame_ = state.last_relocalization;
 }
 
 void Tracker::recognise_other_maps(const Frame& frame) {
     // A copy is relocalised against the other maps; the tracker's own state (reference,
     // local map, counters) is put back afterwards, so tracking in this map is untouched.
-    const auto saved_reference = reference_;
-    const auto saved_keyframes = local_keyframes_;
-    const auto saved_points = local_points_;
-    const int saved_inliers = inliers_;
-    const uint64_t saved_relocalization = last_relocalization_frame_;
+    const LocalState before = save_local_state();
     Frame copy = frame;
     copy.clear_matches();
     std::string reason;
-    if (relocalize(copy, reason, true) && reference_ && reference_->map_id() != map_id_ && saved_reference)
-        recognition_ = MapRecognition{saved_reference, reference_, copy.T_c_w.inverse() * frame.T_c_w, inliers_};
-    reference_ = saved_reference;
-    local_keyframes_ = saved_keyframes;
-    local_points_ = saved_points;
-    inliers_ = saved_inliers;
-    last_relocalization_frame_ = saved_relocalization;
+    if (relocalize(copy, reason, true) && reference_ && reference_->map_id() != map_id_ && before.reference)
+        recognition_ = MapRecognition{before.reference, reference_, copy.T_c_w.inverse() * frame.T_c_w, inliers_};
+    restore_local_state(before);
 }
 
 bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only) {
@@ -205,10 +373,8 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
                            (by_bow && track_reference_keyframe(frame, kf.get(), true, false));
         if (posed && track_local_map(frame, config_.min_inliers_after_relocal)) {
             last_relocalization_frame_ = frame.id;
-            if (state_ == TrackingState::Lost)
-                log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against keyframe " +
-                                        std::to_string(kf->id()) + " of map " + std::to_string(kf->map_id()) +
-                                        (by_bow ? " (place recognition)" : " (recent keyframe)"));
+            relocalized_against_ = "keyframe " + std::to_string(kf->id()) + " of map " + std::to_string(kf->map_id()) +
+                                   (by_bow ? " (place recognition)" : " (recent keyframe)");
             return true;
         }
     }
@@ -220,9 +386,7 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
 
 std::string Tracker::initialization_failure(const Frame& frame) const {
     // Fixed phrases (no numbers), so a run can count frames by reason and say why it failed.
-    size_t with_depth = 0;
-    for (float d : frame.features->depth)
-        if (d > 0) ++with_depth;
+    const int with_depth = Tracker::with_depth(frame);
     if (frame.size() == 0) return "no features in the image (blank, dark or textureless)";
     if (frame.size() < static_cast<size_t>(config_.min_init_features)) return "too few features to start the map";
     if (with_depth == 0) return "no valid depth at any feature (check depth_scale and the depth range)";
@@ -230,9 +394,7 @@ std::string Tracker::initialization_failure(const Frame& frame) const {
 }
 
 bool Tracker::initialize(Frame& frame, uint32_t map_id) {
-    int with_depth = 0;
-    for (float d : frame.features->depth)
-        if (d > 0) ++with_depth;
+    const int with_depth = Tracker::with_depth(frame);
     if (with_depth < config_.min_init_features) return false;
     frame.T_c_w = SE3::Identity();  // the map's world frame is its first camera's
     auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id);
@@ -487,9 +649,19 @@ std::shared_ptr<KeyFrame> Tracker::insert_keyframe() {
         if (++considered > 100 && z > close_depth) break;
     }
     kf->update_connections();
+    // A keyframe made at a depth pose shares no points with the map: its spanning-tree parent
+    // is the keyframe the depth poses hang from, so loop correction and the pose graph keep
+    // the two parts together (local BA holds it fixed, the first of its window).
+    if (!kf->parent() && reference_ && reference_ != kf) kf->set_parent(reference_);
     reference_ = kf;
     frame.reference_keyframe = kf;
     last_keyframe_frame_ = frame.id;
+    if (depth_frames_ > 0)
+        log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": keyframe " + std::to_string(kf->id()) +
+                                " at the depth pose after " + std::to_string(depth_frames_) +
+                                " frames tracked by depth: mapping goes on from here");
+    depth_frames_ = 0;  // features from here on
+    depth_anchor_.reset();
     return kf;
 }
 

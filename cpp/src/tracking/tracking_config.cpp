@@ -25,6 +25,11 @@ void TrackingConfig::validate() const {
     if (relocalization_candidates < 0) throw InputError("tracking.relocalization_candidates must be >= 0");
     if (!(new_map_after_s >= 0)) throw InputError("tracking.new_map_after_s must be >= 0");
     if (new_map_after_frames < 1) throw InputError("tracking.new_map_after_frames must be >= 1");
+    if (!(depth_tracking_max_s >= 0)) throw InputError("tracking.depth_tracking_max_s must be >= 0 (0: off)");
+    if (!(depth_min_overlap > 0 && depth_min_overlap <= 1))
+        throw InputError("tracking.depth_min_overlap must be in (0, 1]");
+    if (!(depth_max_rmse > 0)) throw InputError("tracking.depth_max_rmse must be positive");
+    if (!(depth_min_constraint >= 0)) throw InputError("tracking.depth_min_constraint must be >= 0");
 }
 
 }  // namespace semnav

@@ -3,6 +3,7 @@
 #include <memory>
 #include <vector>
 
+#include "semnav/camera/depth_surface.hpp"
 #include "semnav/features/vocabulary.hpp"
 #include "semnav/map/frame_features.hpp"
 
@@ -23,6 +24,10 @@ struct Frame {
     /// Bag of words, computed only when needed (relocalisation, keyframes): see compute_bow.
     BowVector bow;
     FeatureVector feature_vector;
+    /// The depth image (metres, a copy; empty when tracking by depth is off) and, built from
+    /// it only when features fail, its points and normals for tracking by depth.
+    cv::Mat depth;
+    std::shared_ptr<const DepthSurface> surface;
 
     Frame() = default;
     Frame(uint64_t id, double timestamp, std::shared_ptr<const FrameFeatures> features);

@@ -34,6 +34,8 @@ struct TrackResult {
     bool new_map = false;      ///< this frame started a new map after tracking was lost
     bool relocalized = false;  ///< found again after being lost
     bool lost_now = false;     ///< tracked before, lost at this frame
+    /// Posed by its depth alone (features failed): no map points matched, no keyframe.
+    bool by_depth = false;
 };
 
 /// The current frame posed in the current map and in another map of the atlas at once: the
@@ -79,6 +81,11 @@ public:
     }
     /// A map was loaded: track by relocalising against it (the state becomes Lost).
     void start_in_loaded_map(uint32_t map_id);
+    /// Depth readings used when tracking by depth (the system's depth range; default 0.2-6 m).
+    void set_depth_range(double min_depth, double max_depth) {
+        min_depth_ = min_depth;
+        max_depth_ = max_depth;
+    }
     /// Track against the map without changing it: no keyframes, no new maps.
     void set_localization_only(bool on) { localization_only_ = on; }
     /// Makes the last tracked frame a keyframe with new points from its depth. Exclusive lock.
@@ -100,6 +107,29 @@ private:
     bool track_local_map(Frame& frame, int min_inliers);
     void update_local_map(Frame& frame);
     bool need_keyframe(const Frame& frame, const MapperStatus& mapper) const;
+    /// Poses the frame by aligning its depth to the depth anchor (the last frame tracked by
+    /// features, or a later depth-tracked one once the overlap shrinks); appends to `reason`.
+    bool track_by_depth(Frame& frame, std::string& reason);
+    /// Whether the frame's relocalised pose is one the camera can have reached since the last
+    /// tracked frame (true where that cannot be told: another map, none tracked yet).
+    bool plausible_after(const Frame& frame, uint32_t map_before) const;
+    /// The frame's depth surface, built on first use (null without depth).
+    std::shared_ptr<const DepthSurface> surface_of(Frame& frame) const;
+    /// From a depth pose: finds the local map's points in the frame again (lights back on).
+    bool rejoin_local_map(Frame& frame);
+    /// From a depth pose, where the local map is not in view: relocalises over the atlas.
+    bool relocalize_from_depth(Frame& frame);
+    static int with_depth(const Frame& frame);
+    /// What a tentative search (relocalisation, recognising other maps) changes, to put back.
+    struct LocalState {
+        std::shared_ptr<KeyFrame> reference;
+        std::vector<KeyFrame*> keyframes;
+        std::vector<std::shared_ptr<MapPoint>> points;
+        int inliers = 0;
+        uint64_t last_relocalization = 0;
+    };
+    LocalState save_local_state() const;
+    void restore_local_state(const LocalState& state);
     int discard_outliers(Frame& frame);
 
     std::shared_ptr<Map> map_;
@@ -122,6 +152,15 @@ private:
     uint32_t young_map_ = 0;
     double last_tracked_timestamp_ = 0;
     int lost_frames_ = 0;
+    struct DepthAnchor {
+        std::shared_ptr<const DepthSurface> surface;
+        SE3 T_c_w;
+    };
+    std::optional<DepthAnchor> depth_anchor_;
+    int depth_frames_ = 0;       ///< frames in a row posed by depth alone
+    double min_depth_ = 0.2, max_depth_ = 6.0;
+    std::string relocalized_against_;  ///< the last relocalisation's keyframe, for the log
+    double depth_since_ = 0;     ///< timestamp of the last frame tracked by features before them
     int inliers_ = 0;
     uint64_t local_map_token_ = 0;
     std::vector<KeyFrame*> local_keyframes_;

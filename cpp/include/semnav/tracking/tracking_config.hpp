@@ -29,6 +29,17 @@ struct TrackingConfig {
     /// in low texture (TUM cabinet at 1.5 Hz) needs it.
     double descriptor_ratio = 0.9;
     int descriptor_max_distance = 80;
+    /// Where features fail but depth does not (lights off, a blank wall, motion blur), the
+    /// frame is posed by aligning its depth to the last tracked frame's (point-to-plane ICP),
+    /// for at most this long in a row (drift grows while nothing anchors it to the map); 0 off.
+    double depth_tracking_max_s = 10.0;
+    /// A depth pose is believed only when this share of the frame's depth agrees with the
+    /// surface it was aligned to (within 2 cm, normals within 30 degrees), ...
+    double depth_min_overlap = 0.6;
+    double depth_max_rmse = 0.015;  ///< ... the fit's point-to-plane RMSE is at most this (m), ...
+    /// ... and the scene pins every direction of motion: the weakest eigenvalue of the fit's
+    /// information per point (a blank wall lets the camera slide along it: ~0).
+    double depth_min_constraint = 0.01;
     uint32_t seed = 42;
 
     void validate() const;
