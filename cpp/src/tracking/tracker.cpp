@@ -30,6 +30,8 @@ void Tracker::start_in_loaded_map(uint32_t map_id) {
     map_id_ = map_id;
     lost_frames_ = 0;
     last_tracked_timestamp_ = -1e300;  // lost "for ever": a new map may start at once if nothing is recognised
+    depth_frames_ = 0;
+    depth_anchor_.reset();
     velocity_.reset();
     reference_.reset();
 }
@@ -86,6 +88,11 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     // matching a far-off reference keyframe can latch onto repeated texture; features take
     // over only where they agree with the depth pose (rejoin_local_map).
     const bool in_depth_mode = state_ == TrackingState::Ok && depth_frames_ > 0;
+    const uint32_t map_at_start = map_id_;
+    // What tentative searches change (the failed feature path rebuilds the local map from a
+    // frame with few matches; a failed relocalisation may move to another map), to put back.
+    std::optional<LocalState> at_start;
+    if (state_ == TrackingState::Ok) at_start = save_local_state();
     const auto try_depth = [&] {
         if (!(config_.depth_tracking_max_s > 0)) return false;
         ScopedTimer timer(timings, "track_depth");
@@ -113,26 +120,24 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     if (!ok) {
         // Features before depth: relocalisation gives a pose in the map; depth alone drifts.
         ScopedTimer timer(timings, "relocalize");
-        std::optional<LocalState> before;
-        if (state_ == TrackingState::Ok) before = save_local_state();
-        const uint32_t map_before = map_id_;
         ok = relocalize(frame, reason);
         // Out of depth mode the camera's whereabouts are known to centimetres, so a place
         // recognised far from them is repeated texture, not a move.
-        if (ok && in_depth_mode && !plausible_after(frame, map_before)) {
+        if (ok && in_depth_mode && !plausible_after(frame, map_at_start)) {
             ok = false;
             reason += "; a place recognised too far from where the camera was a moment ago (refused)";
         }
         if (ok && state_ == TrackingState::Lost)
             log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against " + relocalized_against_);
         result.relocalized = ok;
-        if (!ok && before) restore_local_state(*before);  // a failed try may have moved to another map
+        if (!ok && at_start) restore_local_state(*at_start);
     }
     if (!ok && state_ == TrackingState::Ok && !in_depth_mode) ok = try_depth();
 
     if (ok) {
         // A velocity over a gap of lost frames would mislead the next prediction.
-        if (state_ == TrackingState::Ok) velocity_ = frame.T_c_w * last_.T_c_w.inverse();
+        if (state_ == TrackingState::Ok && reference_->map_id() == map_at_start)
+            velocity_ = frame.T_c_w * last_.T_c_w.inverse();
         else velocity_.reset();
         state_ = TrackingState::Ok;
         if (result.by_depth) {
@@ -147,7 +152,8 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         }
         // Colour back in a place the map does not cover: a keyframe at the depth pose starts
         // mapping it, joined to the map through that pose (see insert_keyframe).
-        const bool extend_by_depth = result.by_depth && mapper.queued < 3 && with_depth(frame) >= config_.min_init_features;
+        const bool extend_by_depth = result.by_depth && depth_frames_ >= 3 && rejoin_in_view_ < 100 &&
+                                     mapper.queued < 3 && with_depth(frame) >= config_.min_init_features;
         result.new_keyframe = !localization_only_ && (result.by_depth ? extend_by_depth : need_keyframe(frame, mapper));
         frame.reference_keyframe = reference_;
         map_id_ = reference_->map_id();
@@ -202,12 +208,18 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     return result;
 }
 
+bool Tracker::agrees_with(const SE3& T_c_w, const SE3& depth_T_c_w) {
+    const SE3 change = T_c_w * depth_T_c_w.inverse();
+    return change.inverse().translation().norm() <= 0.2 && so3_log(change.linear()).norm() <= 5.0 * M_PI / 180.0;
+}
+
 bool Tracker::plausible_after(const Frame& frame, uint32_t map_before) const {
     // Repeated texture can pass relocalisation's checks at a wrong place far away, while the
     // wearer walks at most ~2 m/s: a pose farther than that from the last tracked frame (plus
-    // a quarter metre for the prediction) is refused. Another map's coordinates are not
-    // comparable, nor is a map loaded without a last frame.
-    if (!reference_ || reference_->map_id() != map_before || last_.features == nullptr) return true;
+    // a quarter metre for the prediction) is refused, and so is another map (the depth poses
+    // say the camera is in this one; merging is the mapping thread's, with its own checks).
+    if (!reference_ || reference_->map_id() != map_before) return false;
+    if (last_.features == nullptr) return true;
     const SE3 predicted_T_c_w = velocity_ && state_ == TrackingState::Ok ? *velocity_ * last_.T_c_w : last_.T_c_w;
     const double moved = (frame.T_c_w.inverse().translation() - predicted_T_c_w.inverse().translation()).norm();
     return moved <= 0.25 + 2.0 * std::max(0.0, frame.timestamp - last_tracked_timestamp_);
@@ -281,7 +293,8 @@ bool Tracker::relocalize_from_depth(Frame& frame) {
     const LocalState before = save_local_state();
     const uint32_t map_before = map_id_;
     std::string ignored;
-    if (relocalize(copy, ignored) && plausible_after(copy, map_before)) {
+    if (relocalize(copy, ignored) && reference_ && reference_->map_id() == map_before &&
+        agrees_with(copy.T_c_w, frame.T_c_w)) {
         frame = std::move(copy);
         log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against " + relocalized_against_);
         return true;
@@ -291,6 +304,7 @@ bool Tracker::relocalize_from_depth(Frame& frame) {
 }
 
 bool Tracker::rejoin_local_map(Frame& frame) {
+    rejoin_in_view_ = 0;
     if (local_points_.empty() || frame.size() < static_cast<size_t>(config_.min_inliers_after_relocal)) return false;
     const SE3 depth_pose = frame.T_c_w;
     const LocalState before = save_local_state();
@@ -299,17 +313,15 @@ bool Tracker::rejoin_local_map(Frame& frame) {
         point->in_view = false;
         if (!point->is_bad() && matcher_.is_in_frustum(*point, frame, 0.5)) ++in_view;
     }
+    rejoin_in_view_ = in_view;
     bool ok = in_view > 0 && matcher_.search_local_points(frame, before.points, 2 * config_.local_radius) >= 20;
     if (ok) {
         optimize_pose(frame, camera_, pyramid_);
         ok = discard_outliers(frame) >= 10 && track_local_map(frame, config_.min_inliers_after_relocal);
     }
-    if (ok) {
-        // The depth pose is trusted (its drift is centimetres); features that pull the camera
-        // far from it matched the wrong places (repeated texture), so they do not take over.
-        const SE3 change = frame.T_c_w * depth_pose.inverse();
-        ok = change.translation().norm() <= 0.2 && so3_log(change.linear()).norm() <= 5.0 * M_PI / 180.0;
-    }
+    // The depth pose is trusted (its drift is centimetres); features that pull the camera far
+    // from it matched the wrong places (repeated texture), so they do not take over.
+    if (ok) ok = agrees_with(frame.T_c_w, depth_pose);
     if (!ok) {
         frame.T_c_w = depth_pose;
         frame.clear_matches();
@@ -652,7 +664,11 @@ std::shared_ptr<KeyFrame> Tracker::insert_keyframe() {
     // A keyframe made at a depth pose shares no points with the map: its spanning-tree parent
     // is the keyframe the depth poses hang from, so loop correction and the pose graph keep
     // the two parts together (local BA holds it fixed, the first of its window).
-    if (!kf->parent() && reference_ && reference_ != kf) kf->set_parent(reference_);
+    if (!kf->parent() && reference_ && reference_ != kf) {
+        KeyFrame* parent = reference_.get();
+        while (parent && parent->is_bad()) parent = parent->parent();  // culled while in the dark
+        if (parent) kf->set_parent(parent->shared_from_this());
+    }
     reference_ = kf;
     frame.reference_keyframe = kf;
     last_keyframe_frame_ = frame.id;

@@ -110,8 +110,8 @@ private:
     /// Poses the frame by aligning its depth to the depth anchor (the last frame tracked by
     /// features, or a later depth-tracked one once the overlap shrinks); appends to `reason`.
     bool track_by_depth(Frame& frame, std::string& reason);
-    /// Whether the frame's relocalised pose is one the camera can have reached since the last
-    /// tracked frame (true where that cannot be told: another map, none tracked yet).
+    /// Whether the frame's relocalised pose (in depth mode) is one the camera can have reached
+    /// since the last tracked frame, in the same map.
     bool plausible_after(const Frame& frame, uint32_t map_before) const;
     /// The frame's depth surface, built on first use (null without depth).
     std::shared_ptr<const DepthSurface> surface_of(Frame& frame) const;
@@ -120,6 +120,8 @@ private:
     /// From a depth pose, where the local map is not in view: relocalises over the atlas.
     bool relocalize_from_depth(Frame& frame);
     static int with_depth(const Frame& frame);
+    /// A pose within 0.2 m and 5 degrees of the depth pose (depth drifts by centimetres).
+    static bool agrees_with(const SE3& T_c_w, const SE3& depth_T_c_w);
     /// What a tentative search (relocalisation, recognising other maps) changes, to put back.
     struct LocalState {
         std::shared_ptr<KeyFrame> reference;
@@ -160,6 +162,7 @@ private:
     int depth_frames_ = 0;       ///< frames in a row posed by depth alone
     double min_depth_ = 0.2, max_depth_ = 6.0;
     std::string relocalized_against_;  ///< the last relocalisation's keyframe, for the log
+    int rejoin_in_view_ = 0;           ///< local-map points in view at the last rejoin try
     double depth_since_ = 0;     ///< timestamp of the last frame tracked by features before them
     int inliers_ = 0;
     uint64_t local_map_token_ = 0;
