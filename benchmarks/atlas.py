@@ -43,6 +43,7 @@ class Case:
     folder: Path
     indices: list[int]  # source frames, in the order fed
     blackout: range = range(0)  # positions (in `indices`) fed as black colour, zero depth
+    dark: range = range(0)  # positions fed as black colour with their depth (lights off)
     jump_at: int | None = None  # position where the view jumps (or comes back)
     restamp: bool = False  # timestamps continue at 30 Hz instead of the source's own
     preset: str | None = "7scenes"
@@ -63,6 +64,24 @@ def cases() -> dict[str, Case]:
             kitchen,
             blackout=range(380, 580),
             jump_at=580,
+            references=both,
+        ),
+        "dark": Case(
+            "lights off: frames 380-579 black, depth kept",
+            KITCHEN,
+            kitchen,
+            dark=range(380, 580),
+            jump_at=380,
+            note="an active depth camera sees in the dark; colour is black",
+            references=both,
+        ),
+        "dark-off": Case(
+            "lights off, tracking by depth off (as before)",
+            KITCHEN,
+            kitchen,
+            dark=range(380, 580),
+            jump_at=380,
+            tracking={"depth_tracking_max_s": 0.0},
             references=both,
         ),
         "jump": Case(
@@ -120,6 +139,8 @@ def feed(case: Case, source: Any) -> Iterator[tuple[int, RGBDFrame, float]]:
             frame = replace(frame, timestamp=first.timestamp + position / 30.0)
         if position in case.blackout:
             frame = replace(frame, rgb=np.zeros_like(frame.rgb), depth=np.zeros_like(frame.depth))
+        if position in case.dark:
+            frame = replace(frame, rgb=np.zeros_like(frame.rgb))
         yield position, frame, own
 
 
@@ -172,9 +193,11 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
         "maps_merged": stats["maps_merged"],
         "loops_closed": stats["loops_closed"],
         "relocalisations": stats["relocalisations"],
+        "tracked_by_depth": stats["tracked_by_depth"],
         "maps_left": len([m for m in atlas_maps if m["frames"]]),
         "finish_s": finish_s,
         "track_ms": stats["timings_ms"].get("track_total", []),
+        "depth_ms": stats["timings_ms"].get("track_depth", []),
         "merge_ms": {
             k: v
             for k, v in stats["timings_ms"].items()
@@ -228,8 +251,8 @@ def write_table(
         "the main map's frames (trajectory.txt) to the dataset's ground truth (gt) and to the SfM "
         "colour reference (sfm).",
         "",
-        "| sequence | vocabulary | frames | posed (any map) | lost | main map frames | maps made / merged / left | loops closed | relocalisations | after the gap: frames to a pose, lost later, map | ATE gt | ATE sfm (max) | track ms median / p95 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| sequence | vocabulary | frames | posed (any map) | lost | main map frames | maps made / merged / left | loops closed | relocalisations | tracked by depth | after the gap: frames to a pose, lost later, map | ATE gt | ATE sfm (max) | track ms median / p95 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for case, vocabulary, r in results:
         gap = (
@@ -240,7 +263,7 @@ def write_table(
         lines.append(
             f"| {case.name} | {vocabulary} | {r['frames']} | {r['posed_any_map']} | {r['lost']} "
             f"| {r['main_map_frames']} ({100 * r['main_map_frames'] / r['frames']:.0f} %) "
-            f"| {r['maps_created']} / {r['maps_merged']} / {r['maps_left']} | {r['loops_closed']} | {r['relocalisations']} "
+            f"| {r['maps_created']} / {r['maps_merged']} / {r['maps_left']} | {r['loops_closed']} | {r['relocalisations']} | {r['tracked_by_depth']} "
             f"| {gap} | {cm(r.get('ate_groundtruth.txt'))} | {cm(r.get('ate_groundtruth_sfm.txt'))} ({cm(r.get('ate_max_groundtruth_sfm.txt'))}) "
             f"| {stat(r['track_ms'], 50):.1f} / {stat(r['track_ms'], 95):.1f} |"
         )
@@ -270,6 +293,21 @@ def write_table(
             lines.append(
                 f"| {case.name} | {stat(d, 50):.1f} / {stat(d, 95):.1f} / {max(d, default=0):.1f} "
                 f"| {weld}; {ba} | {stat(ld, 50):.1f} / {stat(ld, 95):.1f} | {fix or '-'} |"
+            )
+    depth = [(c, v, r) for c, v, r in results if r["depth_ms"]]
+    if depth:
+        lines += [
+            "",
+            "Tracking by depth where features failed, ms per frame tried (building both depth "
+            "surfaces and aligning them; median / p95):",
+            "",
+            "| sequence | vocabulary | frames tried | ms |",
+            "|---|---|---|---|",
+        ]
+        for case, vocabulary, r in depth:
+            ms = r["depth_ms"]
+            lines.append(
+                f"| {case.name} | {vocabulary} | {len(ms)} | {stat(ms, 50):.1f} / {stat(ms, 95):.1f} |"
             )
     notes = list(dict.fromkeys(f"- {c.name}: {c.note}" for c, _, _ in results if c.note))
     if notes:
