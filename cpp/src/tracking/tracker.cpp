@@ -8,6 +8,14 @@
 #include "semnav/optimization/pose_optimizer.hpp"
 
 namespace semnav {
+namespace {
+
+/// Adds one more cause to a frame's "why not tracked" text.
+void append_reason(std::string& reason, const std::string& cause) {
+    reason += (reason.empty() ? "" : "; ") + cause;
+}
+
+}  // namespace
 
 const char* to_string(TrackingState state) {
     switch (state) {
@@ -125,7 +133,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         // recognised far from them is repeated texture, not a move.
         if (ok && in_depth_mode && !plausible_after(frame, map_at_start)) {
             ok = false;
-            reason += "; a place recognised too far from where the camera was a moment ago (refused)";
+            append_reason(reason, "a place recognised too far from where the camera was a moment ago (refused)");
         }
         if (ok && state_ == TrackingState::Lost)
             log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against " + relocalized_against_);
@@ -213,15 +221,15 @@ bool Tracker::agrees_with(const SE3& T_c_w, const SE3& depth_T_c_w) {
     return change.inverse().translation().norm() <= 0.2 && so3_log(change.linear()).norm() <= 5.0 * M_PI / 180.0;
 }
 
+SE3 Tracker::predicted_T_c_w() const { return velocity_ ? *velocity_ * last_.T_c_w : last_.T_c_w; }
+
 bool Tracker::plausible_after(const Frame& frame, uint32_t map_before) const {
     // Repeated texture can pass relocalisation's checks at a wrong place far away, while the
     // wearer walks at most ~2 m/s: a pose farther than that from the last tracked frame (plus
     // a quarter metre for the prediction) is refused, and so is another map (the depth poses
     // say the camera is in this one; merging is the mapping thread's, with its own checks).
     if (!reference_ || reference_->map_id() != map_before) return false;
-    if (last_.features == nullptr) return true;
-    const SE3 predicted_T_c_w = velocity_ && state_ == TrackingState::Ok ? *velocity_ * last_.T_c_w : last_.T_c_w;
-    const double moved = (frame.T_c_w.inverse().translation() - predicted_T_c_w.inverse().translation()).norm();
+    const double moved = (frame.T_c_w.inverse().translation() - predicted_T_c_w().inverse().translation()).norm();
     return moved <= 0.25 + 2.0 * std::max(0.0, frame.timestamp - last_tracked_timestamp_);
 }
 
@@ -235,9 +243,9 @@ std::shared_ptr<const DepthSurface> Tracker::surface_of(Frame& frame) const {
 }
 
 bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
-    if (!(config_.depth_tracking_max_s > 0) || frame.depth.empty()) return false;
+    if (frame.depth.empty()) return false;
     if (surface_of(frame)->valid == 0) {
-        reason += std::string(reason.empty() ? "" : "; ") + "no depth to track by";
+        append_reason(reason, "no depth to track by");
         return false;
     }
     if (depth_frames_ == 0) {
@@ -246,14 +254,13 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
         depth_since_ = last_.timestamp;
     }
     if (frame.timestamp - depth_since_ > config_.depth_tracking_max_s) {
-        reason += std::string(reason.empty() ? "" : "; ") +
-                  (depth_frames_ == 0 ? "the last tracked frame is too long ago to track by depth"
-                                      : "tracked by depth alone for as long as allowed (tracking.depth_tracking_max_s)");
+        append_reason(reason, depth_frames_ == 0
+                                  ? "the last tracked frame is too long ago to track by depth"
+                                  : "tracked by depth alone for as long as allowed (tracking.depth_tracking_max_s)");
         return false;
     }
-    const SE3 predicted_T_c_w = velocity_ ? *velocity_ * last_.T_c_w : last_.T_c_w;
     const DepthAlignment fit =
-        align_depth(*frame.surface, *depth_anchor_->surface, depth_anchor_->T_c_w * predicted_T_c_w.inverse());
+        align_depth(*frame.surface, *depth_anchor_->surface, depth_anchor_->T_c_w * predicted_T_c_w().inverse());
     const bool trusted = fit.converged && fit.inlier_fraction() >= config_.depth_min_overlap &&
                          fit.rmse <= config_.depth_max_rmse && fit.weakest >= config_.depth_min_constraint;
     if (log_enabled(LogLevel::Debug))
@@ -266,7 +273,7 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
                           : fit.weakest < config_.depth_min_constraint
                               ? "depth alone leaves the motion free (a plane or a corridor)"
                               : "depth does not align with the last tracked frame's";
-        reason += std::string(reason.empty() ? "" : "; ") + why;
+        append_reason(reason, why);
         return false;
     }
     frame.T_c_w = fit.T_target_source.inverse() * depth_anchor_->T_c_w;
@@ -390,9 +397,9 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
             return true;
         }
     }
-    reason += std::string(reason.empty() ? "" : "; ") + "relocalisation failed against " + std::to_string(by_place) +
-              (by_place == 1 ? " recognised place and " : " recognised places and ") + std::to_string(added) +
-              (added == 1 ? " recent keyframe" : " recent keyframes");
+    append_reason(reason, "relocalisation failed against " + std::to_string(by_place) +
+                              (by_place == 1 ? " recognised place and " : " recognised places and ") +
+                              std::to_string(added) + (added == 1 ? " recent keyframe" : " recent keyframes"));
     return false;
 }
 

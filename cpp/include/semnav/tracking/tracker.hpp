@@ -113,6 +113,8 @@ private:
     /// Whether the frame's relocalised pose (in depth mode) is one the camera can have reached
     /// since the last tracked frame, in the same map.
     bool plausible_after(const Frame& frame, uint32_t map_before) const;
+    /// The motion model's pose for the next frame (the last pose without a velocity).
+    SE3 predicted_T_c_w() const;
     /// The frame's depth surface, built on first use (null without depth).
     std::shared_ptr<const DepthSurface> surface_of(Frame& frame) const;
     /// From a depth pose: finds the local map's points in the frame again (lights back on).
