@@ -32,6 +32,7 @@ from slam import camera_file, cpu_model, load_note  # noqa: E402
 from synthetic_room import FURNITURE, default_pose, write_sequence  # noqa: E402
 
 from semnav.config import SystemConfig, resolve_camera  # noqa: E402
+from semnav.eval.trajectory import aligned_position_errors  # noqa: E402
 from semnav.sources import open_source  # noqa: E402
 from semnav.system import System  # noqa: E402
 
@@ -69,24 +70,6 @@ def looking_down(pose, degrees: float = 25.0):
     return tilted
 
 
-def umeyama_errors(estimate: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Per-frame position error after the rigid alignment (no scale) of all frames."""
-    me, mt = estimate.mean(0), truth.mean(0)
-    U, _, Vt = np.linalg.svd((truth - mt).T @ (estimate - me))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    R = U @ D @ Vt
-    return np.linalg.norm((estimate - me) @ R.T + mt - truth, axis=1)
-
-
-def read_positions(path: Path) -> dict[float, np.ndarray]:
-    out = {}
-    for line in path.read_text().splitlines():
-        if line.strip() and not line.startswith("#"):
-            values = line.split()
-            out[round(float(values[0]), 4)] = np.array(values[1:4], float)
-    return out
-
-
 def run(case: Case, folder: Path, camera, depth_tracking: bool, work: Path) -> dict:
     source = open_source(folder, camera)
     config = SystemConfig()
@@ -106,12 +89,9 @@ def run(case: Case, folder: Path, camera, depth_tracking: bool, work: Path) -> d
     reference = folder / (
         "groundtruth_sfm.txt" if case.name.startswith("redkitchen") else "groundtruth.txt"
     )
-    truth, estimate = read_positions(reference), read_positions(work / "estimate.txt")
-    posed = [i for i, t in enumerate(stamps) if t in estimate and t in truth]
-    errors = umeyama_errors(
-        np.array([estimate[stamps[i]] for i in posed]), np.array([truth[stamps[i]] for i in posed])
-    )
-    dark = np.array([i in case.dark for i in posed])
+    times, errors = aligned_position_errors(reference, work / "estimate.txt")
+    dark_stamps = {stamps[i] for i in case.dark}
+    dark = np.array([round(float(t), 4) in dark_stamps for t in times])
     timings = stats["timings_ms"]
     return {
         "frames": len(results),
@@ -168,7 +148,7 @@ def main() -> None:
         f"{datetime.date.today()}, {cpu_model()}, Python {platform.python_version()}, "
         f"{time.perf_counter() - start:.0f} s.{load_note()} Threaded system, shipped vocabulary, "
         "segmentation off; the dark frames are fed with black colour and their depth. Errors: "
-        "position after one SE3 alignment of every posed frame to the reference (rendered: the "
+        "position after one SE3 alignment (evo's Umeyama) of every posed frame to the reference (rendered: the "
         "exact pose; redkitchen: the SfM colour reference), split into the dark frames and the lit ones.",
         "",
         "| sequence | tracking by depth | frames (dark) | posed | dark frames posed | by depth | relocalisations | maps | ATE cm | dark: RMSE / max cm | lit: max cm | ms per frame tracked by depth (median) |",

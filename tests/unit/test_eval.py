@@ -39,6 +39,20 @@ def test_ate_matches_a_hand_computed_case(tmp_path: Path):
     assert m.rpe_max == pytest.approx(2 * e, abs=1e-6)
 
 
+def test_per_frame_errors_are_the_ate_frame_by_frame(tmp_path: Path):
+    # The hand-computed case above: every frame exactly e off, after the same alignment.
+    from semnav.eval.trajectory import aligned_position_errors
+
+    e = 0.05
+    est = CORNERS + np.array([[0, 0, e], [0, 0, -e], [0, 0, -e], [0, 0, e]])
+    R = Rotation.from_euler("xyz", [10, -20, 35], degrees=True)
+    gt = _write(tmp_path / "gt.txt", STAMPS + [5.0], np.vstack([CORNERS, [[0, 0, 0]]]))
+    es = _write(tmp_path / "est.txt", STAMPS, R.apply(est) + np.array([3.0, -1.0, 0.5]), [R] * 4)
+    stamps, errors = aligned_position_errors(gt, es)
+    assert list(stamps) == STAMPS  # only the estimate's matched poses
+    assert errors == pytest.approx([e] * 4, abs=1e-6)
+
+
 def test_sim3_alignment_removes_scale(tmp_path: Path):
     gt = _write(tmp_path / "gt.txt", STAMPS, CORNERS)
     es = _write(tmp_path / "est.txt", STAMPS, 0.5 * CORNERS)

@@ -189,6 +189,16 @@ def evaluate_trajectory(
     )
 
 
+def aligned_position_errors(
+    groundtruth: str | Path, estimate: str | Path, sim3: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Timestamps of the estimate's matched poses and each one's position error (m) after the
+    alignment evaluate_trajectory makes: its ATE, frame by frame."""
+    ref, est = _synced(groundtruth, estimate)
+    aligned = _aligned(ref, est, sim3, f"{estimate} to {groundtruth}")
+    return aligned.timestamps, np.linalg.norm(aligned.positions_xyz - ref.positions_xyz, axis=1)
+
+
 def plot_top_view(
     groundtruth: str | Path, estimate: str | Path, out: str | Path, sim3: bool = False
 ) -> Path:
