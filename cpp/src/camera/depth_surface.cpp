@@ -75,15 +75,8 @@ DepthSurface DepthSurface::build(const cv::Mat& depth_m, const PinholeCamera& ca
 }
 
 int DepthSurface::cell_of(const Vec3& p_c) const {
-    if (!(p_c.z() > 1e-3)) return -1;
-    // Far outside the view the distortion polynomial can fold a point back into the image.
-    const Vec2 ideal = camera.project(p_c);
-    if (!(std::abs(ideal.x() - camera.cx) < camera.width && std::abs(ideal.y() - camera.cy) < camera.height)) return -1;
-    Vec2 uv = ideal;
-    if (camera.has_distortion()) {
-        const Vec2 d = camera.distort_normalized({p_c.x() / p_c.z(), p_c.y() / p_c.z()});
-        uv = {camera.fx * d.x() + camera.cx, camera.fy * d.y() + camera.cy};
-    }
+    Vec2 uv;
+    if (!camera.raw_pixel(p_c, uv)) return -1;
     const int c = static_cast<int>(std::floor(uv.x() / stride));
     const int r = static_cast<int>(std::floor(uv.y() / stride));
     if (c < 0 || r < 0 || c >= cols || r >= rows) return -1;

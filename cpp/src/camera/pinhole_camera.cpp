@@ -35,6 +35,17 @@ Vec2 PinholeCamera::distort_normalized(const Vec2& x) const {
             x.y() * radial + p1 * (r2 + 2 * x.y() * x.y()) + 2 * p2 * x.x() * x.y()};
 }
 
+bool PinholeCamera::raw_pixel(const Vec3& p_c, Vec2& uv) const {
+    if (!(p_c.z() > 1e-3)) return false;
+    uv = project(p_c);
+    if (!(std::abs(uv.x() - cx) < width && std::abs(uv.y() - cy) < height)) return false;
+    if (has_distortion()) {
+        const Vec2 d = distort_normalized({p_c.x() / p_c.z(), p_c.y() / p_c.z()});
+        uv = {fx * d.x() + cx, fy * d.y() + cy};
+    }
+    return true;
+}
+
 // Undistortion must be a one-to-one map over the image, or keypoints land at wrong rays with
 // no error: sample the image's rows and columns, undistort with the same routine tracking
 // uses, and require that re-distorting gives the pixel back and that order along each row and

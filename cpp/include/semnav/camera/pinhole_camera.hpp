@@ -55,6 +55,10 @@ struct PinholeCamera {
                uv.y() < height - border;
     }
 
+    /// Where a camera-frame point lands in the raw (distorted) image, e.g. to read the depth
+    /// image there; false behind the camera or far outside the view, where the distortion
+    /// polynomial can fold a point back into the image.
+    bool raw_pixel(const Vec3& p_c, Vec2& uv) const;
     /// Undistorts pixel coordinates (in place). No-op without distortion.
     void undistort(std::vector<Vec2>& pixels) const;
     /// The OpenCV distortion model applied to ideal normalised coordinates.
