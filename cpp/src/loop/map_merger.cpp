@@ -5,6 +5,7 @@
 #include <set>
 #include <shared_mutex>
 
+#include "semnav/camera/depth_agreement.hpp"
 #include "semnav/core/error.hpp"
 #include "semnav/core/log.hpp"
 #include "semnav/geometry/rigid_alignment.hpp"
@@ -17,6 +18,12 @@ void PlaceConfig::validate() const {
     if (merge_candidates < 1) throw InputError("places.merge_candidates must be >= 1");
     if (merge_min_inliers < 20) throw InputError("places.merge_min_inliers must be >= 20");
 }
+
+namespace {
+// The depth a keyframe keeps is the sensor's raw reading; points nearer than a sensor
+// measures would be "seen through" by the reading behind them.
+constexpr double kMinAgreementDepth = 0.3, kMaxAgreementDepth = 6.0;
+}  // namespace
 
 bool same_transform(const SE3& a, const SE3& b) {
     const SE3 difference = a.inverse() * b;
@@ -133,6 +140,24 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
                                  " BoW matches, " + std::to_string(ransac.inliers.size()) + " RANSAC, " +
                                  std::to_string(inliers) + " inliers");
     if (inliers < min_inliers) return std::nullopt;
+    // Repeated texture can pass all of the above at a wrong place; the query's depth must not
+    // see through the match's points.
+    std::vector<Vec3> positions;
+    positions.reserve(local.size());
+    for (const auto& point : local) positions.push_back(point->position());
+    // Its neighbours' too: they see more of the place than one view.
+    DepthAgreement agreement;
+    const SE3 T_w_query = query->T_c_w().inverse();
+    for (KeyFrame* kf : neighbourhood(*query, 10))
+        agreement += depth_agreement(kf->coarse_depth(), kf->T_c_w() * T_w_query * frame.T_c_w, positions,
+                                     kMinAgreementDepth, kMaxAgreementDepth);
+    if (agreement.refutes() || log_enabled(LogLevel::Debug))
+        log(agreement.refutes() ? LogLevel::Info : LogLevel::Debug,
+            "place check: keyframe " + std::to_string(query->id()) + " against keyframe " + std::to_string(match->id()) +
+                ": depth confirms " + std::to_string(agreement.confirmed) + " points and sees through " +
+                std::to_string(agreement.seen_through) +
+                (agreement.refutes() ? " (a wrong place that looks the same: refused)" : ""));
+    if (agreement.refutes()) return std::nullopt;
     MergeCandidate out;
     out.query = query;
     out.match = match;

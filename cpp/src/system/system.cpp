@@ -288,7 +288,9 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         features = FrameFeatures::build(gray, depth_m, config_.camera, extractor_, config_.depth);
     }
     Frame frame(next_frame_id_++, timestamp, std::move(features));
-    if (config_.tracking.depth_tracking_max_s > 0) frame.depth = depth_m.clone();  // the caller's buffer
+    // The caller's buffer is only lent for this call. Tracking by depth aligns to the last
+    // frame's depth; a relocalisation is checked against the current one's (~0.1 ms a copy).
+    frame.depth = depth_m.clone();
     const MapperStatus mapper{queue_.idle(), queue_.size()};
     TrackResult result;
     const TrackingState before = tracker_->state();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "semnav/camera/depth_agreement.hpp"
 #include "semnav/core/log.hpp"
 #include "semnav/geometry/rigid_alignment.hpp"
 #include "semnav/optimization/depth_alignment.hpp"
@@ -390,7 +391,7 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
         // brute-force search (verified by RANSAC) is the fallback for a recognised place.
         const bool posed = track_reference_keyframe(frame, kf.get(), true, by_bow) ||
                            (by_bow && track_reference_keyframe(frame, kf.get(), true, false));
-        if (posed && track_local_map(frame, config_.min_inliers_after_relocal)) {
+        if (posed && track_local_map(frame, config_.min_inliers_after_relocal) && depth_confirms(frame, *kf)) {
             last_relocalization_frame_ = frame.id;
             relocalized_against_ = "keyframe " + std::to_string(kf->id()) + " of map " + std::to_string(kf->map_id()) +
                                    (by_bow ? " (place recognition)" : " (recent keyframe)");
@@ -401,6 +402,24 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
                               (by_place == 1 ? " recognised place and " : " recognised places and ") +
                               std::to_string(added) + (added == 1 ? " recent keyframe" : " recent keyframes"));
     return false;
+}
+
+bool Tracker::depth_confirms(const Frame& frame, const KeyFrame& keyframe) const {
+    if (frame.depth.empty()) return true;
+    std::vector<Vec3> positions;
+    positions.reserve(local_points_.size());
+    for (const auto& point : local_points_)
+        if (point && !point->is_bad()) positions.push_back(point->position());
+    const DepthAgreement agreement = depth_agreement(CoarseDepth::sample(frame.depth, camera_), frame.T_c_w,
+                                                     positions, min_depth_, max_depth_);
+    const bool refuted = agreement.refutes();
+    if (refuted || log_enabled(LogLevel::Debug))
+        log(refuted ? LogLevel::Info : LogLevel::Debug,
+            "frame " + std::to_string(frame.id) + ": pose from keyframe " + std::to_string(keyframe.id()) + " of map " +
+                std::to_string(keyframe.map_id()) + ": depth confirms " + std::to_string(agreement.confirmed) +
+                " map points and sees through " + std::to_string(agreement.seen_through) +
+                (refuted ? " (a wrong place that looks the same: refused)" : ""));
+    return !refuted;
 }
 
 std::string Tracker::initialization_failure(const Frame& frame) const {
@@ -418,6 +437,7 @@ bool Tracker::initialize(Frame& frame, uint32_t map_id) {
     frame.T_c_w = SE3::Identity();  // the map's world frame is its first camera's
     auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id);
     kf->set_origin();
+    kf->set_coarse_depth(CoarseDepth::sample(frame.depth, camera_));
     if (vocabulary_) {
         frame.compute_bow(*vocabulary_);
         kf->set_bow(frame.bow, frame.feature_vector);
@@ -637,6 +657,7 @@ bool Tracker::need_keyframe(const Frame& frame, const MapperStatus& mapper) cons
 std::shared_ptr<KeyFrame> Tracker::insert_keyframe() {
     Frame& frame = last_;
     auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id_);
+    kf->set_coarse_depth(CoarseDepth::sample(frame.depth, camera_));
     if (vocabulary_) {
         frame.compute_bow(*vocabulary_);
         kf->set_bow(frame.bow, frame.feature_vector);

@@ -7,6 +7,7 @@
 #include <set>
 #include <vector>
 
+#include "semnav/camera/depth_agreement.hpp"
 #include "semnav/features/vocabulary.hpp"
 #include "semnav/map/frame_features.hpp"
 #include "semnav/map/map_point.hpp"
@@ -49,6 +50,13 @@ public:
         bow_ = std::move(bow);
         feature_vector_ = std::move(features);
     }
+
+    /// The keyframe's depth, coarse: a place recognised from this keyframe is checked against
+    /// it (repeated texture). Empty in keyframes loaded from a map file (not saved: only the
+    /// keyframe a recognition starts from needs it, and that one is always this run's). Set
+    /// once, when the keyframe is created.
+    const CoarseDepth& coarse_depth() const { return coarse_depth_; }
+    void set_coarse_depth(CoarseDepth depth) { coarse_depth_ = std::move(depth); }
 
     const std::vector<std::shared_ptr<MapPoint>>& points() const { return points_; }
     const std::shared_ptr<MapPoint>& point(size_t index) const { return points_[index]; }
@@ -98,6 +106,7 @@ private:
     bool origin_ = false;
     BowVector bow_;
     FeatureVector feature_vector_;
+    CoarseDepth coarse_depth_;
     std::vector<std::shared_ptr<MapPoint>> points_;
     std::vector<LabelVote> label_votes_;
     std::map<KeyFrame*, int, KeyFrameIdLess> connections_;

@@ -1,0 +1,64 @@
+"""A place recognised by its look alone is checked against the depth camera: repeated texture
+can match a wrong place whose geometry differs, and the depth then sees through the map."""
+
+from __future__ import annotations
+
+import logging
+import sys
+from dataclasses import replace
+
+import numpy as np
+import semnav
+from semnav.config import SystemConfig
+
+from tests.conftest import SAMPLE
+
+
+def test_a_relocalisation_at_a_wrong_place_with_the_same_texture_is_refused(tmp_path, caplog):
+    """The rendered room's walls repeat their texture every 1.6 m. A head turning through 150
+    degrees in the dark (no depth tracking) comes back where the map has not been; before the
+    check it was relocalised 1.6 m from the truth against the first keyframes and reported
+    tracked. Now the depth refutes it and a new map starts there instead."""
+    sys.path.insert(0, str(SAMPLE.parents[1] / "benchmarks"))
+    from head_turns import head
+    from lights_off import CASES, looking_down
+    from synthetic_room import FURNITURE, write_sequence
+
+    case = CASES["turn"]
+    folder = tmp_path / "seq"
+    write_sequence(folder, 51, 520.0, looking_down(head(case.step_deg)), case.rate, boxes=FURNITURE)
+    source = semnav.open_source(folder)
+    config = SystemConfig()
+    config.semantics.segment = False
+    config.tracking.depth_tracking_max_s = 0.0
+    caplog.set_level(logging.INFO, logger="semnav.core")
+    system = semnav.System(source.camera, config)
+    results = []
+    for i, frame in enumerate(source.frames()):
+        if i in case.dark:
+            frame = replace(frame, rgb=np.zeros_like(frame.rgb))
+        results.append(system.track(frame))
+    system.finish()
+    back = results[case.dark.stop]
+    assert all(r.state == "ok" for r in results[: case.dark.start])
+    assert back.state == "ok" and not back.relocalized and back.new_map
+    assert "a wrong place that looks the same: refused" in caplog.text
+
+
+def test_right_relocalisations_pass_the_check():
+    """The sample with a blackout (black colour, no depth) of 20 frames: it is relocalised
+    where it was, in the same map."""
+    source = semnav.open_source(SAMPLE)
+    config = SystemConfig()
+    config.semantics.segment = False
+    system = semnav.System(source.camera, config)
+    states = []
+    for i, frame in enumerate(source.frames()):
+        if 60 <= i < 80:
+            frame = replace(frame, rgb=np.zeros_like(frame.rgb), depth=np.zeros_like(frame.depth))
+        result = system.track(frame)
+        states.append((result.state, result.relocalized, result.map_id))
+    system.finish()
+    after = states[80:]
+    assert all(state == "ok" and map_id == 0 for state, _, map_id in after)
+    assert after[0][1]
