@@ -4,11 +4,13 @@ can match a wrong place whose geometry differs, and the depth then sees through 
 from __future__ import annotations
 
 import logging
+import re
 import sys
 from dataclasses import replace
 
 import numpy as np
 import semnav
+from semnav import _core
 from semnav.config import SystemConfig
 
 from tests.conftest import SAMPLE
@@ -45,13 +47,15 @@ def test_a_relocalisation_at_a_wrong_place_with_the_same_texture_is_refused(tmp_
     assert "a wrong place that looks the same: refused" in caplog.text
 
 
-def test_right_relocalisations_pass_the_check():
+def test_right_relocalisations_pass_the_check(caplog):
     """The sample with a blackout (black colour, no depth) of 20 frames: it is relocalised
-    where it was, in the same map."""
+    where it was, in the same map, by a check that decided on the map's points."""
     source = semnav.open_source(SAMPLE)
     config = SystemConfig()
     config.semantics.segment = False
+    caplog.set_level(logging.DEBUG, logger="semnav.core")
     system = semnav.System(source.camera, config)
+    _core.set_log_level(0)  # the checks that pass are logged at debug level
     states = []
     for i, frame in enumerate(source.frames()):
         if 60 <= i < 80:
@@ -62,3 +66,7 @@ def test_right_relocalisations_pass_the_check():
     after = states[80:]
     assert all(state == "ok" and map_id == 0 for state, _, map_id in after)
     assert after[0][1]
+    checks = re.findall(r"depth confirms (\d+) map points and sees through (\d+)", caplog.text)
+    assert checks and all(
+        int(c) + int(t) >= 20 and int(t) < 0.25 * (int(c) + int(t)) for c, t in checks
+    )

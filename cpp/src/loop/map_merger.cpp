@@ -20,9 +20,9 @@ void PlaceConfig::validate() const {
 }
 
 namespace {
-// The depth a keyframe keeps is the sensor's raw reading; points nearer than a sensor
-// measures would be "seen through" by the reading behind them.
-constexpr double kMinAgreementDepth = 0.3, kMaxAgreementDepth = 6.0;
+// The depth range keyframes are checked in (the depth config's default maximum; the
+// keyframe's readings are the sensor's own, not clipped to the configured range).
+constexpr double kMaxAgreementDepth = 6.0;
 }  // namespace
 
 bool same_transform(const SE3& a, const SE3& b) {
@@ -150,7 +150,7 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
     const SE3 T_w_query = query->T_c_w().inverse();
     for (KeyFrame* kf : neighbourhood(*query, 10))
         agreement += depth_agreement(kf->coarse_depth(), kf->T_c_w() * T_w_query * frame.T_c_w, positions,
-                                     kMinAgreementDepth, kMaxAgreementDepth);
+                                     kAgreementMinDepth, kMaxAgreementDepth);
     if (agreement.refutes() || log_enabled(LogLevel::Debug))
         log(agreement.refutes() ? LogLevel::Info : LogLevel::Debug,
             "place check: keyframe " + std::to_string(query->id()) + " against keyframe " + std::to_string(match->id()) +

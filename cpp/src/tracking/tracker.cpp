@@ -385,18 +385,22 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
         candidates.emplace_back(kf, false);
         ++added;
     }
+    const LocalState before = save_local_state();
     for (const auto& [kf, by_bow] : candidates) {
         if (kf->is_bad()) continue;
         // BoW-guided matching is fast but misses matches under strong viewpoint change; the
         // brute-force search (verified by RANSAC) is the fallback for a recognised place.
         const bool posed = track_reference_keyframe(frame, kf.get(), true, by_bow) ||
                            (by_bow && track_reference_keyframe(frame, kf.get(), true, false));
-        if (posed && track_local_map(frame, config_.min_inliers_after_relocal) && depth_confirms(frame, *kf)) {
-            last_relocalization_frame_ = frame.id;
-            relocalized_against_ = "keyframe " + std::to_string(kf->id()) + " of map " + std::to_string(kf->map_id()) +
-                                   (by_bow ? " (place recognition)" : " (recent keyframe)");
-            return true;
+        if (!posed || !track_local_map(frame, config_.min_inliers_after_relocal)) continue;
+        if (!depth_confirms(frame, *kf)) {
+            restore_local_state(before);  // not left pointing into a wrong place
+            continue;
         }
+        last_relocalization_frame_ = frame.id;
+        relocalized_against_ = "keyframe " + std::to_string(kf->id()) + " of map " + std::to_string(kf->map_id()) +
+                               (by_bow ? " (place recognition)" : " (recent keyframe)");
+        return true;
     }
     append_reason(reason, "relocalisation failed against " + std::to_string(by_place) +
                               (by_place == 1 ? " recognised place and " : " recognised places and ") +
@@ -411,7 +415,7 @@ bool Tracker::depth_confirms(const Frame& frame, const KeyFrame& keyframe) const
     for (const auto& point : local_points_)
         if (point && !point->is_bad()) positions.push_back(point->position());
     const DepthAgreement agreement = depth_agreement(CoarseDepth::sample(frame.depth, camera_), frame.T_c_w,
-                                                     positions, min_depth_, max_depth_);
+                                                     positions, std::max(min_depth_, kAgreementMinDepth), max_depth_);
     const bool refuted = agreement.refutes();
     if (refuted || log_enabled(LogLevel::Debug))
         log(refuted ? LogLevel::Info : LogLevel::Debug,

@@ -34,8 +34,8 @@ std::vector<Vec3> step_points(const PinholeCamera& camera) {
 TEST(DepthAgreement, ConfirmsTheTruePoseAndTellsSeenThroughFromOccluded) {
     const PinholeCamera camera = vga();
     const CoarseDepth depth = CoarseDepth::sample(step_depth(), camera);
-    ASSERT_EQ(depth.depth_m.cols, 80);
-    ASSERT_EQ(depth.depth_m.rows, 60);
+    ASSERT_EQ(depth.nearest_m.cols, 80);
+    ASSERT_EQ(depth.nearest_m.rows, 60);
     const DepthAgreement truth = depth_agreement(depth, SE3::Identity(), step_points(camera), 0.2, 6.0);
     EXPECT_EQ(truth.confirmed, 40 * 30);
     EXPECT_EQ(truth.seen_through, 0);
@@ -87,4 +87,17 @@ TEST(DepthAgreement, APixelLandsInItsOwnBlock) {
     const CoarseDepth depth = CoarseDepth::sample(step_depth(), camera);
     EXPECT_EQ(depth_agreement(depth, SE3::Identity(), {camera.unproject(321.2, 240, 3.0)}, 0.2, 6.0).confirmed, 1);
     EXPECT_EQ(depth_agreement(depth, SE3::Identity(), {camera.unproject(318.7, 240, 1.0)}, 0.2, 6.0).confirmed, 1);
+}
+
+TEST(DepthAgreement, APointOnADepthEdgeIsNotSeenThrough) {
+    // The step inside block 40 (pixels 320-327): a corner on the near side of the edge, read
+    // against the block, is confirmed, as is one on the far side; neither is seen through.
+    const PinholeCamera camera = vga();
+    cv::Mat edge(480, 640, CV_32FC1, cv::Scalar(3.0f));
+    edge(cv::Rect(0, 0, 324, 480)).setTo(1.0f);
+    const CoarseDepth depth = CoarseDepth::sample(edge, camera);
+    const DepthAgreement a = depth_agreement(
+        depth, SE3::Identity(), {camera.unproject(322, 240, 1.0), camera.unproject(326, 240, 3.0)}, 0.2, 6.0);
+    EXPECT_EQ(a.confirmed, 2);
+    EXPECT_EQ(a.seen_through, 0);
 }
