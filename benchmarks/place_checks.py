@@ -41,7 +41,10 @@ from semnav.eval.trajectory import aligned_position_errors  # noqa: E402
 from semnav.sources import open_source  # noqa: E402
 from semnav.system import System  # noqa: E402
 
-CHECK = re.compile(r"(pose from keyframe|place check).*depth confirms (\d+) .*sees through (\d+)")
+CHECK = re.compile(
+    r"(\(relocalisation\)|\(reference keyframe\)|place check).*depth confirms (\d+) .*sees through (\d+)"
+)
+KINDS = {"(relocalisation)": "reloc", "(reference keyframe)": "reference", "place check": "place"}
 KITCHEN_CASES = ["full", "blackout", "every10", "jump", "revisit-merge", "cabinet"]
 
 
@@ -49,8 +52,8 @@ KITCHEN_CASES = ["full", "blackout", "every10", "jump", "revisit-merge", "cabine
 class Checks:
     """The checks one run's log reports."""
 
-    shares: dict[str, list[float]] = field(default_factory=lambda: {"reloc": [], "place": []})
-    refused: dict[str, int] = field(default_factory=lambda: {"reloc": 0, "place": 0})
+    shares: dict[str, list[float]] = field(default_factory=lambda: {k: [] for k in KINDS.values()})
+    refused: dict[str, int] = field(default_factory=lambda: dict.fromkeys(KINDS.values(), 0))
 
     def handler(self) -> logging.Handler:
         checks = self
@@ -60,7 +63,7 @@ class Checks:
                 m = CHECK.search(record.getMessage())
                 if not m:
                     return
-                kind = "reloc" if m.group(1) == "pose from keyframe" else "place"
+                kind = KINDS[m.group(1)]
                 confirmed, through = int(m.group(2)), int(m.group(3))
                 if confirmed + through >= 20:
                     checks.shares[kind].append(through / (confirmed + through))
@@ -183,19 +186,21 @@ def main() -> None:
         f"{datetime.date.today()}, {cpu_model()}, Python {platform.python_version()}, "
         f"{time.perf_counter() - start:.0f} s.{load_note()} Threaded system, shipped vocabulary, "
         "segmentation off. For each pose found by appearance (a relocalisation's, after its "
-        "local-map search; a recognised place's, for a merge or a loop), the share of the map "
+        "local-map search; tracking's fallback when the motion model fails: the reference "
+        "keyframe matched by descriptors; a recognised place's, for a merge or a loop), the share of the map "
         "points the depth decides on that it sees through (reads free space in front of where "
         "the map has a surface); above 25 % (of at least 20) the pose is refused. Checks: how "
         "many, the range and median of that share. ATE after one SE3 alignment of the main "
         "map's frames (redkitchen: the SfM colour reference; cabinet: its ground truth; rendered: "
         "the exact pose).",
         "",
-        "| sequence | frames | relocalisation checks: share seen through | refused | place checks (merges, loops): share | refused | relocalisations | maps made / merged | loops | ATE cm (max) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| sequence | frames | relocalisation checks: share seen through | refused | reference-keyframe fallback checks | refused | place checks (merges, loops) | refused | relocalisations | maps made / merged | loops | ATE cm (max) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r, c in rows:
         lines.append(
             f"| {name} | {r['frames']} | {shares(c.shares['reloc'])} | {c.refused['reloc']} "
+            f"| {shares(c.shares['reference'])} | {c.refused['reference']} "
             f"| {shares(c.shares['place'])} | {c.refused['place']} | {r['relocalisations']} "
             f"| {r['maps']} / {r['merged']} | {r['loops']} | {r['ate_cm']:.2f} ({r['max_cm']:.2f}) vs {r['reference']} |"
         )

@@ -114,9 +114,11 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         return true;
     };
     if (state_ == TrackingState::Ok && !in_depth_mode) {
+        bool by_reference = false;
         {
             ScopedTimer timer(timings, "track_motion");
             ok = velocity_ && track_with_motion_model(frame);
+            by_reference = !ok;
             if (!ok) ok = track_reference_keyframe(frame, reference_.get(), false);
         }
         if (ok) {
@@ -124,6 +126,12 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
             ok = track_local_map(frame, recently_relocalized ? config_.min_inliers_after_relocal : config_.min_inliers);
         }
         if (!ok) reason = "too few inliers against the local map";
+        // Matching the reference keyframe by descriptors alone can latch onto repeated texture
+        // (the motion model's projection search cannot stray far): checked like a relocalisation.
+        else if (by_reference && !depth_confirms(frame, *reference_, "reference keyframe")) {
+            ok = false;
+            reason = "the reference keyframe's matches put the camera where the depth disagrees";
+        }
     }
     if (in_depth_mode) ok = try_depth();
     if (!ok) {
@@ -393,7 +401,7 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
         const bool posed = track_reference_keyframe(frame, kf.get(), true, by_bow) ||
                            (by_bow && track_reference_keyframe(frame, kf.get(), true, false));
         if (!posed || !track_local_map(frame, config_.min_inliers_after_relocal)) continue;
-        if (!depth_confirms(frame, *kf)) {
+        if (!depth_confirms(frame, *kf, "relocalisation")) {
             restore_local_state(before);  // not left pointing into a wrong place
             continue;
         }
@@ -408,7 +416,7 @@ bool Tracker::relocalize(Frame& frame, std::string& reason, bool other_maps_only
     return false;
 }
 
-bool Tracker::depth_confirms(const Frame& frame, const KeyFrame& keyframe) const {
+bool Tracker::depth_confirms(const Frame& frame, const KeyFrame& keyframe, const char* how) const {
     if (frame.depth.empty()) return true;
     std::vector<Vec3> positions;
     positions.reserve(local_points_.size());
@@ -420,7 +428,7 @@ bool Tracker::depth_confirms(const Frame& frame, const KeyFrame& keyframe) const
     if (refuted || log_enabled(LogLevel::Debug))
         log(refuted ? LogLevel::Info : LogLevel::Debug,
             "frame " + std::to_string(frame.id) + ": pose from keyframe " + std::to_string(keyframe.id()) + " of map " +
-                std::to_string(keyframe.map_id()) + ": depth confirms " + std::to_string(agreement.confirmed) +
+                std::to_string(keyframe.map_id()) + " (" + how + "): depth confirms " + std::to_string(agreement.confirmed) +
                 " map points and sees through " + std::to_string(agreement.seen_through) +
                 (refuted ? " (a wrong place that looks the same: refused)" : ""));
     return !refuted;

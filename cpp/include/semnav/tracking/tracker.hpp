@@ -122,9 +122,10 @@ private:
     /// From a depth pose, where the local map is not in view: relocalises over the atlas.
     bool relocalize_from_depth(Frame& frame);
     static int with_depth(const Frame& frame);
-    /// Whether the frame's depth agrees with the local map at its pose (found by relocalising
-    /// against `keyframe`; see DepthAgreement); true without depth.
-    bool depth_confirms(const Frame& frame, const KeyFrame& keyframe) const;
+    /// Whether the frame's depth agrees with the local map at its pose, found by matching
+    /// `keyframe` (`how`, for the log: a relocalisation, the reference-keyframe fallback; see
+    /// DepthAgreement); true without depth.
+    bool depth_confirms(const Frame& frame, const KeyFrame& keyframe, const char* how) const;
     /// A pose within 0.2 m and 5 degrees of the depth pose (depth drifts by centimetres).
     static bool agrees_with(const SE3& T_c_w, const SE3& depth_T_c_w);
     /// What a tentative search (relocalisation, recognising other maps) changes, to put back.
