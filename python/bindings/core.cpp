@@ -95,6 +95,7 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["max_mapper_queue"] = s.max_queue;
     d["mapper_wait_timeouts"] = s.mapper_wait_timeouts;
     d["tracked_by_depth"] = s.tracked_by_depth;
+    d["places_refused_by_depth"] = s.places_refused_by_depth;
     d["frames_refined"] = s.frames_refined;
     d["refinement_matches"] = s.refinement_matches;
     d["keyframes_labelled"] = s.keyframes_labelled;

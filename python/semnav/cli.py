@@ -309,6 +309,7 @@ def _print_run(outputs: Any) -> None:
         or atlas["times_lost"]
         or atlas["loops_closed"]
         or atlas.get("tracked_by_depth")
+        or atlas.get("places_refused_by_depth")
     ):
         others = [m for m in atlas["maps"][1:] if m["frames"]]
         typer.echo(
@@ -318,6 +319,11 @@ def _print_run(outputs: Any) -> None:
             + (
                 f", {atlas['tracked_by_depth']} frames tracked by depth alone"
                 if atlas.get("tracked_by_depth")
+                else ""
+            )
+            + (
+                f", {atlas['places_refused_by_depth']} look-alike places refused by depth"
+                if atlas.get("places_refused_by_depth")
                 else ""
             )
             + (

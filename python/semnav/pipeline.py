@@ -353,6 +353,8 @@ def _atlas(system: System, stats: dict[str, Any]) -> dict[str, Any]:
         "times_lost": stats["times_lost"],
         # Frames posed by depth alone where features failed (dark, blank, blurred colour).
         "tracked_by_depth": stats["tracked_by_depth"],
+        # Poses found by appearance that the depth refuted: places that only look alike.
+        "places_refused_by_depth": stats["places_refused_by_depth"],
         "events": events[:500],
         "events_left_out": max(0, len(events) - 500),
     }

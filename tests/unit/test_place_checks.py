@@ -45,6 +45,7 @@ def test_a_relocalisation_at_a_wrong_place_with_the_same_texture_is_refused(tmp_
     assert all(r.state == "ok" for r in results[: case.dark.start])
     assert back.state == "ok" and not back.relocalized and back.new_map
     assert "a wrong place that looks the same: refused" in caplog.text
+    assert system.stats()["places_refused_by_depth"] >= 1
 
 
 def test_right_relocalisations_pass_the_check(caplog):
@@ -66,6 +67,7 @@ def test_right_relocalisations_pass_the_check(caplog):
     after = states[80:]
     assert all(state == "ok" and map_id == 0 for state, _, map_id in after)
     assert after[0][1]
+    assert system.stats()["places_refused_by_depth"] == 0
     checks = re.findall(r"depth confirms (\d+) map points and sees through (\d+)", caplog.text)
     assert checks and all(
         int(c) + int(t) >= 20 and int(t) < 0.25 * (int(c) + int(t)) for c, t in checks

@@ -51,8 +51,10 @@ std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>
         return kf.map_id() == own && kf.id() < newest_allowed && !near.count(&kf);
     };
     for (const auto& c : map_->places().query(keyframe->bow(), older_and_apart, 0.0, config_.merge_candidates)) {
-        std::optional<MergeCandidate> verified =
-            verify_place(matcher_, camera_, pyramid_, keyframe, c.keyframe, c.score, config_.merge_min_inliers);
+        bool refused = false;
+        std::optional<MergeCandidate> verified = verify_place(matcher_, camera_, pyramid_, keyframe, c.keyframe,
+                                                              c.score, config_.merge_min_inliers, &refused);
+        if (refused) ++refused_by_depth_;
         if (!verified) continue;
         const Correction correction = correction_of(*keyframe, verified->T_match_query);
         if (correction.moved_m < kMinCorrectionM && correction.turned_deg < kMinCorrectionDeg)

@@ -77,16 +77,20 @@ std::optional<MergeCandidate> MapMerger::detect(const std::shared_ptr<KeyFrame>&
                                  "), bar " + std::to_string(min_score) + ", " + std::to_string(candidates.size()) +
                                  " candidates" +
                                  (candidates.empty() ? "" : ", best " + std::to_string(candidates.front().score)));
-    for (const auto& c : candidates)
+    for (const auto& c : candidates) {
+        bool refused = false;
         if (auto verified = verify_place(matcher_, camera_, pyramid_, keyframe, c.keyframe, c.score,
-                                         config_.merge_min_inliers))
+                                         config_.merge_min_inliers, &refused))
             return verified;
+        if (refused) ++refused_by_depth_;
+    }
     return std::nullopt;
 }
 
 std::optional<MergeCandidate> verify_place(const Matcher& matcher, const PinholeCamera& camera,
                                            const ScalePyramid& pyramid, const std::shared_ptr<KeyFrame>& query,
-                                           const std::shared_ptr<KeyFrame>& match, double score, int min_inliers) {
+                                           const std::shared_ptr<KeyFrame>& match, double score, int min_inliers,
+                                           bool* refused_by_depth) {
     Frame frame(query->frame_id(), query->timestamp(), query->shared_features());
     frame.bow = query->bow();
     frame.feature_vector = query->feature_vector();
@@ -157,7 +161,10 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
                 ": depth confirms " + std::to_string(agreement.confirmed) + " points and sees through " +
                 std::to_string(agreement.seen_through) +
                 (agreement.refutes() ? " (a wrong place that looks the same: refused)" : ""));
-    if (agreement.refutes()) return std::nullopt;
+    if (agreement.refutes()) {
+        if (refused_by_depth) *refused_by_depth = true;
+        return std::nullopt;
+    }
     MergeCandidate out;
     out.query = query;
     out.match = match;

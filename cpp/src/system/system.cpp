@@ -165,8 +165,10 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
             // find the same transform (a frame relocalised at 50 inliers alone is not enough
             // to put the wearer into another map).
             const Matcher matcher(config_.camera, pyramid_);
+            bool refused = false;
             const auto confirmed = verify_place(matcher, config_.camera, pyramid_, request.query, request.match, 0,
-                                                config_.places.merge_min_inliers * 3 / 4);
+                                                config_.places.merge_min_inliers * 3 / 4, &refused);
+            if (refused) ++recognitions_refused_by_depth_;
             if (confirmed && same_transform(confirmed->T_match_query, request.T_match_query)) {
                 candidate = confirmed;
                 break;
@@ -601,6 +603,9 @@ RunStats System::stats() const {
     }
     s.mapper_wait_timeouts = mapper_wait_timeouts_;
     s.tracked_by_depth = tracked_by_depth_;
+    s.places_refused_by_depth = recognitions_refused_by_depth_ + (tracker_ ? tracker_->refused_by_depth() : 0) +
+                                (merger_ ? merger_->refused_by_depth() : 0) +
+                                (loop_closer_ ? loop_closer_->refused_by_depth() : 0);
     s.keyframes = map_->num_keyframes();
     s.map_points = map_->num_points();
     s.keyframes_created = keyframes_created_;

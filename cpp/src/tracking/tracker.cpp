@@ -425,6 +425,7 @@ bool Tracker::depth_confirms(const Frame& frame, const KeyFrame& keyframe, const
     const DepthAgreement agreement = depth_agreement(CoarseDepth::sample(frame.depth, camera_), frame.T_c_w,
                                                      positions, std::max(min_depth_, kAgreementMinDepth), max_depth_);
     const bool refuted = agreement.refutes();
+    if (refuted) ++refused_by_depth_;
     if (refuted || log_enabled(LogLevel::Debug))
         log(refuted ? LogLevel::Info : LogLevel::Debug,
             "frame " + std::to_string(frame.id) + ": pose from keyframe " + std::to_string(keyframe.id()) + " of map " +

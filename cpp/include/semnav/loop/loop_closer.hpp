@@ -1,4 +1,5 @@
 #pragma once
+#include <atomic>
 #include <functional>
 #include <map>
 #include <memory>
@@ -38,7 +39,11 @@ public:
     /// `on_moved` runs under the lock right after the poses moved (the tracker follows).
     LoopCorrection close(const MergeCandidate& loop, const std::function<void(const LoopCorrection&)>& on_moved);
 
+    /// Loop candidates refused because the depth saw through the map there (look-alikes).
+    size_t refused_by_depth() const { return refused_by_depth_; }
+
 private:
+    std::atomic<size_t> refused_by_depth_{0};
     struct LoopEdge {
         std::weak_ptr<KeyFrame> a, b;
         SE3 T_a_b;

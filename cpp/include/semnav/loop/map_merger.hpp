@@ -1,4 +1,5 @@
 #pragma once
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -57,7 +58,11 @@ public:
     /// before it sees the map again.
     MergeResult merge(const MergeCandidate& candidate, const std::function<void(const MergeResult&)>& on_moved);
 
+    /// Candidates refused because the depth saw through the other map there (look-alikes).
+    size_t refused_by_depth() const { return refused_by_depth_; }
+
 private:
+    mutable std::atomic<size_t> refused_by_depth_{0};
     std::shared_ptr<Map> map_;
     const PinholeCamera& camera_;
     const ScalePyramid& pyramid_;
@@ -70,9 +75,12 @@ private:
 /// covisible neighbourhood; accepted with at least `min_inliers`. The candidate's
 /// T_match_query maps the query's map into the match's (the same map for a loop: the
 /// correction). Caller holds the map lock shared.
+/// `refused_by_depth` (may be null) is set when the place passed every check but the depth's
+/// (see DepthAgreement): a look-alike.
 std::optional<MergeCandidate> verify_place(const Matcher& matcher, const PinholeCamera& camera,
                                            const ScalePyramid& pyramid, const std::shared_ptr<KeyFrame>& query,
-                                           const std::shared_ptr<KeyFrame>& match, double score, int min_inliers);
+                                           const std::shared_ptr<KeyFrame>& match, double score, int min_inliers,
+                                           bool* refused_by_depth = nullptr);
 
 /// Whether two estimates of one transform agree (within 10 cm and 3 deg): a recognition is
 /// trusted only when a second, independent check finds the same.

@@ -1,4 +1,5 @@
 #pragma once
+#include <atomic>
 #include <memory>
 #include <optional>
 #include <string>
@@ -73,6 +74,9 @@ public:
     /// pose relative to its reference keyframe. Caller holds the map lock.
     void follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w);
     uint32_t map_id() const { return map_id_; }
+    /// Poses found by appearance (relocalisation, the reference-keyframe fallback) that the
+    /// depth refuted: look-alike places. Any thread may read it.
+    size_t refused_by_depth() const { return refused_by_depth_; }
     /// A recognition of another map found by the last track() call (taken once).
     std::optional<MapRecognition> take_recognition() {
         std::optional<MapRecognition> r = std::move(recognition_);
@@ -171,6 +175,7 @@ private:
     int rejoin_in_view_ = 0;           ///< local-map points in view at the last rejoin try
     double depth_since_ = 0;     ///< timestamp of the last frame tracked by features before them
     int inliers_ = 0;
+    mutable std::atomic<size_t> refused_by_depth_{0};
     uint64_t local_map_token_ = 0;
     std::vector<KeyFrame*> local_keyframes_;
     std::vector<std::shared_ptr<MapPoint>> local_points_;
