@@ -51,10 +51,10 @@ public:
         feature_vector_ = std::move(features);
     }
 
-    /// The keyframe's depth, coarse (38 kB at VGA): a place recognised from this keyframe is checked against
-    /// it (repeated texture). Empty in keyframes loaded from a map file (not saved: only the
-    /// keyframe a recognition starts from needs it, and that one is always this run's). Set
-    /// once, when the keyframe is created.
+    /// The keyframe's depth, coarse (38 kB at VGA): a place recognised from this keyframe is
+    /// checked against it (repeated texture). Empty in keyframes loaded from a map file (not
+    /// saved: only the keyframe a recognition starts from needs it, and that one is always this
+    /// run's). Set once, when the keyframe is created.
     const CoarseDepth& coarse_depth() const { return coarse_depth_; }
     void set_coarse_depth(CoarseDepth depth) { coarse_depth_ = std::move(depth); }
 
