@@ -3,6 +3,7 @@
 #include <limits>
 
 #include "../synthetic.hpp"
+#include "semnav/core/error.hpp"
 #include "semnav/optimization/depth_alignment.hpp"
 
 using namespace semnav;
@@ -109,4 +110,42 @@ TEST(DepthSurface, PointsAndNormalsOfAPlane) {
     // Only the band 100..296 of columns with both neighbours on the plane has normals.
     EXPECT_GT(s.valid, 40u * 118u);
     EXPECT_LT(s.valid, 50u * 118u);
+}
+
+TEST(PackedDepthSurface, UnpacksToTheSurfaceItPacked) {
+    const PinholeCamera cam = test::test_camera();
+    const DepthSurface surface = DepthSurface::build(render_room(cam, pose(0.1, 0.0, 0.0, 5)), cam, 4, 0.2, 6.0);
+    const PackedDepthSurface packed = PackedDepthSurface::pack(surface);
+    EXPECT_EQ(packed.depths.size() * sizeof(uint16_t), 160u * 120u * 2u);  // 38 kB at VGA
+    const DepthSurface unpacked = packed.unpack(cam);
+    ASSERT_EQ(unpacked.cols, surface.cols);
+    ASSERT_EQ(unpacked.rows, surface.rows);
+    EXPECT_EQ(unpacked.stride, surface.stride);
+    size_t same_validity = 0;
+    for (size_t k = 0; k < surface.points.size(); ++k) {
+        EXPECT_LT((unpacked.points[k] - surface.points[k]).norm(), 1e-4f);  // 0.1 mm steps
+        if (surface.is_valid(k) && unpacked.is_valid(k)) EXPECT_GT(unpacked.normals[k].dot(surface.normals[k]), 0.999f);
+        same_validity += surface.is_valid(k) == unpacked.is_valid(k);
+    }
+    EXPECT_GT(same_validity, surface.points.size() - 20);  // only cells on the edge tolerance may flip
+    // Aligning to the unpacked surface finds the same motion as aligning to the original.
+    const SE3 T_b_w = pose(0.14, -0.02, 0.05, 9, 2);
+    const DepthSurface b = DepthSurface::build(render_room(cam, T_b_w), cam, 4, 0.2, 6.0);
+    const SE3 original = align_depth(b, surface, SE3::Identity()).T_target_source;
+    const SE3 repacked = align_depth(b, unpacked, SE3::Identity()).T_target_source;
+    EXPECT_LT((original.inverse() * repacked).translation().norm(), 2e-4);
+}
+
+TEST(PackedDepthSurface, KeepsNoDepthBeyondItsRangeAndRefusesAWrongGrid) {
+    const PinholeCamera cam = test::test_camera();
+    cv::Mat depth(cam.height, cam.width, CV_32FC1, cv::Scalar(2.0f));
+    depth(cv::Rect(0, 0, 320, cam.height)).setTo(7.0f);  // beyond 6.55 m on the left half
+    const DepthSurface surface = DepthSurface::build(depth, cam, 4, 0.2, 10.0);
+    const PackedDepthSurface packed = PackedDepthSurface::pack(surface);
+    EXPECT_EQ(packed.depths[60 * 160 + 10], 0);      // left: not kept
+    EXPECT_EQ(packed.depths[60 * 160 + 150], 20000);  // right: 2 m in 0.1 mm steps
+    EXPECT_FALSE(packed.unpack(cam).is_valid(60 * 160 + 10));
+    PackedDepthSurface broken = packed;
+    broken.depths.pop_back();
+    EXPECT_THROW(broken.unpack(cam), InputError);
 }

@@ -1,5 +1,6 @@
 #pragma once
 #include <Eigen/Core>
+#include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
 
@@ -24,11 +25,30 @@ struct DepthSurface {
     /// differences) when their depths differ by less than `edge_fraction` of the depth.
     static DepthSurface build(const cv::Mat& depth_m, const PinholeCamera& camera, int stride, double min_depth,
                               double max_depth, double edge_fraction = 0.05);
+    /// The surface of a grid of cell depths (metres, row-major, 0 where there is none): the
+    /// second half of `build`, for a surface kept in packed form.
+    static DepthSurface from_cell_depths(const std::vector<float>& depths, int cols, int rows,
+                                         const PinholeCamera& camera, int stride, double edge_fraction = 0.05);
 
     bool is_valid(size_t cell) const { return normals[cell].squaredNorm() > 0; }
     /// The grid cell a camera-frame point projects to, or -1 when it falls outside the image
     /// (or behind the camera).
     int cell_of(const Vec3& p_c) const;
+};
+
+/// A DepthSurface kept small: its cell depths in steps of 0.1 mm, two bytes each (38 kB at VGA
+/// with stride 4, against 460 kB with points and normals). A keyframe keeps one so that a
+/// frame in the dark can be aligned to where colour tracking put that keyframe, instead of to
+/// the frames before it (whose poses drift). Depths beyond 6.5 m are not kept.
+struct PackedDepthSurface {
+    static constexpr double kStep = 1e-4;  ///< metres per unit
+    int stride = 0, cols = 0, rows = 0;
+    std::vector<uint16_t> depths;  ///< row-major; 0: no reading
+
+    static PackedDepthSurface pack(const DepthSurface& surface);
+    /// The surface again (normals recomputed; the same as the original's to the 0.1 mm steps).
+    DepthSurface unpack(const PinholeCamera& camera, double edge_fraction = 0.05) const;
+    bool empty() const { return depths.empty(); }
 };
 
 }  // namespace semnav
