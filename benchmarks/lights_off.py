@@ -1,12 +1,13 @@
 """Lights off: colour goes black for a while, depth goes on (an active depth camera sees in the
 dark). Rendered sequences with exact depth and pose (`synthetic_room` with furniture, the camera
-pitched 25 degrees down like a chest-worn one: a walk at 30 Hz and a head turning on the spot at
-10 Hz) and redkitchen (its own 7-Scenes depth, against
-the SfM colour reference), each with tracking by depth on (the default) and off (before). Reports
-the frames posed, those posed by depth alone, and the error of the poses in the dark and in the
-light after one SE3 alignment of the whole trajectory. Writes benchmarks/results/lights_off.md.
+pitched 25 degrees down like a chest-worn one: a walk at 30 Hz, a head turning on the spot at
+10 Hz, and a head sweeping left and right for 13 s in the dark) and redkitchen (its own 7-Scenes
+depth, against the SfM colour reference), each with tracking by depth on (the default) and off.
+Reports the frames posed, those posed by depth alone (and of them those aligned to a keyframe's
+depth), and the error of the poses in the dark and in the light after one SE3 alignment of the
+whole trajectory. Writes benchmarks/results/lights_off.md.
 
-    .venv/bin/python benchmarks/lights_off.py [--cases walk,turn,redkitchen]
+    .venv/bin/python benchmarks/lights_off.py [--cases walk,turn,sweep,redkitchen]
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import platform
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -37,19 +39,37 @@ from semnav.sources import open_source  # noqa: E402
 from semnav.system import System  # noqa: E402
 
 
+def sweep(s: float) -> tuple[Rotation, np.ndarray]:
+    """A wearer standing, looking 20 degrees left and right every 3 s, nodding and swaying a
+    little: in the dark, every view is one the keyframes made in the light saw."""
+    yaw = np.radians(20) * np.sin(2 * np.pi * s / 3)
+    R = Rotation.from_euler("yxz", [yaw, 0.05 * np.sin(1.3 * s), 0.0])
+    return R, np.array([0.03 * np.sin(0.7 * s), 0.0, 0.03 * np.cos(0.5 * s)])
+
+
 @dataclass
 class Case:
     name: str
     dark: range  # frames fed with black colour
     frames: int = 0  # rendered cases: how many
     rate: float = 30.0
-    step_deg: float = 0.0  # head turn degrees per frame; 0: the walk
+    step_deg: float = 0.0  # head turn degrees per frame; 0: the walk (or `pose`)
     note: str = ""
+    pose: Callable[[float], tuple[Rotation, np.ndarray]] | None = None
 
 
 CASES = {
     "walk": Case("rendered walk, 30 Hz", range(50, 120), frames=150),
     "turn": Case("rendered head turn, 5 deg a frame at 10 Hz", range(20, 50), 72, 10.0, 5.0),
+    "sweep": Case(
+        "rendered head sweeping left and right, 10 Hz, 13 s in the dark",
+        range(30, 160),
+        160,
+        10.0,
+        note="longer in the dark than tracking.depth_tracking_max_s (10 s), which bounds only "
+        "the time away from the keyframes",
+        pose=sweep,
+    ),
     "redkitchen": Case(
         "redkitchen (vs SfM colour reference)",
         range(380, 580),
@@ -98,6 +118,7 @@ def run(case: Case, folder: Path, camera, depth_tracking: bool, work: Path) -> d
         "posed": sum(r.state == "ok" for r in results),
         "dark_posed": sum(results[i].state == "ok" for i in case.dark),
         "by_depth": stats["tracked_by_depth"],
+        "on_keyframes": stats["tracked_by_depth_on_keyframes"],
         "relocalisations": stats["relocalisations"],
         "maps": stats["maps_created"],
         "ate_cm": 100 * float(np.sqrt(np.mean(errors**2))),
@@ -136,7 +157,9 @@ def main() -> None:
                 folder, camera = KITCHEN, camera_file(KITCHEN, "7scenes", work)
             else:
                 folder, camera = work / "seq", None
-                pose = looking_down(head(case.step_deg) if case.step_deg else default_pose)
+                pose = looking_down(
+                    case.pose or (head(case.step_deg) if case.step_deg else default_pose)
+                )
                 write_sequence(folder, case.frames, 520.0, pose, case.rate, boxes=FURNITURE)
             for depth_tracking in (True, False):
                 r = run(case, folder, camera, depth_tracking, work)
@@ -151,13 +174,13 @@ def main() -> None:
         "position after one SE3 alignment (evo's Umeyama) of every posed frame to the reference (rendered: the "
         "exact pose; redkitchen: the SfM colour reference), split into the dark frames and the lit ones.",
         "",
-        "| sequence | tracking by depth | frames (dark) | posed | dark frames posed | by depth | relocalisations | maps | ATE cm | dark: RMSE / max cm | lit: max cm | ms per frame tracked by depth (median) |",
+        "| sequence | tracking by depth | frames (dark) | posed | dark frames posed | by depth (on keyframes) | relocalisations | maps | ATE cm | dark: RMSE / max cm | lit: max cm | ms per frame tracked by depth (median) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for case, on, r in rows:
         lines.append(
             f"| {case.name} | {'on (default)' if on else 'off'} | {r['frames']} ({len(case.dark)}) "
-            f"| {r['posed']} | {r['dark_posed']} | {r['by_depth']} | {r['relocalisations']} | {r['maps']} "
+            f"| {r['posed']} | {r['dark_posed']} | {r['by_depth']} ({r['on_keyframes']}) | {r['relocalisations']} | {r['maps']} "
             f"| {r['ate_cm']:.2f} | {fmt(r['dark_rmse_cm'])} / {fmt(r['dark_max_cm'])} | {r['lit_max_cm']:.2f} "
             f"| {fmt(r['align_ms'])} |"
         )

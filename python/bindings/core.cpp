@@ -95,6 +95,7 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["max_mapper_queue"] = s.max_queue;
     d["mapper_wait_timeouts"] = s.mapper_wait_timeouts;
     d["tracked_by_depth"] = s.tracked_by_depth;
+    d["tracked_by_depth_on_keyframes"] = s.tracked_by_depth_on_keyframes;
     d["places_refused_by_depth"] = s.places_refused_by_depth;
     d["frames_refined"] = s.frames_refined;
     d["refinement_matches"] = s.refinement_matches;
@@ -376,7 +377,8 @@ NB_MODULE(_core, m) {
         .def_ro("map_id", &TrackResult::map_id)
         .def_ro("new_map", &TrackResult::new_map)
         .def_ro("relocalized", &TrackResult::relocalized)
-        .def_ro("by_depth", &TrackResult::by_depth);
+        .def_ro("by_depth", &TrackResult::by_depth)
+        .def_ro("depth_on_keyframe", &TrackResult::depth_on_keyframe);
 
     nb::class_<System>(m, "System")
         .def(nb::init<const SystemConfig&>(), "config"_a)

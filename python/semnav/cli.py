@@ -318,6 +318,7 @@ def _print_run(outputs: Any) -> None:
             f"{atlas['loops_closed']} loops closed"
             + (
                 f", {atlas['tracked_by_depth']} frames tracked by depth alone"
+                f" ({atlas.get('tracked_by_depth_on_keyframes', 0)} aligned to keyframes)"
                 if atlas.get("tracked_by_depth")
                 else ""
             )

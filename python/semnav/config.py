@@ -182,7 +182,8 @@ class TrackingSettings(_Strict):
     new_map_after_s: float = Field(default=0.5, ge=0)
     new_map_after_frames: int = Field(default=5, ge=1)
     # Where features fail but depth does not (lights off, a blank wall), frames are posed by
-    # aligning their depth to the last tracked frame's, for at most this long in a row (0: off).
+    # aligning their depth to a keyframe's near by or the last tracked frame's, for at most this
+    # long after the last frame tied to the map (by features or a keyframe's depth; 0: off).
     depth_tracking_max_s: float = Field(default=10.0, ge=0)
     # A depth pose is believed when this share of the depth agrees, the fit's RMSE (m) is at
     # most depth_max_rmse and the scene pins every direction of motion (not a blank wall).

@@ -353,6 +353,7 @@ def _atlas(system: System, stats: dict[str, Any]) -> dict[str, Any]:
         "times_lost": stats["times_lost"],
         # Frames posed by depth alone where features failed (dark, blank, blurred colour).
         "tracked_by_depth": stats["tracked_by_depth"],
+        "tracked_by_depth_on_keyframes": stats["tracked_by_depth_on_keyframes"],
         # Poses found by appearance that the depth refuted: places that only look alike.
         "places_refused_by_depth": stats["places_refused_by_depth"],
         "events": events[:500],

@@ -13,10 +13,13 @@ from tests.conftest import SAMPLE
 DARK = range(60, 110)  # of the sample's 150 frames (1.7 s with black colour)
 
 
-def _run(depth_tracking_max_s: float) -> tuple[list, list[np.ndarray | None], dict]:
+def _run(
+    depth_tracking_max_s: float, deterministic: bool = False
+) -> tuple[list, list[np.ndarray | None], dict]:
     source = semnav.open_source(SAMPLE)
     config = SystemConfig()
     config.semantics.segment = False
+    config.deterministic = deterministic
     config.tracking.depth_tracking_max_s = depth_tracking_max_s
     system = semnav.System(source.camera, config)
     results, poses = [], []
@@ -62,13 +65,22 @@ def test_without_depth_tracking_the_dark_frames_are_lost():
     assert "no features" in results[DARK.start].reason or "inliers" in results[DARK.start].reason
 
 
-def test_depth_tracking_stops_after_its_time_limit():
-    # 0.45 s of depth alone after the last frame with features (13 frames at 30 Hz), then lost.
-    results, _, _ = _run(0.45)
+def test_depth_tracking_stops_after_its_time_limit_away_from_the_keyframes():
+    # Deterministic: which frames align to a keyframe's depth depends on the mapper's timing.
+    results, _, stats = _run(0.45, deterministic=True)
+    stamps = [frame.timestamp for frame in semnav.open_source(SAMPLE).frames()]
     by_depth = [i for i, r in enumerate(results) if r.by_depth]
-    assert by_depth == list(range(DARK.start, DARK.start + 13))
-    assert results[DARK.start + 13].state == "lost"
-    assert "depth_tracking_max_s" in results[DARK.start + 13].reason
+    tied = [i for i, r in enumerate(results) if r.depth_on_keyframe]
+    lost = next(i for i, r in enumerate(results) if r.state == "lost")
+    assert by_depth == list(range(DARK.start, lost)) and lost in DARK
+    # The sample's dark frames look at what its keyframes saw: the first few align to one.
+    assert (
+        tied and tied[0] < DARK.start + 10 and stats["tracked_by_depth_on_keyframes"] == len(tied)
+    )
+    # Then the view moves on, the frames align to each other (drift grows), and 0.45 s after
+    # the last one tied to a keyframe tracking is lost.
+    assert stamps[lost - 1] - stamps[tied[-1]] <= 0.45 < stamps[lost] - stamps[tied[-1]]
+    assert "depth_tracking_max_s" in results[lost].reason
 
 
 def test_the_shipped_lights_off_sample_is_the_sample_with_black_colour():
@@ -100,3 +112,69 @@ def test_in_a_rendered_room_the_dark_frames_are_posed_by_depth_within_millimetre
     r = run(case, tmp_path / "seq", None, True, tmp_path)
     assert r["posed"] == 80 and r["dark_posed"] == 30 and r["by_depth"] == 30
     assert r["dark_max_cm"] < 0.5
+
+
+def test_a_head_sweeping_in_the_dark_stays_on_the_keyframes_past_the_time_limit(tmp_path):
+    """A wearer standing in a mapped room with the lights off, looking left and right: each dark
+    frame aligns to the depth of a keyframe colour tracking made, so its pose does not drift and
+    tracking by depth goes on past `depth_tracking_max_s`, which bounds only drift away from the
+    keyframes (here 1 s; the sweep's 3 s in the dark were lost after 1 s before)."""
+    import sys
+
+    sys.path.insert(0, str(SAMPLE.parents[1] / "benchmarks"))
+    from lights_off import looking_down, sweep
+    from synthetic_room import FURNITURE, write_sequence
+
+    from semnav.eval.trajectory import aligned_position_errors
+
+    frames, lit = 60, 30  # at 10 Hz: one sweep in the light, one in the dark
+    write_sequence(tmp_path / "seq", frames, 520.0, looking_down(sweep), 10.0, boxes=FURNITURE)
+    source = semnav.open_source(tmp_path / "seq")
+    config = SystemConfig()
+    config.semantics.segment = False
+    config.tracking.depth_tracking_max_s = 1.0
+    system = semnav.System(source.camera, config)
+    results = []
+    for i, frame in enumerate(source.frames()):
+        if i >= lit:
+            frame = replace(frame, rgb=np.zeros_like(frame.rgb))
+        results.append(system.track(frame))
+    system.save_trajectory(tmp_path / "estimate.txt")
+    assert all(r.state == "ok" and r.by_depth for r in results[lit:])
+    on_keyframes = sum(r.depth_on_keyframe for r in results[lit:])
+    assert on_keyframes >= (frames - lit) // 2
+    assert system.stats()["tracked_by_depth_on_keyframes"] == on_keyframes
+    _, errors = aligned_position_errors(
+        tmp_path / "seq" / "groundtruth.txt", tmp_path / "estimate.txt"
+    )
+    assert len(errors) == frames and errors.max() < 0.01
+
+
+def test_a_loaded_map_anchors_the_dark_too(tmp_path):
+    """Keyframes keep their depth surfaces in map files (format 3): the wearer's saved map,
+    localised in with the lights off, holds the dark frames to its keyframes as a live one does."""
+    source = semnav.open_source(SAMPLE)
+    config = SystemConfig()
+    config.semantics.segment = False
+    config.deterministic = True
+    mapping = semnav.System(source.camera, config)
+    for frame in source.frames():
+        mapping.track(frame)
+    mapping.save_map(tmp_path / "sample.map")
+    lit = _lit_poses()
+
+    config.localization_only = True
+    localised = semnav.System(source.camera, config)
+    localised.load_map(tmp_path / "sample.map")
+    results = []
+    for i, frame in enumerate(semnav.open_source(SAMPLE).frames()):
+        if i in DARK:
+            frame = replace(frame, rgb=np.zeros_like(frame.rgb))
+        results.append(localised.track(frame))
+    assert all(r.state == "ok" for r in results[DARK.start : DARK.stop])
+    assert all(r.by_depth for r in results[DARK.start : DARK.stop])
+    on_keyframes = [i for i in DARK if results[i].depth_on_keyframe]
+    assert len(on_keyframes) >= 10
+    assert localised.stats()["keyframes_created"] == 0  # the loaded map is not changed
+    off = [np.linalg.norm(results[i].T_w_c[:3, 3] - lit[i][:3, 3]) for i in on_keyframes]
+    assert max(off) < 0.05

@@ -17,6 +17,31 @@ constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8 + 8 + 8 + 8 + 8 + 8;
 constexpr uint64_t kMaxKeyframes = 1u << 20, kMaxPoints = 1u << 26;
 constexpr uint32_t kMaxKeypoints = 1u << 16, kMaxObservations = 1u << 20;
 
+void put_depth_surface(std::string& out, const PackedDepthSurface& surface) {
+    put(out, static_cast<uint8_t>(!surface.empty()));
+    if (surface.empty()) return;
+    put(out, static_cast<int32_t>(surface.stride));
+    put(out, static_cast<int32_t>(surface.cols));
+    put(out, static_cast<int32_t>(surface.rows));
+    for (uint16_t depth : surface.depths) put(out, depth);
+}
+
+// A keyframe's surface covers the camera's image on its stride's grid, or it is not kept.
+PackedDepthSurface get_depth_surface(ByteReader& in, const PinholeCamera& camera, const std::string& what) {
+    PackedDepthSurface surface;
+    if (in.get<uint8_t>() == 0) return surface;
+    surface.stride = in.get<int32_t>();
+    surface.cols = in.get<int32_t>();
+    surface.rows = in.get<int32_t>();
+    const auto cells = [&surface](int pixels) { return (pixels + surface.stride - 1) / surface.stride; };
+    if (surface.stride < 1 || surface.stride > 64 || surface.cols != cells(camera.width) ||
+        surface.rows != cells(camera.height))
+        throw InputError(what + ": a keyframe's depth surface does not fit the camera's image");
+    surface.depths.resize(static_cast<size_t>(surface.cols) * surface.rows);
+    for (uint16_t& depth : surface.depths) depth = in.get<uint16_t>();
+    return surface;
+}
+
 void put_pose(std::string& out, const SE3& T) {
     const Mat4 m = T.matrix();
     for (int r = 0; r < 3; ++r)
@@ -127,6 +152,7 @@ MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabular
                 put(kf_bytes, vote.weight);
             }
         }
+        if (version >= 3) put_depth_surface(kf_bytes, kf->depth_surface());
     }
     for (const auto& p : points) {
         if (p->is_bad()) continue;
@@ -249,6 +275,7 @@ MapFileInfo load_map(Map& map, const std::string& path, const Vocabulary* vocabu
         f->assign_grid(pinhole);
         auto kf = std::make_shared<KeyFrame>(id, frame_id, timestamp, T_c_w, f, map_id);
         if (origin) kf->set_origin();
+        if (h.info.version >= 3) kf->set_depth_surface(get_depth_surface(in, pinhole, what));
         if (vocabulary && !vocabulary->empty()) {
             BowVector bow;
             FeatureVector direct;

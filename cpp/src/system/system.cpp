@@ -318,6 +318,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         merge_requests_.push_back(request);
     }
     if (result.by_depth) ++tracked_by_depth_;
+    if (result.depth_on_keyframe) ++tracked_by_depth_on_keyframes_;
     if (result.lost_now)
         add_event({SystemEvent::Kind::TrackingLost, timestamp, frame_id, tracker_->map_id(), 0, result.reason});
     if (result.relocalized)
@@ -603,6 +604,7 @@ RunStats System::stats() const {
     }
     s.mapper_wait_timeouts = mapper_wait_timeouts_;
     s.tracked_by_depth = tracked_by_depth_;
+    s.tracked_by_depth_on_keyframes = tracked_by_depth_on_keyframes_;
     s.places_refused_by_depth = recognitions_refused_by_depth_ + (tracker_ ? tracker_->refused_by_depth() : 0) +
                                 (merger_ ? merger_->refused_by_depth() : 0) +
                                 (loop_closer_ ? loop_closer_->refused_by_depth() : 0);

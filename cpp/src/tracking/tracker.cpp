@@ -56,7 +56,8 @@ void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_move
     if (map_id_ == moved || map_id_ == anchor) frames_in_young_map_ = 0;  // joined again
     if (map_id_ != moved) return;
     last_.T_c_w = last_.T_c_w * T_anchor_moved.inverse();
-    if (depth_anchor_) depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_anchor_moved.inverse();
+    if (depth_anchor_ && !depth_anchor_->keyframe)
+        depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_anchor_moved.inverse();
     map_id_ = anchor;
 }
 
@@ -66,7 +67,8 @@ void Tracker::follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w)
     if (it == old_T_c_w.end()) return;
     const SE3 T_c_r = last_.T_c_w * it->second.inverse();
     last_.T_c_w = T_c_r * reference_->T_c_w();
-    if (depth_anchor_) depth_anchor_->T_c_w = depth_anchor_->T_c_w * it->second.inverse() * reference_->T_c_w();
+    if (depth_anchor_ && !depth_anchor_->keyframe)
+        depth_anchor_->T_c_w = depth_anchor_->T_c_w * it->second.inverse() * reference_->T_c_w();
 }
 
 TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper, bool may_create_map) {
@@ -107,8 +109,9 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         ScopedTimer timer(timings, "track_depth");
         if (!track_by_depth(frame, reason)) return false;
         result.by_depth = !rejoin_local_map(frame);
+        result.depth_on_keyframe = result.by_depth && depth_tied_;
         if (result.by_depth && relocalize_from_depth(frame)) {
-            result.by_depth = false;
+            result.by_depth = result.depth_on_keyframe = false;
             result.relocalized = true;
         }
         return true;
@@ -259,25 +262,31 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     }
     if (depth_frames_ == 0) {
         if (last_.depth.empty() || surface_of(last_)->valid == 0) return false;
-        depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w};
+        depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w, nullptr};
         depth_since_ = last_.timestamp;
     }
     if (frame.timestamp - depth_since_ > config_.depth_tracking_max_s) {
-        append_reason(reason, depth_frames_ == 0
-                                  ? "the last tracked frame is too long ago to track by depth"
-                                  : "tracked by depth alone for as long as allowed (tracking.depth_tracking_max_s)");
+        append_reason(reason, depth_frames_ == 0 ? "the last tracked frame is too long ago to track by depth"
+                                                 : "tracked by depth away from the map's keyframes for as long as "
+                                                   "allowed (tracking.depth_tracking_max_s)");
         return false;
     }
-    const DepthAlignment fit =
-        align_depth(*frame.surface, *depth_anchor_->surface, depth_anchor_->T_c_w * predicted_T_c_w().inverse());
-    const bool trusted = fit.converged && fit.inlier_fraction() >= config_.depth_min_overlap &&
-                         fit.rmse <= config_.depth_max_rmse && fit.weakest >= config_.depth_min_constraint;
+    SE3 T_anchor_w = depth_anchor_->pose();
+    DepthAlignment fit =
+        align_depth(*frame.surface, *depth_anchor_->surface, T_anchor_w * predicted_T_c_w().inverse());
+    // The view moved past the anchor faster than its fit weakened: the last frame, posed by
+    // depth a moment ago, overlaps the most.
+    if (!trusted(fit) && depth_frames_ > 0 && last_.surface && depth_anchor_->surface != last_.surface) {
+        depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w, nullptr};
+        T_anchor_w = last_.T_c_w;
+        fit = align_depth(*frame.surface, *last_.surface, T_anchor_w * predicted_T_c_w().inverse());
+    }
     if (log_enabled(LogLevel::Debug))
         log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth fit " + std::to_string(fit.inliers) + "/" +
                                  std::to_string(fit.candidates) + " overlap " + std::to_string(fit.overlap()) +
                                  " rmse " + std::to_string(fit.rmse) + " weakest " + std::to_string(fit.weakest) +
                                  (fit.converged ? "" : " (not converged)"));
-    if (!trusted) {
+    if (!trusted(fit)) {
         const char* why = fit.inliers == 0 ? "depth does not overlap the last tracked frame's"
                           : fit.weakest < config_.depth_min_constraint
                               ? "depth alone leaves the motion free (a plane or a corridor)"
@@ -285,13 +294,81 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
         append_reason(reason, why);
         return false;
     }
-    frame.T_c_w = fit.T_target_source.inverse() * depth_anchor_->T_c_w;
+    frame.T_c_w = fit.T_target_source.inverse() * T_anchor_w;
     frame.clear_matches();
     // One anchor as long as it overlaps well keeps the drift of a standing or turning wearer
     // from growing frame by frame; once its fit weakens (the view moved on), well before it
-    // would fail the trust bar, the next frames align to this one.
-    if (fit.overlap() < 0.9 || fit.inlier_fraction() < 0.75) depth_anchor_ = DepthAnchor{frame.surface, frame.T_c_w};
+    // would fail the trust bar, the next frames align to a keyframe near by (whose pose colour
+    // tracking made: no drift) or, where none fits, to this frame. A keyframe anchor is kept
+    // longer, down to 75 % overlap: switching away from it can only add drift.
+    const bool on_keyframe = depth_anchor_->keyframe != nullptr;
+    const bool weakening = on_keyframe ? fit.overlap() < 0.75 || fit.inlier_fraction() < 0.65
+                                       : fit.overlap() < 0.9 || fit.inlier_fraction() < 0.75;
+    bool tied = on_keyframe;
+    if (weakening) {
+        if (anchor_to_keyframe(frame)) tied = true;
+        else depth_anchor_ = DepthAnchor{frame.surface, frame.T_c_w, nullptr};
+    }
+    // A pose aligned to a keyframe's depth hangs from colour tracking's pose of that keyframe,
+    // not from a chain of depth fits: it does not drift, so the time limit starts again.
+    if (tied) depth_since_ = frame.timestamp;
+    depth_tied_ = tied;
     return true;
+}
+
+bool Tracker::trusted(const DepthAlignment& fit) const {
+    return fit.converged && fit.inlier_fraction() >= config_.depth_min_overlap && fit.rmse <= config_.depth_max_rmse &&
+           fit.weakest >= config_.depth_min_constraint;
+}
+
+bool Tracker::anchor_to_keyframe(Frame& frame) {
+    // Candidates: the local map's keyframes (around where colour was lost) and, once anchored
+    // to a keyframe, its covisible neighbours (the way on). Near in place and view direction.
+    std::vector<KeyFrame*> candidates = local_keyframes_;
+    KeyFrame* current = depth_anchor_ ? depth_anchor_->keyframe.get() : nullptr;
+    if (current)
+        for (KeyFrame* neighbour : current->best_covisible(10)) candidates.push_back(neighbour);
+    std::sort(candidates.begin(), candidates.end());
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    const SE3 T_w_c = frame.T_c_w.inverse();
+    const Vec3 axis = T_w_c.linear().col(2);
+    constexpr double kMaxDistance = 1.0, kMaxAngle = 30.0 * M_PI / 180.0;
+    std::vector<std::pair<double, KeyFrame*>> near;
+    for (KeyFrame* kf : candidates) {
+        if (kf == current || kf->is_bad() || kf->map_id() != map_id_ || kf->depth_surface().empty()) continue;
+        const SE3 T_w_k = kf->T_w_c();
+        const double distance = (T_w_k.translation() - T_w_c.translation()).norm();
+        const double angle = std::acos(std::clamp(T_w_k.linear().col(2).dot(axis), -1.0, 1.0));
+        if (distance <= kMaxDistance && angle <= kMaxAngle) near.emplace_back(distance + angle, kf);  // 1 rad ~ 1 m
+    }
+    std::sort(near.begin(), near.end(), [](const auto& a, const auto& b) {
+        return a.first < b.first || (a.first == b.first && a.second->id() < b.second->id());
+    });
+    constexpr size_t kTries = 3;
+    for (size_t k = 0; k < std::min(kTries, near.size()); ++k) {
+        const std::shared_ptr<KeyFrame> kf = near[k].second->shared_from_this();
+        auto surface = std::make_shared<const DepthSurface>(kf->depth_surface().unpack(camera_));
+        // How much of the frame the keyframe sees is set by where they are, known to centimetres:
+        // one step tells it (1/15 of a whole fit), and most candidates end here.
+        DepthAlignmentConfig one_step;
+        one_step.iterations = 1;
+        if (align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c, one_step).overlap() < 0.8) continue;
+        const DepthAlignment fit = align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c);
+        if (!trusted(fit) || fit.overlap() < 0.8 || fit.inlier_fraction() < 0.7) continue;
+        const SE3 T_c_w = fit.T_target_source.inverse() * kf->T_c_w();
+        if (!agrees_with(T_c_w, frame.T_c_w)) continue;
+        if (log_enabled(LogLevel::Debug)) {
+            const SE3 change = T_c_w * frame.T_c_w.inverse();
+            log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth anchored to keyframe " +
+                                     std::to_string(kf->id()) + " (overlap " + std::to_string(fit.overlap()) +
+                                     "), the pose moves " +
+                                     std::to_string(100 * change.inverse().translation().norm()) + " cm");
+        }
+        frame.T_c_w = T_c_w;
+        depth_anchor_ = DepthAnchor{std::move(surface), SE3::Identity(), kf};
+        return true;
+    }
+    return false;
 }
 
 int Tracker::with_depth(const Frame& frame) {
@@ -450,7 +527,7 @@ bool Tracker::initialize(Frame& frame, uint32_t map_id) {
     frame.T_c_w = SE3::Identity();  // the map's world frame is its first camera's
     auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id);
     kf->set_origin();
-    kf->set_coarse_depth(CoarseDepth::sample(frame.depth, camera_));
+    keep_depth(frame, *kf);
     if (vocabulary_) {
         frame.compute_bow(*vocabulary_);
         kf->set_bow(frame.bow, frame.feature_vector);
@@ -471,6 +548,11 @@ bool Tracker::initialize(Frame& frame, uint32_t map_id) {
     inliers_ = with_depth;
     if (map_id == 0) log(LogLevel::Info, "map initialised with " + std::to_string(with_depth) + " points");
     return true;
+}
+
+void Tracker::keep_depth(Frame& frame, KeyFrame& kf) const {
+    kf.set_coarse_depth(CoarseDepth::sample(frame.depth, camera_));
+    if (const auto surface = surface_of(frame)) kf.set_depth_surface(PackedDepthSurface::pack(*surface));
 }
 
 int Tracker::discard_outliers(Frame& frame) {
@@ -670,7 +752,7 @@ bool Tracker::need_keyframe(const Frame& frame, const MapperStatus& mapper) cons
 std::shared_ptr<KeyFrame> Tracker::insert_keyframe() {
     Frame& frame = last_;
     auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id_);
-    kf->set_coarse_depth(CoarseDepth::sample(frame.depth, camera_));
+    keep_depth(frame, *kf);
     if (vocabulary_) {
         frame.compute_bow(*vocabulary_);
         kf->set_bow(frame.bow, frame.feature_vector);

@@ -180,6 +180,9 @@ TEST(MapFile, SaveLoadRoundTripThenLocaliseWithoutChangingTheMap) {
             EXPECT_EQ(cv::norm(before[k]->features().descriptors, after[k]->features().descriptors, cv::NORM_HAMMING), 0);
             EXPECT_EQ(before[k]->connections().size(), after[k]->connections().size());
             EXPECT_EQ(before[k]->bow(), after[k]->bow());
+            ASSERT_FALSE(before[k]->depth_surface().empty());
+            EXPECT_EQ(before[k]->depth_surface().depths, after[k]->depth_surface().depths);
+            EXPECT_EQ(before[k]->depth_surface().stride, after[k]->depth_surface().stride);
         }
         // A map saved by a build before depth spreads (format 1) still loads, with none.
         const std::string old_path = ::testing::TempDir() + "wall_v1.map";
@@ -194,6 +197,19 @@ TEST(MapFile, SaveLoadRoundTripThenLocaliseWithoutChangingTheMap) {
         for (size_t k = 0; k < before.size(); ++k) {
             EXPECT_EQ(old_keyframes[k]->features().depth, before[k]->features().depth);
             for (float spread : old_keyframes[k]->features().depth_spread) EXPECT_EQ(spread, 0.0f);
+            EXPECT_TRUE(old_keyframes[k]->depth_surface().empty());
+        }
+        // ... and one of format 2 (depth spreads, no depth surfaces) too.
+        const std::string v2_path = ::testing::TempDir() + "wall_v2.map";
+        {
+            std::shared_lock<std::shared_mutex> lock(system.map()->update_mutex());
+            EXPECT_EQ(save_map(*system.map(), v2_path, saved.vocabulary, saved.camera, 2).version, 2u);
+        }
+        System from_v2(config);
+        EXPECT_EQ(from_v2.load_map(v2_path).keyframes, saved.keyframes);
+        for (const auto& kf : from_v2.map()->keyframes()) {
+            EXPECT_TRUE(kf->depth_surface().empty());
+            EXPECT_FALSE(kf->features().depth_spread.empty());
         }
         const auto points_before = system.map()->points();
         const auto points_after = reloaded.map()->points();

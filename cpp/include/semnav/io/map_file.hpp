@@ -21,7 +21,9 @@ struct MapFileInfo {
 uint64_t camera_fingerprint(const PinholeCamera& camera, const OrbConfig& orb);
 
 /// 2: keypoints carry their depth spread (version 1 maps are read with none).
-constexpr uint32_t kMapFormatVersion = 2;
+/// 3: keyframes carry their packed depth surface, for tracking by depth in a loaded map
+///    (maps of versions 1 and 2 are read without).
+constexpr uint32_t kMapFormatVersion = 3;
 constexpr uint32_t kOldestMapFormatVersion = 1;
 
 /// Writes every good keyframe (features, pose, map, parent, label votes) and point (position,

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "semnav/camera/depth_agreement.hpp"
+#include "semnav/camera/depth_surface.hpp"
 #include "semnav/features/vocabulary.hpp"
 #include "semnav/map/frame_features.hpp"
 #include "semnav/map/map_point.hpp"
@@ -57,6 +58,12 @@ public:
     /// run's). Set once, when the keyframe is created.
     const CoarseDepth& coarse_depth() const { return coarse_depth_; }
     void set_coarse_depth(CoarseDepth depth) { coarse_depth_ = std::move(depth); }
+    /// The keyframe's depth surface, packed (38 kB at VGA): tracking by depth in the dark aligns
+    /// to it, so the poses there hang from this keyframe's, not from a chain of frames. Saved in
+    /// map files (format 3), so a loaded map anchors the dark too. Set once, when the keyframe
+    /// is created or loaded.
+    const PackedDepthSurface& depth_surface() const { return depth_surface_; }
+    void set_depth_surface(PackedDepthSurface surface) { depth_surface_ = std::move(surface); }
 
     const std::vector<std::shared_ptr<MapPoint>>& points() const { return points_; }
     const std::shared_ptr<MapPoint>& point(size_t index) const { return points_[index]; }
@@ -107,6 +114,7 @@ private:
     BowVector bow_;
     FeatureVector feature_vector_;
     CoarseDepth coarse_depth_;
+    PackedDepthSurface depth_surface_;
     std::vector<std::shared_ptr<MapPoint>> points_;
     std::vector<LabelVote> label_votes_;
     std::map<KeyFrame*, int, KeyFrameIdLess> connections_;

@@ -99,6 +99,7 @@ struct RunStats {
     size_t max_queue = 0;
     size_t mapper_wait_timeouts = 0;  ///< far-apart frames tracked before the mapper caught up
     size_t tracked_by_depth = 0;      ///< frames posed by depth alone (features failed)
+    size_t tracked_by_depth_on_keyframes = 0;  ///< ... of which aligned to a keyframe's depth
     /// Poses found by appearance (relocalisations, merges, loops, tracking's fallback) that the
     /// depth refuted: places that only look alike.
     size_t places_refused_by_depth = 0;
@@ -202,6 +203,7 @@ private:
     // Atomic: stats() may be called from any thread while track() counts.
     std::atomic<size_t> skipped_{0}, keyframes_created_{0}, max_queue_{0};
     std::atomic<size_t> tracked_by_depth_{0};
+    std::atomic<size_t> tracked_by_depth_on_keyframes_{0};
     std::atomic<size_t> recognitions_refused_by_depth_{0};  ///< tracking's recognitions, confirmed on the mapping thread
     std::atomic<size_t> mapper_wait_timeouts_{0};  ///< waits for the mapper that ran out (frame tracked anyway)
     std::atomic<size_t> keyframes_labelled_{0}, label_votes_{0};

@@ -12,6 +12,8 @@
 
 namespace semnav {
 
+struct DepthAlignment;
+
 enum class TrackingState { NotInitialized, Ok, Lost };
 const char* to_string(TrackingState state);
 
@@ -37,6 +39,8 @@ struct TrackResult {
     bool lost_now = false;     ///< tracked before, lost at this frame
     /// Posed by its depth alone (features failed): no map points matched, no keyframe.
     bool by_depth = false;
+    /// ... aligned to a keyframe's depth: the pose hangs from that keyframe's (no drift).
+    bool depth_on_keyframe = false;
 };
 
 /// The current frame posed in the current map and in another map of the atlas at once: the
@@ -114,6 +118,11 @@ private:
     /// Poses the frame by aligning its depth to the depth anchor (the last frame tracked by
     /// features, or a later depth-tracked one once the overlap shrinks); appends to `reason`.
     bool track_by_depth(Frame& frame, std::string& reason);
+    /// Whether a depth fit is one to pose a frame by (tracking.depth_* bars).
+    bool trusted(const DepthAlignment& fit) const;
+    /// Re-anchors tracking by depth to a nearby keyframe of the map whose depth the frame
+    /// aligns to well, and re-poses the frame by it; false where none does.
+    bool anchor_to_keyframe(Frame& frame);
     /// Whether the frame's relocalised pose (in depth mode) is one the camera can have reached
     /// since the last tracked frame, in the same map.
     bool plausible_after(const Frame& frame, uint32_t map_before) const;
@@ -126,6 +135,9 @@ private:
     /// From a depth pose, where the local map is not in view: relocalises over the atlas.
     bool relocalize_from_depth(Frame& frame);
     static int with_depth(const Frame& frame);
+    /// What a new keyframe keeps of the frame's depth: the coarse depth (place checks) and
+    /// the packed surface (tracking by depth).
+    void keep_depth(Frame& frame, KeyFrame& kf) const;
     /// Whether the frame's depth agrees with the local map at its pose, found by matching
     /// `keyframe` (`how`, for the log: a relocalisation, the reference-keyframe fallback; see
     /// DepthAgreement); true without depth.
@@ -164,12 +176,17 @@ private:
     uint32_t young_map_ = 0;
     double last_tracked_timestamp_ = 0;
     int lost_frames_ = 0;
+    /// What frames in the dark are aligned to: a frame (its pose as tracked, moved with the
+    /// map's corrections) or a keyframe (its pose read at each use: corrections move it).
     struct DepthAnchor {
         std::shared_ptr<const DepthSurface> surface;
         SE3 T_c_w;
+        std::shared_ptr<KeyFrame> keyframe;
+        SE3 pose() const { return keyframe ? keyframe->resolved_T_w_c().inverse() : T_c_w; }
     };
     std::optional<DepthAnchor> depth_anchor_;
     int depth_frames_ = 0;       ///< frames in a row posed by depth alone
+    bool depth_tied_ = false;    ///< the last depth pose was aligned to a keyframe's depth
     double min_depth_ = 0.2, max_depth_ = 6.0;
     std::string relocalized_against_;  ///< the last relocalisation's keyframe, for the log
     int rejoin_in_view_ = 0;           ///< local-map points in view at the last rejoin try

@@ -30,8 +30,10 @@ struct TrackingConfig {
     double descriptor_ratio = 0.9;
     int descriptor_max_distance = 80;
     /// Where features fail but depth does not (lights off, a blank wall, motion blur), the
-    /// frame is posed by aligning its depth to the last tracked frame's (point-to-plane ICP),
-    /// for at most this long in a row (drift grows while nothing anchors it to the map); 0 off.
+    /// frame is posed by aligning its depth to a keyframe's near by or to the last tracked
+    /// frame's (point-to-plane ICP), for at most this long after the last frame tied to the
+    /// map (tracked by features, or aligned to a keyframe's depth): drift grows while nothing
+    /// anchors the pose to the map; 0 off.
     double depth_tracking_max_s = 10.0;
     /// A depth pose is believed only when this share of the frame's depth agrees with the
     /// surface it was aligned to (within 5 cm, normals within 30 degrees), ...
