@@ -29,7 +29,9 @@ void put_depth_surface(std::string& out, const PackedDepthSurface& surface) {
 // A keyframe's surface covers the camera's image on its stride's grid, or it is not kept.
 PackedDepthSurface get_depth_surface(ByteReader& in, const PinholeCamera& camera, const std::string& what) {
     PackedDepthSurface surface;
-    if (in.get<uint8_t>() == 0) return surface;
+    const uint8_t present = in.get<uint8_t>();
+    if (present > 1) throw InputError(what + ": a keyframe's depth-surface flag is invalid");
+    if (present == 0) return surface;
     surface.stride = in.get<int32_t>();
     surface.cols = in.get<int32_t>();
     surface.rows = in.get<int32_t>();

@@ -277,9 +277,12 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     // The view moved past the anchor faster than its fit weakened: the last frame, posed by
     // depth a moment ago, overlaps the most.
     if (!trusted(fit) && depth_frames_ > 0 && last_.surface && depth_anchor_->surface != last_.surface) {
-        depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w, nullptr};
-        T_anchor_w = last_.T_c_w;
-        fit = align_depth(*frame.surface, *last_.surface, T_anchor_w * predicted_T_c_w().inverse());
+        DepthAlignment to_last = align_depth(*frame.surface, *last_.surface, last_.T_c_w * predicted_T_c_w().inverse());
+        if (trusted(to_last)) {
+            depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w, nullptr};
+            T_anchor_w = last_.T_c_w;
+            fit = to_last;
+        }
     }
     if (log_enabled(LogLevel::Debug))
         log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth fit " + std::to_string(fit.inliers) + "/" +
@@ -304,7 +307,9 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     const bool on_keyframe = depth_anchor_->keyframe != nullptr;
     const bool weakening = on_keyframe ? fit.overlap() < 0.75 || fit.inlier_fraction() < 0.65
                                        : fit.overlap() < 0.9 || fit.inlier_fraction() < 0.75;
-    bool tied = on_keyframe;
+    // Only a fit as strong as a new anchor needs holds the frame to its keyframe (and restarts
+    // the time limit); a weaker one still poses it, as a frame anchor's fit does.
+    bool tied = on_keyframe && ties_to_keyframe(fit);
     if (weakening) {
         if (anchor_to_keyframe(frame)) tied = true;
         else depth_anchor_ = DepthAnchor{frame.surface, frame.T_c_w, nullptr};
@@ -316,37 +321,37 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     return true;
 }
 
+bool Tracker::ties_to_keyframe(const DepthAlignment& fit) const {
+    return trusted(fit) && fit.overlap() >= 0.8 && fit.inlier_fraction() >= 0.7;
+}
+
 bool Tracker::trusted(const DepthAlignment& fit) const {
     return fit.converged && fit.inlier_fraction() >= config_.depth_min_overlap && fit.rmse <= config_.depth_max_rmse &&
            fit.weakest >= config_.depth_min_constraint;
 }
 
 bool Tracker::anchor_to_keyframe(Frame& frame) {
-    // Candidates: the local map's keyframes (around where colour was lost) and, once anchored
-    // to a keyframe, its covisible neighbours (the way on). Near in place and view direction.
-    std::vector<KeyFrame*> candidates = local_keyframes_;
-    KeyFrame* current = depth_anchor_ ? depth_anchor_->keyframe.get() : nullptr;
-    if (current)
-        for (KeyFrame* neighbour : current->best_covisible(10)) candidates.push_back(neighbour);
-    std::sort(candidates.begin(), candidates.end());
-    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    // Candidates: the keyframes of this map near the pose in place and view direction (from the
+    // map: the local map's raw pointers are not refreshed in the dark, and mapping may cull).
     const SE3 T_w_c = frame.T_c_w.inverse();
     const Vec3 axis = T_w_c.linear().col(2);
     constexpr double kMaxDistance = 1.0, kMaxAngle = 30.0 * M_PI / 180.0;
-    std::vector<std::pair<double, KeyFrame*>> near;
-    for (KeyFrame* kf : candidates) {
-        if (kf == current || kf->is_bad() || kf->map_id() != map_id_ || kf->depth_surface().empty()) continue;
+    const KeyFrame* current = depth_anchor_ ? depth_anchor_->keyframe.get() : nullptr;
+    std::vector<std::pair<double, std::shared_ptr<KeyFrame>>> near;
+    for (auto& kf : map_->keyframes_of(map_id_)) {
+        if (kf.get() == current || kf->is_bad() || kf->depth_surface().empty()) continue;
         const SE3 T_w_k = kf->T_w_c();
         const double distance = (T_w_k.translation() - T_w_c.translation()).norm();
         const double angle = std::acos(std::clamp(T_w_k.linear().col(2).dot(axis), -1.0, 1.0));
-        if (distance <= kMaxDistance && angle <= kMaxAngle) near.emplace_back(distance + angle, kf);  // 1 rad ~ 1 m
+        if (distance <= kMaxDistance && angle <= kMaxAngle)
+            near.emplace_back(distance + angle, std::move(kf));  // 1 rad ~ 1 m
     }
     std::sort(near.begin(), near.end(), [](const auto& a, const auto& b) {
         return a.first < b.first || (a.first == b.first && a.second->id() < b.second->id());
     });
     constexpr size_t kTries = 3;
     for (size_t k = 0; k < std::min(kTries, near.size()); ++k) {
-        const std::shared_ptr<KeyFrame> kf = near[k].second->shared_from_this();
+        const std::shared_ptr<KeyFrame>& kf = near[k].second;
         auto surface = std::make_shared<const DepthSurface>(kf->depth_surface().unpack(camera_));
         // How much of the frame the keyframe sees is set by where they are, known to centimetres:
         // one step tells it (1/15 of a whole fit), and most candidates end here.
@@ -354,17 +359,23 @@ bool Tracker::anchor_to_keyframe(Frame& frame) {
         one_step.iterations = 1;
         if (align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c, one_step).overlap() < 0.8) continue;
         const DepthAlignment fit = align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c);
-        if (!trusted(fit) || fit.overlap() < 0.8 || fit.inlier_fraction() < 0.7) continue;
+        if (!ties_to_keyframe(fit)) continue;
         const SE3 T_c_w = fit.T_target_source.inverse() * kf->T_c_w();
         if (!agrees_with(T_c_w, frame.T_c_w)) continue;
-        if (log_enabled(LogLevel::Debug)) {
-            const SE3 change = T_c_w * frame.T_c_w.inverse();
+        // The correction on the world side: the last frame moves with it, so the velocity
+        // (camera to camera) carries the motion, not the correction.
+        const SE3 T_w_corrected = frame.T_c_w.inverse() * T_c_w;
+        const double moved = (T_c_w.inverse().translation() - T_w_c.translation()).norm();
+        if (log_enabled(LogLevel::Debug))
             log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth anchored to keyframe " +
                                      std::to_string(kf->id()) + " (overlap " + std::to_string(fit.overlap()) +
                                      "), the pose moves " +
-                                     std::to_string(100 * change.inverse().translation().norm()) + " cm");
-        }
+                                     std::to_string(100 * moved) + " cm");
         frame.T_c_w = T_c_w;
+        last_.T_c_w = last_.T_c_w * T_w_corrected;
+        // The frames from here hang from this keyframe: stored relative to it, and moved with it
+        // by loop corrections and merges (follow_correction), as the anchor is.
+        reference_ = kf;
         depth_anchor_ = DepthAnchor{std::move(surface), SE3::Identity(), kf};
         return true;
     }

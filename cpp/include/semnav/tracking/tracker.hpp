@@ -120,6 +120,8 @@ private:
     bool track_by_depth(Frame& frame, std::string& reason);
     /// Whether a depth fit is one to pose a frame by (tracking.depth_* bars).
     bool trusted(const DepthAlignment& fit) const;
+    /// ... and strong enough to hold a frame to a keyframe (80 % overlap, 70 % within 5 cm).
+    bool ties_to_keyframe(const DepthAlignment& fit) const;
     /// Re-anchors tracking by depth to a nearby keyframe of the map whose depth the frame
     /// aligns to well, and re-poses the frame by it; false where none does.
     bool anchor_to_keyframe(Frame& frame);
