@@ -95,7 +95,6 @@ int DepthSurface::cell_of(const Vec3& p_c) const {
     return r * cols + c;
 }
 
-
 PackedDepthSurface PackedDepthSurface::pack(const DepthSurface& surface) {
     PackedDepthSurface packed;
     packed.stride = surface.stride;

@@ -322,7 +322,7 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
 }
 
 bool Tracker::ties_to_keyframe(const DepthAlignment& fit) const {
-    return trusted(fit) && fit.overlap() >= 0.8 && fit.inlier_fraction() >= 0.7;
+    return trusted(fit) && fit.overlap() >= kTieOverlap && fit.inlier_fraction() >= kTieInliers;
 }
 
 bool Tracker::trusted(const DepthAlignment& fit) const {
@@ -357,7 +357,7 @@ bool Tracker::anchor_to_keyframe(Frame& frame) {
         // one step tells it (1/15 of a whole fit), and most candidates end here.
         DepthAlignmentConfig one_step;
         one_step.iterations = 1;
-        if (align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c, one_step).overlap() < 0.8) continue;
+        if (align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c, one_step).overlap() < kTieOverlap) continue;
         const DepthAlignment fit = align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c);
         if (!ties_to_keyframe(fit)) continue;
         const SE3 T_c_w = fit.T_target_source.inverse() * kf->T_c_w();
@@ -369,8 +369,7 @@ bool Tracker::anchor_to_keyframe(Frame& frame) {
         if (log_enabled(LogLevel::Debug))
             log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth anchored to keyframe " +
                                      std::to_string(kf->id()) + " (overlap " + std::to_string(fit.overlap()) +
-                                     "), the pose moves " +
-                                     std::to_string(100 * moved) + " cm");
+                                     "), the pose moves " + std::to_string(100 * moved) + " cm");
         frame.T_c_w = T_c_w;
         last_.T_c_w = last_.T_c_w * T_w_corrected;
         // The frames from here hang from this keyframe: stored relative to it, and moved with it

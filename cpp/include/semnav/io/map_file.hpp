@@ -28,8 +28,8 @@ constexpr uint32_t kOldestMapFormatVersion = 1;
 
 /// Writes every good keyframe (features, pose, map, parent, label votes, packed depth surface)
 /// and point (position, observations, counters) of `map`: a header with magic, version,
-/// fingerprints, counts, payload size and checksum, then the payload. Atomic: a temporary file, fsync, rename, so
-/// a save killed midway leaves the previous file as it was. The caller holds the map's lock
+/// fingerprints, counts, payload size and checksum, then the payload. Atomic: a temporary
+/// file, fsync, rename, so a save killed midway leaves the previous file as it was. The caller holds the map's lock
 /// shared. Returns the header written. `version`: an older format (for tests of reading
 /// maps saved by earlier builds).
 MapFileInfo save_map(const Map& map, const std::string& path, uint64_t vocabulary_fingerprint,

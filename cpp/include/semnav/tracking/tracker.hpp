@@ -116,12 +116,16 @@ private:
     void update_local_map(Frame& frame);
     bool need_keyframe(const Frame& frame, const MapperStatus& mapper) const;
     /// Poses the frame by aligning its depth to the depth anchor (the last frame tracked by
-    /// features, or a later depth-tracked one once the overlap shrinks); appends to `reason`.
+    /// features, a nearby keyframe, or a later depth-tracked frame once the overlap shrinks);
+    /// appends to `reason`.
     bool track_by_depth(Frame& frame, std::string& reason);
     /// Whether a depth fit is one to pose a frame by (tracking.depth_* bars).
     bool trusted(const DepthAlignment& fit) const;
-    /// ... and strong enough to hold a frame to a keyframe (80 % overlap, 70 % within 5 cm).
+    /// ... and strong enough to hold a frame to a keyframe (kTieOverlap, kTieInliers).
     bool ties_to_keyframe(const DepthAlignment& fit) const;
+    /// The bars of a fit that holds a frame to a keyframe: the share of the frame the keyframe
+    /// sees, and the share within 5 cm of its surface.
+    static constexpr double kTieOverlap = 0.8, kTieInliers = 0.7;
     /// Re-anchors tracking by depth to a nearby keyframe of the map whose depth the frame
     /// aligns to well, and re-poses the frame by it; false where none does.
     bool anchor_to_keyframe(Frame& frame);
