@@ -62,13 +62,19 @@ void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_move
 }
 
 void Tracker::follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w) {
-    if (!reference_) return;
-    const auto it = old_T_c_w.find(reference_.get());
+    // A reference culled since it was set (in the dark, the keyframe the frames hang from) is
+    // not among the corrected keyframes: it moves with its parent by the pose frozen at
+    // culling, so its first good ancestor's correction is its own.
+    const KeyFrame* reference = reference_.get();
+    while (reference && reference->is_bad()) reference = reference->parent();
+    if (!reference) return;
+    const auto it = old_T_c_w.find(reference);
     if (it == old_T_c_w.end()) return;
-    const SE3 T_c_r = last_.T_c_w * it->second.inverse();
-    last_.T_c_w = T_c_r * reference_->T_c_w();
-    if (depth_anchor_ && !depth_anchor_->keyframe)
-        depth_anchor_->T_c_w = depth_anchor_->T_c_w * it->second.inverse() * reference_->T_c_w();
+    // New world coordinates to old, through the reference's camera: what was posed in the old
+    // world keeps its pose relative to the reference.
+    const SE3 T_wold_wnew = it->second.inverse() * reference->T_c_w();
+    last_.T_c_w = last_.T_c_w * T_wold_wnew;
+    if (depth_anchor_ && !depth_anchor_->keyframe) depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_wold_wnew;
 }
 
 TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper, bool may_create_map) {

@@ -1,0 +1,189 @@
+// Tracking by depth in the dark while the map changes under it: a loop correction moves the
+// keyframe the dark frames hang from, or mapping culls it. Known answers from a rendered room.
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <opencv2/imgproc.hpp>
+
+#include "../synthetic.hpp"
+#include "semnav/features/orb_extractor.hpp"
+#include "semnav/map/frame_features.hpp"
+#include "semnav/map/map.hpp"
+#include "semnav/tracking/tracker.hpp"
+
+using namespace semnav;
+
+namespace {
+
+// A wearer at 10 Hz turning their head right in the light, then sweeping it left and right
+// in the dark over what they saw.
+constexpr int kLitFrames = 20;
+constexpr int kFrames = 60;
+
+SE3 true_T_w_c(int i) {
+    double yaw_deg = 2.0 * i;  // lit: 0 to 38 degrees
+    if (i >= kLitFrames) {
+        const int k = (i - kLitFrames) % 26;  // dark: 38 down to 0 and back, 3 degrees a frame
+        yaw_deg = k <= 13 ? 38.0 - 3.0 * k : 3.0 * (k - 13) - 1.0;
+    }
+    SE3 T = SE3::Identity();
+    // Pitched 20 degrees down (y is down): the floor in view, so depth fixes the height too.
+    T.linear() = (Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Vec3::UnitY()) *
+                  Eigen::AngleAxisd(-20.0 * M_PI / 180.0, Vec3::UnitX()))
+                     .toRotationMatrix();
+    T.translation() = Vec3(0.004 * std::min(i, kLitFrames), 0.0, 0.002 * std::min(i, kLitFrames));
+    return T;
+}
+
+/// The tracker's world is its first frame's camera.
+SE3 tracker_T_w_c(int i) { return true_T_w_c(0).inverse() * true_T_w_c(i); }
+
+double position_error(const SE3& estimated_T_w_c, const SE3& expected_T_w_c) {
+    return (estimated_T_w_c.translation() - expected_T_w_c.translation()).norm();
+}
+
+double angle_error_deg(const SE3& estimated_T_w_c, const SE3& expected_T_w_c) {
+    return Eigen::AngleAxisd(expected_T_w_c.linear().transpose() * estimated_T_w_c.linear()).angle() * 180.0 / M_PI;
+}
+
+/// Moves every good keyframe and point of the map by `G` on the world side (T_w_c' = G T_w_c),
+/// as a loop correction does, and tells the tracker, as the system does.
+void correct_map(Map& map, Tracker& tracker, const SE3& G) {
+    std::map<const KeyFrame*, SE3> old_T_c_w;
+    for (const auto& kf : map.keyframes()) {
+        if (kf->is_bad()) continue;
+        old_T_c_w[kf.get()] = kf->T_c_w();
+        kf->set_pose(kf->T_c_w() * G.inverse());
+    }
+    for (const auto& point : map.points())
+        if (!point->is_bad()) point->set_position(G * point->position());
+    tracker.follow_correction(old_T_c_w);
+}
+
+struct DarkRoom {
+    PinholeCamera camera = test::test_camera();
+    cv::Mat texture = test::make_texture(2400, 2400, 5);
+    OrbConfig orb;
+    OrbExtractor extractor{orb};
+    ScalePyramid pyramid{orb};
+    DepthConfig depth;
+    std::shared_ptr<Map> map = std::make_shared<Map>();
+    TrackingConfig config;
+    Tracker tracker{map, camera, pyramid, config};
+    uint64_t next_id = 0;
+
+    TrackResult feed(int i) {
+        cv::Mat rgb, depth_m;
+        test::render_room(texture, camera, true_T_w_c(i).inverse(), rgb, depth_m);
+        if (i >= kLitFrames) rgb.setTo(cv::Scalar::all(0));  // the lights go off; depth still sees
+        cv::Mat gray;
+        cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
+        const double t = i / 10.0;
+        Frame frame(next_id++, t, FrameFeatures::build(gray, depth_m, camera, extractor, depth));
+        frame.depth = depth_m;
+        StageTimings timings;
+        TrackResult result = tracker.track(std::move(frame), timings, {}, tracker.may_create_map(t));
+        if (result.new_keyframe) tracker.insert_keyframe();
+        return result;
+    }
+};
+
+/// Runs the sequence; `on_held(i)` is called once, after the first dark frame `i` held by a
+/// keyframe that is not the map's origin, and returns the world-side correction G it made (the
+/// poses from then on are expected at G times the truth).
+struct Outcome {
+    int held_at = -1, held_frames = 0, posed_after = 0, frames_after = 0;
+    double worst_cm_before = 0, worst_cm_after = 0, worst_deg_after = 0;
+};
+
+Outcome run(DarkRoom& room, const std::function<SE3(int)>& on_held) {
+    Outcome out;
+    SE3 G = SE3::Identity();
+    for (int i = 0; i < kFrames; ++i) {
+        const TrackResult r = room.feed(i);
+        const bool ok = r.state == TrackingState::Ok;
+        if (i >= kLitFrames && r.depth_on_keyframe) ++out.held_frames;
+        if (out.held_at >= 0) {
+            ++out.frames_after;
+            if (!ok) continue;
+            ++out.posed_after;
+            const SE3 expected = G * tracker_T_w_c(i);
+            out.worst_cm_after = std::max(out.worst_cm_after, 100 * position_error(r.T_w_c, expected));
+            out.worst_deg_after = std::max(out.worst_deg_after, angle_error_deg(r.T_w_c, expected));
+        } else if (ok) {
+            out.worst_cm_before = std::max(out.worst_cm_before, 100 * position_error(r.T_w_c, tracker_T_w_c(i)));
+        }
+        if (out.held_at < 0 && i >= kLitFrames && r.depth_on_keyframe && !room.tracker.reference_keyframe()->is_origin()) {
+            out.held_at = i;
+            G = on_held(i);
+        }
+    }
+    return out;
+}
+
+/// As large as a loop closed after a long walk corrects: too far for the next depth fit to
+/// bridge on its own, so the tracker must carry its state across.
+SE3 a_loop_correction() {
+    SE3 G = SE3::Identity();
+    G.linear() = Eigen::AngleAxisd(6.0 * M_PI / 180.0, Vec3::UnitY()).toRotationMatrix();
+    G.translation() = Vec3(0.2, -0.05, 0.15);
+    return G;
+}
+
+}  // namespace
+
+TEST(DepthAnchor, TheRoomIsTrackedInTheDarkAndHeldByKeyframes) {
+    DarkRoom room;
+    const Outcome out = run(room, [](int) { return SE3::Identity(); });
+    ASSERT_GE(out.held_at, 0) << "no dark frame was held by a keyframe other than the origin";
+    EXPECT_GE(room.map->num_keyframes(), 2u);
+    EXPECT_GE(out.held_frames, 10);
+    EXPECT_EQ(out.posed_after, out.frames_after);
+    EXPECT_LT(out.worst_cm_before, 1.0);
+    EXPECT_LT(out.worst_cm_after, 1.0);
+}
+
+TEST(DepthAnchor, ALoopCorrectionWhileHeldByAKeyframeMovesTheDarkPosesWithIt) {
+    DarkRoom room;
+    const Outcome out = run(room, [&](int) {
+        const SE3 G = a_loop_correction();
+        correct_map(*room.map, room.tracker, G);
+        return G;
+    });
+    ASSERT_GE(out.held_at, 0);
+    EXPECT_EQ(out.posed_after, out.frames_after);
+    // Every dark pose after the correction is where the corrected map says (25 cm and 6 degrees
+    // from where it was): neither left behind nor torn between the two.
+    EXPECT_LT(out.worst_cm_after, 1.0);
+    EXPECT_LT(out.worst_deg_after, 0.3);
+}
+
+TEST(DepthAnchor, AKeyframeCulledWhileItAnchorsTheDarkHangsFromItsParent) {
+    DarkRoom room;
+    std::shared_ptr<KeyFrame> culled;
+    const Outcome out = run(room, [&](int) {
+        culled = room.tracker.reference_keyframe();
+        room.map->erase_keyframe(culled);  // as local mapping's culling does
+        return SE3::Identity();
+    });
+    ASSERT_GE(out.held_at, 0);
+    ASSERT_TRUE(culled && culled->is_bad());
+    EXPECT_EQ(out.posed_after, out.frames_after);
+    EXPECT_LT(out.worst_cm_after, 1.0);
+}
+
+TEST(DepthAnchor, ALoopCorrectionAfterTheAnchorKeyframeWasCulledStillReachesTheDarkPoses) {
+    // The correction lists only good keyframes; the culled reference moves with its parent.
+    // (Before the tracker followed the parent, the dark poses stayed 25 cm behind.)
+    DarkRoom room;
+    const Outcome out = run(room, [&](int) {
+        room.map->erase_keyframe(room.tracker.reference_keyframe());
+        const SE3 G = a_loop_correction();
+        correct_map(*room.map, room.tracker, G);
+        return G;
+    });
+    ASSERT_GE(out.held_at, 0);
+    EXPECT_EQ(out.posed_after, out.frames_after);
+    EXPECT_LT(out.worst_cm_after, 1.0);
+    EXPECT_LT(out.worst_deg_after, 0.3);
+}
