@@ -710,6 +710,13 @@ def train_seg(
         str,
         typer.Option(help="Widths of the initial block, stage 1 and stages 2-5 (ENet: 16,64,128)."),
     ] = "16,64,128",
+    instance_norm: Annotated[
+        bool,
+        typer.Option(
+            help="Half instance norm (IBN-a) in the initial block and stage 1: per-image "
+            "contrast and colour removed where appearance lives."
+        ),
+    ] = False,
     device: str = "auto",
     workers: int = 2,
     seed: int = 0,
@@ -764,6 +771,7 @@ def train_seg(
             base_scale=scale,
             repeated_stages=repeated_stages,
             channels=_channels(channels),
+            instance_norm=instance_norm,
             device=device,
             workers=workers,
             seed=seed,

@@ -197,6 +197,42 @@ def test_sun_rgbd_and_nyuv2_files(tmp_path: Path):
         NyuV2Labelled(tmp_path / "missing.mat", table)
 
 
+def test_instance_norm_removes_an_images_contrast_and_colour_cast_and_exports(tmp_path: Path):
+    from semnav.segmentation.export import agreement, export_onnx
+    from semnav.segmentation.model import ENetS, InstanceBatchNorm
+    from semnav.segmentation.train import TrainConfig, train
+
+    torch.manual_seed(0)
+    norm = InstanceBatchNorm(8).eval()
+    x = torch.randn(2, 8, 12, 16)
+    # A per-image gain and offset per channel (another exposure, another white balance): the
+    # instance half does not see it, the batch half (running statistics) does.
+    cast = x * torch.rand(2, 8, 1, 1).add(0.5) + torch.randn(2, 8, 1, 1)
+    with torch.no_grad():
+        a, b = norm(x), norm(cast)
+    torch.testing.assert_close(a[:, :4], b[:, :4], rtol=1e-3, atol=1e-3)
+    assert not torch.allclose(a[:, 4:], b[:, 4:], atol=1e-2)
+
+    model = ENetS(5, repeated_stages=0, channels=(8, 16, 32), instance_norm=True)
+    assert sum(isinstance(m, InstanceBatchNorm) for m in model.modules()) == 5  # initial + 4
+    assert not any(
+        isinstance(m, InstanceBatchNorm) for m in ENetS(5, channels=(8, 16, 32)).modules()
+    )
+
+    root = _camvid_fixture(tmp_path / "camvid")
+    common = {"data": root, "out": tmp_path / "run", "batch_size": 2, "crop": (48, 64),
+              "repeated_stages": 0, "channels": (8, 16, 32), "workers": 0}  # fmt: skip
+    train(TrainConfig(**common, epochs=1, instance_norm=True))
+    with pytest.raises(ConfigError, match="instance_norm = True, not False"):
+        train(TrainConfig(**common, epochs=2))
+    onnx_path = export_onnx(tmp_path / "run" / "last.pt", tmp_path / "m.onnx", height=48, width=64)
+    images = [
+        np.asarray(Image.open(p).convert("RGB"))
+        for p in sorted((root / "val" / "images").iterdir())
+    ]
+    assert agreement(tmp_path / "run" / "last.pt", onnx_path, images) >= 0.999
+
+
 def test_train_resume_export_and_onnx_inference(tmp_path: Path):
     from semnav.segmentation.export import agreement, export_onnx
     from semnav.segmentation.segmenter import OnnxSegmenter

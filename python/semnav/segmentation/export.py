@@ -29,7 +29,12 @@ def load_checkpoint(path: str | Path):
         # weights_only: a checkpoint is data; a pickle from elsewhere must not run code.
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
         channels = tuple(checkpoint.get("channels", ENET_CHANNELS))  # older checkpoints: ENet's
-        model = ENetS(len(checkpoint["classes"]), checkpoint["repeated_stages"], channels=channels)
+        model = ENetS(
+            len(checkpoint["classes"]),
+            checkpoint["repeated_stages"],
+            channels=channels,
+            instance_norm=bool(checkpoint.get("instance_norm", False)),
+        )
         model.load_state_dict(checkpoint["model"])
     except Exception as error:  # noqa: BLE001 - pickle, zip and torch each raise their own
         first = str(error).strip().splitlines()[0][:200] if str(error).strip() else ""
@@ -100,6 +105,7 @@ def export_onnx(
         "semnav.class_table": ckpt.get("class_table", ""),
         "semnav.repeated_stages": str(ckpt["repeated_stages"]),
         "semnav.channels": json.dumps(list(ckpt.get("channels", [16, 64, 128]))),
+        "semnav.instance_norm": str(bool(ckpt.get("instance_norm", False))).lower(),
         # This checkpoint's own epoch, not the best over epochs (with --hold-out that best was
         # picked on the held-out sequence).
         "semnav.validation_miou": f"{ckpt.get('val_miou', ckpt.get('best_miou', float('nan'))):.4f}",

@@ -29,12 +29,33 @@ STAGE_PATTERN = (
 )
 
 
+class InstanceBatchNorm(nn.Module):
+    """IBN-a (Pan et al., ECCV 2018): instance norm on the first half of the channels, batch
+    norm on the rest. Per-image statistics in the shallow layers remove an image's own contrast
+    and colour cast (a street at dusk, another camera), which the training sequences' batch
+    statistics cannot; the other half keeps what batch norm carries."""
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.half = channels // 2
+        self.instance = nn.InstanceNorm2d(self.half, affine=True)
+        self.batch = nn.BatchNorm2d(channels - self.half)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        first, rest = torch.split(x, [self.half, x.shape[1] - self.half], dim=1)
+        return torch.cat([self.instance(first), self.batch(rest)], dim=1)
+
+
+def _norm(channels: int, instance: bool) -> nn.Module:
+    return InstanceBatchNorm(channels) if instance else nn.BatchNorm2d(channels)
+
+
 class InitialBlock(nn.Module):
-    def __init__(self, out_channels: int = 16) -> None:
+    def __init__(self, out_channels: int = 16, instance_norm: bool = False) -> None:
         super().__init__()
         self.conv = nn.Conv2d(3, out_channels - 3, 3, stride=2, padding=1, bias=False)
         self.pool = nn.MaxPool2d(2, stride=2)
-        self.bn = nn.BatchNorm2d(out_channels)
+        self.bn = _norm(out_channels, instance_norm)
         self.act = nn.PReLU(out_channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -57,13 +78,19 @@ def _main_conv(kind: str, channels: int) -> nn.Module:
 
 
 def _branch(
-    reduce: nn.Module, main: nn.Module, inner: int, out_channels: int, dropout: float
+    reduce: nn.Module,
+    main: nn.Module,
+    inner: int,
+    out_channels: int,
+    dropout: float,
+    instance_norm: bool = False,
 ) -> nn.Sequential:
     """The bottleneck branch: reduce, BN, PReLU, main convolution, BN, PReLU, 1x1 expand, BN,
-    spatial dropout (the same layer order, so the same parameter names, in every bottleneck)."""
+    spatial dropout (the same layer order, so the same parameter names, in every bottleneck).
+    `instance_norm`: the first BN is IBN-a's half instance norm."""
     return nn.Sequential(
         reduce,
-        nn.BatchNorm2d(inner),
+        _norm(inner, instance_norm),
         nn.PReLU(inner),
         main,
         nn.BatchNorm2d(inner),
@@ -77,7 +104,13 @@ def _branch(
 class Bottleneck(nn.Module):
     """Regular / dilated / asymmetric bottleneck with an identity residual."""
 
-    def __init__(self, channels: int, kind: str = "regular", dropout: float = 0.1) -> None:
+    def __init__(
+        self,
+        channels: int,
+        kind: str = "regular",
+        dropout: float = 0.1,
+        instance_norm: bool = False,
+    ) -> None:
         super().__init__()
         inner = channels // 4
         self.branch = _branch(
@@ -86,6 +119,7 @@ class Bottleneck(nn.Module):
             inner,
             channels,
             dropout,
+            instance_norm,
         )
         self.act = nn.PReLU(channels)
 
@@ -156,7 +190,9 @@ def check_channels(channels: tuple[int, int, int]) -> tuple[int, int, int]:
 class ENetS(nn.Module):
     """The seven-stage network; `repeated_stages` is how many stages after stage 2 repeat its
     layer order (ENet: 1, the paper: 3, i.e. stages 3-5); `channels` are the widths of the
-    initial block, stage 1 and stages 2-5 (ENet's 16 / 64 / 128 by default). Input height and width must be multiples of 8."""
+    initial block, stage 1 and stages 2-5 (ENet's 16 / 64 / 128 by default); `instance_norm`
+    puts IBN-a's half instance norm in the initial block and stage 1's bottlenecks (the shallow
+    layers, where appearance lives). Input height and width must be multiples of 8."""
 
     def __init__(
         self,
@@ -164,13 +200,16 @@ class ENetS(nn.Module):
         repeated_stages: int = 3,
         encoder_dropout: float = 0.1,
         channels: tuple[int, int, int] = ENET_CHANNELS,
+        instance_norm: bool = False,
     ) -> None:
         super().__init__()
         self.num_classes = num_classes
         c1, c2, c3 = check_channels(channels)
-        self.initial = InitialBlock(c1)
+        self.initial = InitialBlock(c1, instance_norm)
         self.down1 = DownsamplingBottleneck(c1, c2, 0.01)
-        self.stage1 = nn.Sequential(*[Bottleneck(c2, "regular", 0.01) for _ in range(4)])
+        self.stage1 = nn.Sequential(
+            *[Bottleneck(c2, "regular", 0.01, instance_norm) for _ in range(4)]
+        )
         self.down2 = DownsamplingBottleneck(c2, c3, encoder_dropout)
         stages = [nn.Sequential(*[Bottleneck(c3, k, encoder_dropout) for k in STAGE_PATTERN])]
         for _ in range(repeated_stages):

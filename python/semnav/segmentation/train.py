@@ -49,6 +49,7 @@ class TrainConfig(BaseModel):
     base_scale: float = Field(default=1.0, gt=0)  # train and validate at this scale of the data
     repeated_stages: int = Field(default=3, ge=0)
     channels: tuple[int, int, int] = (16, 64, 128)  # initial block, stage 1, stages 2-5 (ENet's)
+    instance_norm: bool = False  # IBN-a in the shallow layers (model.InstanceBatchNorm)
     seed: int = 0
     device: str = "auto"
     workers: int = Field(default=2, ge=0)
@@ -141,7 +142,8 @@ def rare_classes(weights: np.ndarray, c: float = 1.02) -> tuple[int, ...]:
 # What a run was trained on and how: resuming with other values would mix two runs (and a
 # held-out sequence the first half trained on would be reported as never seen).
 RUN_IDENTITY = ("dataset", "class_table", "hold_out", "scale_range", "strong_augmentation",
-                "rare_crop", "crop", "base_scale", "channels", "repeated_stages")  # fmt: skip
+                "rare_crop", "crop", "base_scale", "channels", "repeated_stages",
+                "instance_norm")  # fmt: skip
 # Compared only for a distilled run; the teacher itself by its file's digest, not its path (a
 # device call's folder may be spelled differently the next time).
 DISTILL_IDENTITY = ("distill_weight", "distill_temperature")
@@ -279,7 +281,12 @@ def train(
         if rank == 0:
             weights_path.write_text(json.dumps(weights.tolist()))
 
-    model = ENetS(classes.num_classes, config.repeated_stages, channels=config.channels).to(device)
+    model = ENetS(
+        classes.num_classes,
+        config.repeated_stages,
+        channels=config.channels,
+        instance_norm=config.instance_norm,
+    ).to(device)
     optimizer = torch.optim.Adam(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
@@ -373,6 +380,7 @@ def train(
                 "class_table": classes.name,
                 "repeated_stages": config.repeated_stages,
                 "channels": list(config.channels),
+                "instance_norm": config.instance_norm,
                 "config": json.loads(config.model_dump_json()),
                 "teacher_digest": teacher_digest,
             }
