@@ -86,4 +86,9 @@ SE3 KeyFrame::resolved_T_w_c() const {
     return parent_->resolved_T_w_c() * T_c_parent_.inverse();
 }
 
+uint32_t KeyFrame::resolved_map_id() const {
+    if (!is_bad() || !parent_) return map_id_;
+    return parent_->resolved_map_id();
+}
+
 }  // namespace semnav

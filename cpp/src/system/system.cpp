@@ -533,7 +533,7 @@ std::map<uint32_t, size_t> System::frames_per_map() const {
     std::map<uint32_t, size_t> counts;
     for (const auto& kf : map_->keyframes()) counts[kf->map_id()] += 0;  // maps without frames too
     for (const FrameRecord& r : records_)
-        if (r.reference) ++counts[r.reference->map_id()];
+        if (r.reference) ++counts[r.reference->resolved_map_id()];
     return counts;
 }
 
@@ -566,7 +566,7 @@ std::vector<StampedPose> System::trajectory(std::optional<uint32_t> map_id) cons
     std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
     std::vector<StampedPose> out;
     for (const FrameRecord& r : records_)
-        if (r.reference && r.reference->map_id() == wanted)
+        if (r.reference && r.reference->resolved_map_id() == wanted)
             out.push_back({r.timestamp, r.reference->resolved_T_w_c() * r.T_c_r.inverse()});
     return out;
 }

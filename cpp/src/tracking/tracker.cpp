@@ -162,7 +162,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
 
     if (ok) {
         // A velocity over a gap of lost frames would mislead the next prediction.
-        if (state_ == TrackingState::Ok && reference_->map_id() == map_at_start)
+        if (state_ == TrackingState::Ok && reference_->resolved_map_id() == map_at_start)
             velocity_ = frame.T_c_w * last_.T_c_w.inverse();
         else velocity_.reset();
         state_ = TrackingState::Ok;
@@ -182,7 +182,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
                                      mapper.queued < 3 && with_depth(frame) >= config_.min_init_features;
         result.new_keyframe = !localization_only_ && (result.by_depth ? extend_by_depth : need_keyframe(frame, mapper));
         frame.reference_keyframe = reference_;
-        map_id_ = reference_->map_id();
+        map_id_ = reference_->resolved_map_id();
         // Tracking on in a map started after being lost: every 10th frame, look for the
         // older maps too (a merge found here needs no keyframe to be made at the right place).
         if (frames_in_young_map_ > 0 && map_id_ != young_map_) frames_in_young_map_ = 0;  // back in an old map
@@ -246,7 +246,7 @@ bool Tracker::plausible_after(const Frame& frame, uint32_t map_before) const {
     // wearer walks at most ~2 m/s: a pose farther than that from the last tracked frame (plus
     // a quarter metre for the prediction) is refused, and so is another map (the depth poses
     // say the camera is in this one; merging is the mapping thread's, with its own checks).
-    if (!reference_ || reference_->map_id() != map_before) return false;
+    if (!reference_ || reference_->resolved_map_id() != map_before) return false;
     const double moved = (frame.T_c_w.inverse().translation() - predicted_T_c_w().inverse().translation()).norm();
     return moved <= 0.25 + 2.0 * std::max(0.0, frame.timestamp - last_tracked_timestamp_);
 }
@@ -402,7 +402,7 @@ bool Tracker::relocalize_from_depth(Frame& frame) {
     const LocalState before = save_local_state();
     const uint32_t map_before = map_id_;
     std::string ignored;
-    if (relocalize(copy, ignored) && reference_ && reference_->map_id() == map_before &&
+    if (relocalize(copy, ignored) && reference_ && reference_->resolved_map_id() == map_before &&
         agrees_with(copy.T_c_w, frame.T_c_w)) {
         frame = std::move(copy);
         log(LogLevel::Info, "frame " + std::to_string(frame.id) + ": relocalised against " + relocalized_against_);
@@ -458,7 +458,7 @@ void Tracker::recognise_other_maps(const Frame& frame) {
     Frame copy = frame;
     copy.clear_matches();
     std::string reason;
-    if (relocalize(copy, reason, true) && reference_ && reference_->map_id() != map_id_ && before.reference)
+    if (relocalize(copy, reason, true) && reference_ && reference_->resolved_map_id() != map_id_ && before.reference)
         recognition_ = MapRecognition{before.reference, reference_, copy.T_c_w.inverse() * frame.T_c_w, inliers_};
     restore_local_state(before);
 }
@@ -740,7 +740,7 @@ bool Tracker::track_local_map(Frame& frame, int min_inliers) {
 bool Tracker::need_keyframe(const Frame& frame, const MapperStatus& mapper) const {
     // The current map's keyframes, not the atlas's: a map started after being lost is young
     // (its first keyframe's points have one observation) whatever the older maps hold.
-    const size_t keyframes = map_->num_keyframes_of(reference_ ? reference_->map_id() : map_id_);  // after relocalising into another map too
+    const size_t keyframes = map_->num_keyframes_of(reference_ ? reference_->resolved_map_id() : map_id_);  // after relocalising into another map too
     if (last_relocalization_frame_ > 0 &&
         frame.id < last_relocalization_frame_ + config_.max_frames_between_keyframes &&
         keyframes > static_cast<size_t>(config_.max_frames_between_keyframes))

@@ -129,6 +129,12 @@ TEST(Map, ErasingAKeyframeKeepsGraphTreeAndPointsConsistent) {
     xi << 0.1, 0, 0, 0, 0, 0;
     kfs[0]->set_pose(se3_exp(xi));
     EXPECT_LT((kfs[1]->resolved_T_w_c().matrix() - (se3_exp(xi).inverse() * b_pose).matrix()).norm(), 1e-12);
+    // And its map: a merge relabels only the keyframes still in the map.
+    const uint32_t other = map.new_map_id();
+    map.transform_map(kfs[0]->map_id(), other, SE3::Identity());
+    EXPECT_EQ(kfs[0]->map_id(), other);
+    EXPECT_NE(kfs[1]->map_id(), other);
+    EXPECT_EQ(kfs[1]->resolved_map_id(), other);
 }
 
 TEST(Map, ReplacingAPointMovesItsObservations) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <set>
 #include <opencv2/imgproc.hpp>
 
 #include "../synthetic.hpp"
@@ -94,6 +95,7 @@ struct DarkRoom {
 struct Outcome {
     int held_at = -1, held_frames = 0, posed_after = 0, frames_after = 0;
     double worst_cm_before = 0, worst_cm_after = 0, worst_deg_after = 0;
+    std::set<uint32_t> maps_after;  ///< the maps the frames after it were reported in
 };
 
 Outcome run(DarkRoom& room, const std::function<SE3(int)>& on_held) {
@@ -106,6 +108,7 @@ Outcome run(DarkRoom& room, const std::function<SE3(int)>& on_held) {
         if (out.held_at >= 0) {
             ++out.frames_after;
             if (!ok) continue;
+            out.maps_after.insert(r.map_id);
             ++out.posed_after;
             const SE3 expected = G * tracker_T_w_c(i);
             out.worst_cm_after = std::max(out.worst_cm_after, 100 * position_error(r.T_w_c, expected));
@@ -184,6 +187,44 @@ TEST(DepthAnchor, ALoopCorrectionAfterTheAnchorKeyframeWasCulledStillReachesTheD
     });
     ASSERT_GE(out.held_at, 0);
     EXPECT_EQ(out.posed_after, out.frames_after);
+    EXPECT_LT(out.worst_cm_after, 1.0);
+    EXPECT_LT(out.worst_deg_after, 0.3);
+}
+
+/// As the map merger does: the map the tracker is in is re-expressed in a new map's frame.
+SE3 merge_into_new_map(DarkRoom& room, uint32_t& anchor) {
+    const SE3 G = a_loop_correction();  // T_anchor_moved
+    const uint32_t moved = room.tracker.map_id();
+    anchor = room.map->new_map_id();
+    room.map->transform_map(moved, anchor, G);
+    room.tracker.reanchor(moved, anchor, G);
+    return G;
+}
+
+TEST(DepthAnchor, AMergeWhileHeldByAKeyframeMovesTheDarkPosesIntoTheOtherMap) {
+    DarkRoom room;
+    uint32_t anchor = 0;
+    const Outcome out = run(room, [&](int) { return merge_into_new_map(room, anchor); });
+    ASSERT_GE(out.held_at, 0);
+    EXPECT_EQ(out.posed_after, out.frames_after);
+    EXPECT_EQ(out.maps_after, std::set<uint32_t>{anchor});
+    EXPECT_LT(out.worst_cm_after, 1.0);
+    EXPECT_LT(out.worst_deg_after, 0.3);
+}
+
+TEST(DepthAnchor, AMergeAfterTheAnchorKeyframeWasCulledKeepsTheDarkFramesInTheMergedMap) {
+    // Culled keyframes are out of the map's lists, so a merge does not relabel them: the
+    // reference's map is read through its parent.
+    DarkRoom room;
+    uint32_t anchor = 0;
+    const Outcome out = run(room, [&](int) {
+        room.map->erase_keyframe(room.tracker.reference_keyframe());
+        return merge_into_new_map(room, anchor);
+    });
+    ASSERT_GE(out.held_at, 0);
+    EXPECT_EQ(out.posed_after, out.frames_after);
+    EXPECT_EQ(out.maps_after, std::set<uint32_t>{anchor});
+    EXPECT_EQ(room.tracker.map_id(), anchor);
     EXPECT_LT(out.worst_cm_after, 1.0);
     EXPECT_LT(out.worst_deg_after, 0.3);
 }

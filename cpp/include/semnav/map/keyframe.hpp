@@ -98,6 +98,9 @@ public:
     void set_bad();
     /// Camera-to-world pose, following the parent chain for culled keyframes.
     SE3 resolved_T_w_c() const;
+    /// The map, following the parent chain for culled keyframes: a merge relabels only the
+    /// keyframes still in the map, so a culled one's own map_id() may name a merged-away map.
+    uint32_t resolved_map_id() const;
 
     // Tracking scratch.
     uint64_t local_map_frame = 0;
