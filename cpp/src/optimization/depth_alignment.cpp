@@ -19,35 +19,60 @@ struct Normal {
     double squared = 0;
 };
 
-// One pass of association and linearisation at the estimate T (target <- source). The
+// One pass of association and linearisation at the estimate T (first target <- source). The
 // perturbation is on the left, T <- exp(xi) T with xi = (rho, omega), so a moved point q
-// changes by rho + omega x q and its distance along the target normal n by n.rho + (q x n).omega.
-// Distances are weighed by the depth noise at the target point, sigma = 2 mm + k z^2 (k: the
-// camera's depth_noise), relative to a point 1 m away: far readings are noisier.
-Normal linearise(const DepthSurface& source, const DepthSurface& target, const SE3& T, double gate, double cos_angle,
-                 double huber, int step) {
+// changes by rho + omega x q and its distance along the target normal n by n.rho + (q x n).omega
+// (both in the first target's camera). Each source point pairs with the nearest agreeing cell
+// among the targets. Distances are weighed by the depth noise at the target point, sigma =
+// 2 mm + k z^2 (k: the camera's depth_noise), relative to a point 1 m away: far readings are
+// noisier.
+Normal linearise(const DepthSurface& source, const std::vector<DepthTarget>& targets, const SE3& T, double gate,
+                 double cos_angle, double huber, int step) {
     Normal normal;
-    const Mat3 R = T.linear();
-    const double k = target.camera.depth_noise > 0 ? target.camera.depth_noise : 0.0025;
+    const double k = targets.front().surface->camera.depth_noise > 0 ? targets.front().surface->camera.depth_noise
+                                                                       : 0.0025;
     const auto sigma = [k](double z) { return 0.002 + k * z * z; };
     const double sigma_1m = sigma(1.0);
+    std::vector<SE3> T_k_source(targets.size()), T_first_k(targets.size());
+    for (size_t t = 0; t < targets.size(); ++t) {
+        T_k_source[t] = targets[t].T_target_first * T;
+        T_first_k[t] = targets[t].T_target_first.inverse();
+    }
     for (int r = 0; r < source.rows; r += step) {
         for (int c = 0; c < source.cols; c += step) {
             const size_t i = static_cast<size_t>(r) * source.cols + c;
             if (!source.is_valid(i)) continue;
-            const Vec3 q = T * source.points[i].cast<double>();
-            const int cell = target.cell_of(q);
-            if (cell < 0 || !target.is_valid(cell)) continue;
-            ++normal.overlapping;
-            const Vec3 p = target.points[cell].cast<double>();
-            const Vec3 n = target.normals[cell].cast<double>();
-            if ((q - p).norm() > gate) continue;
-            if ((R * source.normals[i].cast<double>()).dot(n) < cos_angle) continue;
+            const Vec3 point = source.points[i].cast<double>();
+            const Vec3 normal_s = source.normals[i].cast<double>();
+            bool lands = false;
+            double best = gate;
+            Vec3 q, p, n;
+            double target_z = 0;
+            for (size_t t = 0; t < targets.size(); ++t) {
+                const DepthSurface& target = *targets[t].surface;
+                const Vec3 q_k = T_k_source[t] * point;
+                const int cell = target.cell_of(q_k);
+                if (cell < 0 || !target.is_valid(cell)) continue;
+                lands = true;
+                const Vec3 p_k = target.points[cell].cast<double>();
+                const double distance = (q_k - p_k).norm();
+                if (distance > best) continue;
+                const Vec3 n_k = target.normals[cell].cast<double>();
+                if ((T_k_source[t].linear() * normal_s).dot(n_k) < cos_angle) continue;
+                // In the first target's camera (where the perturbation is).
+                best = distance;
+                q = t == 0 ? q_k : T * point;
+                p = t == 0 ? p_k : T_first_k[t] * p_k;
+                n = t == 0 ? n_k : T_first_k[t].linear() * n_k;
+                target_z = p_k.z();
+            }
+            if (lands) ++normal.overlapping;
+            if (target_z <= 0) continue;
             const double e = n.dot(q - p);
             Vec6 J;
             J.head<3>() = n;
             J.tail<3>() = q.cross(n);
-            const double scale = sigma_1m / sigma(p.z());
+            const double scale = sigma_1m / sigma(target_z);
             const double scaled = scale * std::abs(e);
             const double w = scale * scale * (scaled <= huber ? 1.0 : huber / scaled);
             normal.H.noalias() += w * J * J.transpose();
@@ -64,13 +89,20 @@ Normal linearise(const DepthSurface& source, const DepthSurface& target, const S
 
 DepthAlignment align_depth(const DepthSurface& source, const DepthSurface& target, const SE3& T_target_source_guess,
                            const DepthAlignmentConfig& config) {
+    return align_depth(source, std::vector<DepthTarget>{{&target, SE3::Identity()}}, T_target_source_guess, config);
+}
+
+DepthAlignment align_depth(const DepthSurface& source, const std::vector<DepthTarget>& targets,
+                           const SE3& T_first_source_guess, const DepthAlignmentConfig& config) {
     DepthAlignment result;
-    result.T_target_source = T_target_source_guess;
+    result.T_target_source = T_first_source_guess;
     const int step = std::max(1, config.source_step);
     for (int r = 0; r < source.rows; r += step)
         for (int c = 0; c < source.cols; c += step)
             if (source.is_valid(static_cast<size_t>(r) * source.cols + c)) ++result.candidates;
-    if (result.candidates == 0 || target.valid == 0) return result;
+    const bool any_target = std::any_of(targets.begin(), targets.end(),
+                                        [](const DepthTarget& t) { return t.surface && t.surface->valid > 0; });
+    if (result.candidates == 0 || !any_target) return result;
     const double cos_angle = std::cos(config.max_normal_angle_deg * M_PI / 180.0);
     const int iterations = std::max(1, config.iterations);
     for (int it = 0; it < iterations; ++it) {
@@ -78,7 +110,7 @@ DepthAlignment align_depth(const DepthSurface& source, const DepthSurface& targe
         const double t = std::min(1.0, 2.0 * it / iterations);
         const double gate = config.start_distance + t * (config.final_distance - config.start_distance);
         const Normal normal =
-            linearise(source, target, result.T_target_source, gate, cos_angle, config.huber, step);
+            linearise(source, targets, result.T_target_source, gate, cos_angle, config.huber, step);
         if (normal.inliers < 6) return result;
         // Damped: a direction the associated points leave free (early on, with few pairs, or
         // a scene that is a plane) takes no step instead of a wild one.
@@ -95,7 +127,7 @@ DepthAlignment align_depth(const DepthSurface& source, const DepthSurface& targe
         }
     }
     // The verdict at the final gate, at the final estimate.
-    const Normal normal = linearise(source, target, result.T_target_source, config.verdict_distance, cos_angle,
+    const Normal normal = linearise(source, targets, result.T_target_source, config.verdict_distance, cos_angle,
                                     config.huber, step);
     result.inliers = normal.inliers;
     result.overlapping = normal.overlapping;
@@ -107,6 +139,21 @@ DepthAlignment align_depth(const DepthSurface& source, const DepthSurface& targe
     const Eigen::SelfAdjointEigenSolver<Mat6> eigen(normal.information / normal.inliers, Eigen::EigenvaluesOnly);
     result.weakest = eigen.eigenvalues()(0);
     return result;
+}
+
+std::vector<bool> cells_in_view(const DepthSurface& source, const DepthSurface& target, const SE3& T_target_source,
+                                const DepthAlignmentConfig& config) {
+    std::vector<bool> in_view;
+    const int step = std::max(1, config.source_step);
+    for (int r = 0; r < source.rows; r += step) {
+        for (int c = 0; c < source.cols; c += step) {
+            const size_t i = static_cast<size_t>(r) * source.cols + c;
+            if (!source.is_valid(i)) continue;
+            const int cell = target.cell_of(T_target_source * source.points[i].cast<double>());
+            in_view.push_back(cell >= 0 && target.is_valid(cell));
+        }
+    }
+    return in_view;
 }
 
 }  // namespace semnav

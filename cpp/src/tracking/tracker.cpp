@@ -1,6 +1,7 @@
 #include "semnav/tracking/tracker.hpp"
 
 #include <algorithm>
+#include <numeric>
 
 #include "semnav/camera/depth_agreement.hpp"
 #include "semnav/core/log.hpp"
@@ -14,6 +15,29 @@ namespace {
 /// Adds one more cause to a frame's "why not tracked" text.
 void append_reason(std::string& reason, const std::string& cause) {
     reason += (reason.empty() ? "" : "; ") + cause;
+}
+
+/// Up to `most` of the sets, each adding the most elements not yet covered (greedy set cover);
+/// `covered` receives how many elements they cover together.
+std::vector<size_t> greedy_cover(const std::vector<std::vector<bool>>& sets, size_t most, size_t& covered) {
+    std::vector<size_t> chosen;
+    covered = 0;
+    if (sets.empty()) return chosen;
+    std::vector<bool> in(sets.front().size(), false);
+    while (chosen.size() < most) {
+        size_t best = 0, best_gain = 0;
+        for (size_t k = 0; k < sets.size(); ++k) {
+            if (std::find(chosen.begin(), chosen.end(), k) != chosen.end()) continue;
+            size_t gain = 0;
+            for (size_t i = 0; i < in.size(); ++i) gain += sets[k][i] && !in[i];
+            if (gain > best_gain) best = k, best_gain = gain;
+        }
+        if (best_gain == 0) break;
+        chosen.push_back(best);
+        covered += best_gain;
+        for (size_t i = 0; i < in.size(); ++i) in[i] = in[i] || sets[best][i];
+    }
+    return chosen;
 }
 
 }  // namespace
@@ -56,7 +80,7 @@ void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_move
     if (map_id_ == moved || map_id_ == anchor) frames_in_young_map_ = 0;  // joined again
     if (map_id_ != moved) return;
     last_.T_c_w = last_.T_c_w * T_anchor_moved.inverse();
-    if (depth_anchor_ && !depth_anchor_->keyframe)
+    if (depth_anchor_ && !depth_anchor_->on_keyframes())
         depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_anchor_moved.inverse();
     map_id_ = anchor;
 }
@@ -74,7 +98,7 @@ void Tracker::follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w)
     // world keeps its pose relative to the reference.
     const SE3 T_wold_wnew = it->second.inverse() * reference->T_c_w();
     last_.T_c_w = last_.T_c_w * T_wold_wnew;
-    if (depth_anchor_ && !depth_anchor_->keyframe) depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_wold_wnew;
+    if (depth_anchor_ && !depth_anchor_->on_keyframes()) depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_wold_wnew;
 }
 
 TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper, bool may_create_map) {
@@ -268,7 +292,7 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     }
     if (depth_frames_ == 0) {
         if (last_.depth.empty() || surface_of(last_)->valid == 0) return false;
-        depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w, nullptr};
+        depth_anchor_ = DepthAnchor::frame(last_.surface, last_.T_c_w);
         depth_since_ = last_.timestamp;
     }
     if (frame.timestamp - depth_since_ > config_.depth_tracking_max_s) {
@@ -279,13 +303,13 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     }
     SE3 T_anchor_w = depth_anchor_->pose();
     DepthAlignment fit =
-        align_depth(*frame.surface, *depth_anchor_->surface, T_anchor_w * predicted_T_c_w().inverse());
+        align_depth(*frame.surface, depth_anchor_->targets(), T_anchor_w * predicted_T_c_w().inverse());
     // The view moved past the anchor faster than its fit weakened: the last frame, posed by
     // depth a moment ago, overlaps the most.
-    if (!trusted(fit) && depth_frames_ > 0 && last_.surface && depth_anchor_->surface != last_.surface) {
+    if (!trusted(fit) && depth_frames_ > 0 && last_.surface && depth_anchor_->surfaces.front() != last_.surface) {
         DepthAlignment to_last = align_depth(*frame.surface, *last_.surface, last_.T_c_w * predicted_T_c_w().inverse());
         if (trusted(to_last)) {
-            depth_anchor_ = DepthAnchor{last_.surface, last_.T_c_w, nullptr};
+            depth_anchor_ = DepthAnchor::frame(last_.surface, last_.T_c_w);
             T_anchor_w = last_.T_c_w;
             fit = to_last;
         }
@@ -310,15 +334,17 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     // would fail the trust bar, the next frames align to a keyframe near by (whose pose colour
     // tracking made: no drift) or, where none fits, to this frame. A keyframe anchor is kept
     // longer, down to 75 % overlap: switching away from it can only add drift.
-    const bool on_keyframe = depth_anchor_->keyframe != nullptr;
-    const bool weakening = on_keyframe ? fit.overlap() < 0.75 || fit.inlier_fraction() < 0.65
-                                       : fit.overlap() < 0.9 || fit.inlier_fraction() < 0.75;
+    const bool on_keyframe = depth_anchor_->on_keyframes();
+    const size_t anchor_keyframes = depth_anchor_->keyframes.size();
+    const bool weakening = on_keyframe
+                               ? fit.overlap() < 0.75 || fit.inlier_fraction() < tie_inliers(anchor_keyframes) - 0.05
+                               : fit.overlap() < 0.9 || fit.inlier_fraction() < 0.75;
     // Only a fit as strong as a new anchor needs holds the frame to its keyframe (and restarts
     // the time limit); a weaker one still poses it, as a frame anchor's fit does.
-    bool tied = on_keyframe && ties_to_keyframe(fit);
+    bool tied = on_keyframe && ties_to_keyframe(fit, anchor_keyframes);
     if (weakening) {
         if (anchor_to_keyframe(frame)) tied = true;
-        else depth_anchor_ = DepthAnchor{frame.surface, frame.T_c_w, nullptr};
+        else depth_anchor_ = DepthAnchor::frame(frame.surface, frame.T_c_w);
     }
     // A pose aligned to a keyframe's depth hangs from colour tracking's pose of that keyframe,
     // not from a chain of depth fits: it does not drift, so the time limit starts again.
@@ -327,13 +353,36 @@ bool Tracker::track_by_depth(Frame& frame, std::string& reason) {
     return true;
 }
 
-bool Tracker::ties_to_keyframe(const DepthAlignment& fit) const {
-    return trusted(fit) && fit.overlap() >= kTieOverlap && fit.inlier_fraction() >= kTieInliers;
+bool Tracker::ties_to_keyframe(const DepthAlignment& fit, size_t keyframes) const {
+    return trusted(fit) && fit.overlap() >= kTieOverlap && fit.inlier_fraction() >= tie_inliers(keyframes);
 }
 
 bool Tracker::trusted(const DepthAlignment& fit) const {
     return fit.converged && fit.inlier_fraction() >= config_.depth_min_overlap && fit.rmse <= config_.depth_max_rmse &&
            fit.weakest >= config_.depth_min_constraint;
+}
+
+std::shared_ptr<const DepthSurface> Tracker::unpacked_surface(const KeyFrame& keyframe) {
+    constexpr size_t kKept = 12;  // 460 kB each at VGA
+    auto it = std::find_if(unpacked_.begin(), unpacked_.end(), [&](const auto& e) { return e.first == keyframe.id(); });
+    if (it == unpacked_.end()) {
+        if (unpacked_.size() >= kKept) unpacked_.pop_back();
+        unpacked_.emplace_back(keyframe.id(),
+                               std::make_shared<const DepthSurface>(keyframe.depth_surface().unpack(camera_)));
+        it = std::prev(unpacked_.end());
+    }
+    std::rotate(unpacked_.begin(), it, std::next(it));  // to the front
+    return unpacked_.front().second;
+}
+
+std::vector<DepthTarget> Tracker::DepthAnchor::targets() const {
+    std::vector<DepthTarget> out;
+    const SE3 T_w_first = keyframes.empty() ? SE3::Identity() : keyframes.front()->resolved_T_w_c();
+    for (size_t k = 0; k < surfaces.size(); ++k) {
+        const SE3 T_k_first = k == 0 ? SE3::Identity() : keyframes[k]->resolved_T_w_c().inverse() * T_w_first;
+        out.push_back({surfaces[k].get(), T_k_first});
+    }
+    return out;
 }
 
 bool Tracker::anchor_to_keyframe(Frame& frame) {
@@ -342,10 +391,9 @@ bool Tracker::anchor_to_keyframe(Frame& frame) {
     const SE3 T_w_c = frame.T_c_w.inverse();
     const Vec3 axis = T_w_c.linear().col(2);
     constexpr double kMaxDistance = 1.0, kMaxAngle = 30.0 * M_PI / 180.0;
-    const KeyFrame* current = depth_anchor_ ? depth_anchor_->keyframe.get() : nullptr;
     std::vector<std::pair<double, std::shared_ptr<KeyFrame>>> near;
     for (auto& kf : map_->keyframes_of(map_id_)) {
-        if (kf.get() == current || kf->is_bad() || kf->depth_surface().empty()) continue;
+        if (kf->is_bad() || kf->depth_surface().empty()) continue;
         const SE3 T_w_k = kf->T_w_c();
         const double distance = (T_w_k.translation() - T_w_c.translation()).norm();
         const double angle = std::acos(std::clamp(T_w_k.linear().col(2).dot(axis), -1.0, 1.0));
@@ -355,36 +403,66 @@ bool Tracker::anchor_to_keyframe(Frame& frame) {
     std::sort(near.begin(), near.end(), [](const auto& a, const auto& b) {
         return a.first < b.first || (a.first == b.first && a.second->id() < b.second->id());
     });
-    constexpr size_t kTries = 3;
-    for (size_t k = 0; k < std::min(kTries, near.size()); ++k) {
-        const std::shared_ptr<KeyFrame>& kf = near[k].second;
-        auto surface = std::make_shared<const DepthSurface>(kf->depth_surface().unpack(camera_));
-        // How much of the frame the keyframe sees is set by where they are, known to centimetres:
-        // one step tells it (1/15 of a whole fit), and most candidates end here.
+    const std::vector<std::shared_ptr<KeyFrame>> current =
+        depth_anchor_ ? depth_anchor_->keyframes : std::vector<std::shared_ptr<KeyFrame>>{};
+    const auto surface = [&](size_t k) { return unpacked_surface(*near[k].second); };
+    const auto try_anchor = [&](const std::vector<size_t>& members) {
+        DepthAnchor anchor;
+        for (size_t k : members) {
+            anchor.keyframes.push_back(near[k].second);
+            anchor.surfaces.push_back(surface(k));
+        }
+        if (anchor.keyframes == current) return false;  // the fit that just weakened
+        const std::vector<DepthTarget> targets = anchor.targets();
+        const SE3 T_first_w = anchor.keyframes.front()->T_c_w();
+        // How much of the frame the keyframes see is set by where they are, known to
+        // centimetres: one step tells it (1/15 of a whole fit), and most candidates end here.
         DepthAlignmentConfig one_step;
         one_step.iterations = 1;
-        if (align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c, one_step).overlap() < kTieOverlap) continue;
-        const DepthAlignment fit = align_depth(*frame.surface, *surface, kf->T_c_w() * T_w_c);
-        if (!ties_to_keyframe(fit)) continue;
-        const SE3 T_c_w = fit.T_target_source.inverse() * kf->T_c_w();
-        if (!agrees_with(T_c_w, frame.T_c_w)) continue;
+        if (align_depth(*frame.surface, targets, T_first_w * T_w_c, one_step).overlap() < kTieOverlap) return false;
+        const DepthAlignment fit = align_depth(*frame.surface, targets, T_first_w * T_w_c);
+        if (!ties_to_keyframe(fit, anchor.keyframes.size())) return false;
+        const SE3 T_c_w = fit.T_target_source.inverse() * T_first_w;
+        if (!agrees_with(T_c_w, frame.T_c_w)) return false;
         // The correction on the world side: the last frame moves with it, so the velocity
         // (camera to camera) carries the motion, not the correction.
         const SE3 T_w_corrected = frame.T_c_w.inverse() * T_c_w;
-        const double moved = (T_c_w.inverse().translation() - T_w_c.translation()).norm();
-        if (log_enabled(LogLevel::Debug))
-            log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth anchored to keyframe " +
-                                     std::to_string(kf->id()) + " (overlap " + std::to_string(fit.overlap()) +
-                                     "), the pose moves " + std::to_string(100 * moved) + " cm");
+        if (log_enabled(LogLevel::Debug)) {
+            std::string ids;
+            for (const auto& kf : anchor.keyframes) ids += (ids.empty() ? "" : "+") + std::to_string(kf->id());
+            const double moved = (T_c_w.inverse().translation() - T_w_c.translation()).norm();
+            log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": depth anchored to keyframe " + ids +
+                                     " (overlap " + std::to_string(fit.overlap()) + "), the pose moves " +
+                                     std::to_string(100 * moved) + " cm");
+        }
         frame.T_c_w = T_c_w;
         last_.T_c_w = last_.T_c_w * T_w_corrected;
-        // The frames from here hang from this keyframe: stored relative to it, and moved with it
-        // by loop corrections and merges (follow_correction), as the anchor is.
-        reference_ = kf;
-        depth_anchor_ = DepthAnchor{std::move(surface), SE3::Identity(), kf};
+        // The frames from here hang from the first keyframe: stored relative to it, and moved
+        // with it by loop corrections and merges (follow_correction), as the anchor is.
+        reference_ = anchor.keyframes.front();
+        depth_anchor_ = std::move(anchor);
         return true;
+    };
+    // Up to three keyframes alone, nearest first, other than the one whose fit just weakened.
+    constexpr size_t kTries = 3;
+    for (size_t k = 0, tried = 0; k < near.size() && tried < kTries; ++k) {
+        if (current.size() == 1 && near[k].second == current.front()) continue;
+        ++tried;
+        if (try_anchor({k})) return true;
     }
-    return false;
+    // The view lies between keyframes, none of which sees enough of it alone: the union of
+    // up to three that together see most of it may (chosen greedily, by the part of the view
+    // each adds, among the nearest eight).
+    constexpr size_t kCandidates = 8, kUnion = 3;
+    if (near.size() < 2) return false;
+    std::vector<std::vector<bool>> in_view;
+    for (size_t k = 0; k < std::min(kCandidates, near.size()); ++k)
+        in_view.push_back(cells_in_view(*frame.surface, *surface(k), near[k].second->T_c_w() * T_w_c));
+    size_t covered = 0;
+    const std::vector<size_t> members = greedy_cover(in_view, kUnion, covered);
+    const size_t cells = in_view.front().size();
+    if (members.size() < 2 || covered < kTieOverlap * cells) return false;
+    return try_anchor(members);
 }
 
 int Tracker::with_depth(const Frame& frame) {

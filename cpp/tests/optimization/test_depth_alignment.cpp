@@ -71,6 +71,36 @@ TEST(DepthAlignment, RecoversTheMotionBetweenTwoViewsOfARoom) {
     EXPECT_GT(fit.weakest, 0.01);  // walls, floor, ceiling and a cube: nothing left free
 }
 
+TEST(DepthAlignment, AViewBetweenTwoSurfacesAlignsToTheirUnion) {
+    // Keyframes 30 degrees to the left and to the right each see about half of the view; their
+    // union sees all of it, and the fit relative to the first is the true one.
+    const PinholeCamera cam = test::test_camera();
+    const SE3 T_l_w = pose(0.0, 0.0, 0.0, -30), T_r_w = pose(0.1, 0.0, 0.05, 30), T_s_w = pose(0.05, 0.02, 0.1, 0);
+    const DepthSurface left = DepthSurface::build(render_room(cam, T_l_w), cam, 4, 0.2, 6.0);
+    const DepthSurface right = DepthSurface::build(render_room(cam, T_r_w), cam, 4, 0.2, 6.0);
+    const DepthSurface view = DepthSurface::build(render_room(cam, T_s_w), cam, 4, 0.2, 6.0);
+    const SE3 T_l_s = T_l_w * T_s_w.inverse();
+    Vec6 nudge;
+    nudge << 0.03, -0.02, 0.02, 0.01, 0.03, -0.02;  // 4 cm and 2 degrees off
+    const SE3 guess = se3_exp(nudge) * T_l_s;
+    const DepthAlignment to_left = align_depth(view, left, guess);
+    const DepthAlignment to_right = align_depth(view, right, T_r_w * T_s_w.inverse());
+    const DepthAlignment to_both =
+        align_depth(view, {{&left, SE3::Identity()}, {&right, T_r_w * T_l_w.inverse()}}, guess);
+    EXPECT_LT(to_left.overlap(), 0.75);
+    EXPECT_LT(to_right.overlap(), 0.75);
+    EXPECT_GT(to_both.overlap(), 0.95);
+    EXPECT_GT(to_both.inlier_fraction(), 0.9);
+    ASSERT_TRUE(to_both.converged);
+    const SE3 error = to_both.T_target_source * T_l_s.inverse();
+    EXPECT_LT(error.translation().norm(), 0.002);
+    EXPECT_LT(angle_deg(error), 0.1);
+    // One target in a list is the one-target fit, to the bit.
+    const DepthAlignment alone = align_depth(view, {{&left, SE3::Identity()}}, guess);
+    EXPECT_EQ(alone.T_target_source.matrix(), to_left.T_target_source.matrix());
+    EXPECT_EQ(alone.inliers, to_left.inliers);
+}
+
 TEST(DepthAlignment, ABlankWallLeavesTheMotionFree) {
     // Close to the far wall, looking at it: a single plane, along which the camera could slide.
     const PinholeCamera cam = test::test_camera();

@@ -228,3 +228,75 @@ TEST(DepthAnchor, AMergeAfterTheAnchorKeyframeWasCulledKeepsTheDarkFramesInTheMe
     EXPECT_LT(out.worst_cm_after, 1.0);
     EXPECT_LT(out.worst_deg_after, 0.3);
 }
+
+namespace {
+
+// The view turns in the dark to where two keyframes, 25 degrees to either side, each see only
+// part of it.
+SE3 room_pose(double yaw_deg) {
+    SE3 T = SE3::Identity();
+    T.linear() = (Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Vec3::UnitY()) *
+                  Eigen::AngleAxisd(-20.0 * M_PI / 180.0, Vec3::UnitX()))
+                     .toRotationMatrix();
+    return T;
+}
+
+}  // namespace
+
+TEST(DepthAnchor, AViewBetweenTwoKeyframesIsHeldByTheirUnion) {
+    DarkRoom room;
+    const auto render = [&](double yaw_deg, cv::Mat& rgb, cv::Mat& depth_m) {
+        test::render_room(room.texture, room.camera, room_pose(yaw_deg).inverse(), rgb, depth_m);
+    };
+    const auto feed = [&](int i, double yaw_deg, bool dark) {
+        cv::Mat rgb, depth_m, gray;
+        render(yaw_deg, rgb, depth_m);
+        if (dark) rgb.setTo(cv::Scalar::all(0));
+        cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
+        auto features = FrameFeatures::build(gray, depth_m, room.camera, room.extractor, room.depth);
+        Frame frame(room.next_id++, i / 10.0, std::move(features));
+        frame.depth = depth_m;
+        StageTimings timings;
+        TrackResult r = room.tracker.track(std::move(frame), timings, {}, room.tracker.may_create_map(i / 10.0));
+        if (r.new_keyframe) room.tracker.insert_keyframe();
+        return r;
+    };
+    int i = 0;
+    for (; i < 3; ++i) ASSERT_EQ(feed(i, 0.0, false).state, TrackingState::Ok);  // the map starts at yaw 0
+    // Keyframes made earlier at yaw 35 and 85 (by hand here: their depth and colour poses).
+    const SE3 T_w_0 = room_pose(0.0);
+    std::vector<DepthSurface> sides;
+    for (double yaw : {35.0, 85.0}) {
+        cv::Mat rgb, depth_m, gray;
+        render(yaw, rgb, depth_m);
+        cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
+        const SE3 T_c_w = room_pose(yaw).inverse() * T_w_0;  // in the tracker's world
+        auto features = FrameFeatures::build(gray, depth_m, room.camera, room.extractor, room.depth);
+        auto kf = room.map->create_keyframe(1000 + static_cast<uint64_t>(yaw), 0.0, T_c_w, std::move(features));
+        sides.push_back(DepthSurface::build(depth_m, room.camera, 4, 0.2, 6.0));
+        kf->set_depth_surface(PackedDepthSurface::pack(sides.back()));
+    }
+    // At yaw 60 each sees under 80 % of the view: neither alone may hold it.
+    cv::Mat rgb, depth_m;
+    render(60.0, rgb, depth_m);
+    const DepthSurface middle = DepthSurface::build(depth_m, room.camera, 4, 0.2, 6.0);
+    for (size_t k = 0; k < 2; ++k) {
+        const SE3 T_side_middle = room_pose(k == 0 ? 35.0 : 85.0).inverse() * room_pose(60.0);
+        const std::vector<bool> seen = cells_in_view(middle, sides[k], T_side_middle);
+        EXPECT_LT(std::count(seen.begin(), seen.end(), true), 0.8 * seen.size()) << "side " << k;
+    }
+    // Lights off; the head turns to 60 degrees, 3 a frame, and stays there.
+    int held_at_60 = 0;
+    double worst_cm = 0;
+    for (int k = 1; k <= 30; ++k, ++i) {
+        const double yaw = std::min(60.0, 3.0 * k);
+        const TrackResult r = feed(i, yaw, true);
+        ASSERT_EQ(r.state, TrackingState::Ok) << "yaw " << yaw;
+        ASSERT_TRUE(r.by_depth);
+        const SE3 expected = T_w_0.inverse() * room_pose(yaw);
+        worst_cm = std::max(worst_cm, 100 * position_error(r.T_w_c, expected));
+        if (yaw >= 60.0 && r.depth_on_keyframe) ++held_at_60;
+    }
+    EXPECT_GE(held_at_60, 8);  // of the 11 frames at 60 degrees
+    EXPECT_LT(worst_cm, 1.0);
+}

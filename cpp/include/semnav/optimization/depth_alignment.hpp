@@ -2,6 +2,8 @@
 #include "semnav/camera/depth_surface.hpp"
 #include "semnav/core/se3.hpp"
 
+#include <vector>
+
 namespace semnav {
 
 /// Settings of point-to-plane ICP between two depth surfaces.
@@ -42,5 +44,24 @@ struct DepthAlignment {
 /// starting from `T_target_source_guess`.
 DepthAlignment align_depth(const DepthSurface& source, const DepthSurface& target, const SE3& T_target_source_guess,
                            const DepthAlignmentConfig& config = {});
+
+/// One surface of a union target, and where its camera is relative to the first one's.
+struct DepthTarget {
+    const DepthSurface* surface = nullptr;
+    SE3 T_target_first = SE3::Identity();
+};
+
+/// The same fit against the union of several surfaces (keyframes that each see part of the
+/// view): every source point pairs with the nearest agreeing cell of any of them, and
+/// `T_target_source` is the source's pose relative to the first. `overlapping` counts source
+/// points that land on a valid cell of at least one.
+DepthAlignment align_depth(const DepthSurface& source, const std::vector<DepthTarget>& targets,
+                           const SE3& T_first_source_guess, const DepthAlignmentConfig& config = {});
+
+/// Which of the source cells a fit samples (every config.source_step-th, valid ones, in row
+/// order) land on a valid cell of `target` at T_target_source: to choose a union of targets
+/// that covers the view, before fitting any.
+std::vector<bool> cells_in_view(const DepthSurface& source, const DepthSurface& target, const SE3& T_target_source,
+                                const DepthAlignmentConfig& config = {});
 
 }  // namespace semnav

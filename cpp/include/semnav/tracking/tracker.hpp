@@ -8,11 +8,10 @@
 #include "semnav/map/frame.hpp"
 #include "semnav/map/map.hpp"
 #include "semnav/matching/matcher.hpp"
+#include "semnav/optimization/depth_alignment.hpp"
 #include "semnav/tracking/tracking_config.hpp"
 
 namespace semnav {
-
-struct DepthAlignment;
 
 enum class TrackingState { NotInitialized, Ok, Lost };
 const char* to_string(TrackingState state);
@@ -121,11 +120,15 @@ private:
     bool track_by_depth(Frame& frame, std::string& reason);
     /// Whether a depth fit is one to pose a frame by (tracking.depth_* bars).
     bool trusted(const DepthAlignment& fit) const;
-    /// ... and strong enough to hold a frame to a keyframe (kTieOverlap, kTieInliers).
-    bool ties_to_keyframe(const DepthAlignment& fit) const;
+    /// ... and strong enough to hold a frame to `keyframes` keyframes (kTieOverlap, and
+    /// kTieInliers for one, kUnionTieInliers for a union).
+    bool ties_to_keyframe(const DepthAlignment& fit, size_t keyframes) const;
+    static double tie_inliers(size_t keyframes) { return keyframes > 1 ? kUnionTieInliers : kTieInliers; }
     /// The bars of a fit that holds a frame to a keyframe: the share of the frame the keyframe
-    /// sees, and the share within 5 cm of its surface.
-    static constexpr double kTieOverlap = 0.8, kTieInliers = 0.7;
+    /// sees, and the share within 5 cm of its surface. Keyframes whose colour poses place
+    /// their depth a centimetre or two apart (a real depth camera's registration) agree less
+    /// with each other than one does with itself, so their union's inlier bar is lower.
+    static constexpr double kTieOverlap = 0.8, kTieInliers = 0.7, kUnionTieInliers = 0.6;
     /// Re-anchors tracking by depth to a nearby keyframe of the map whose depth the frame
     /// aligns to well, and re-poses the frame by it; false where none does.
     bool anchor_to_keyframe(Frame& frame);
@@ -183,14 +186,25 @@ private:
     double last_tracked_timestamp_ = 0;
     int lost_frames_ = 0;
     /// What frames in the dark are aligned to: a frame (its pose as tracked, moved with the
-    /// map's corrections) or a keyframe (its pose read at each use: corrections move it).
+    /// map's corrections), or one or more keyframes (their poses read at each use: corrections
+    /// move them), whose surfaces' union the frames are fitted to, relative to the first.
     struct DepthAnchor {
-        std::shared_ptr<const DepthSurface> surface;
-        SE3 T_c_w;
-        std::shared_ptr<KeyFrame> keyframe;
-        SE3 pose() const { return keyframe ? keyframe->resolved_T_w_c().inverse() : T_c_w; }
+        std::vector<std::shared_ptr<const DepthSurface>> surfaces;  ///< one per keyframe, or the frame's
+        SE3 T_c_w;                                                  ///< a frame anchor's pose
+        std::vector<std::shared_ptr<KeyFrame>> keyframes;           ///< empty for a frame anchor
+        static DepthAnchor frame(std::shared_ptr<const DepthSurface> surface, const SE3& T_c_w) {
+            return {{std::move(surface)}, T_c_w, {}};
+        }
+        bool on_keyframes() const { return !keyframes.empty(); }
+        SE3 pose() const { return keyframes.empty() ? T_c_w : keyframes.front()->resolved_T_w_c().inverse(); }
+        /// The surfaces where the anchor's poses put them now, relative to the first.
+        std::vector<DepthTarget> targets() const;
     };
     std::optional<DepthAnchor> depth_anchor_;
+    /// Keyframe surfaces unpacked for tracking by depth, most recent first (by keyframe id):
+    /// each re-anchoring looks at the same few keyframes near the camera again.
+    std::vector<std::pair<uint64_t, std::shared_ptr<const DepthSurface>>> unpacked_;
+    std::shared_ptr<const DepthSurface> unpacked_surface(const KeyFrame& keyframe);
     int depth_frames_ = 0;       ///< frames in a row posed by depth alone
     bool depth_tied_ = false;    ///< the last depth pose was aligned to a keyframe's depth
     double min_depth_ = 0.2, max_depth_ = 6.0;
