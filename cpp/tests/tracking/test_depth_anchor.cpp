@@ -126,6 +126,15 @@ Outcome run(DarkRoom& room, const std::function<SE3(int)>& on_held) {
 
 /// As large as a loop closed after a long walk corrects: too far for the next depth fit to
 /// bridge on its own, so the tracker must carry its state across.
+/// A dark frame was held by a keyframe, and every dark frame after the event was posed where
+/// the (corrected) map says it is.
+void expect_followed(const Outcome& out) {
+    ASSERT_GE(out.held_at, 0) << "no dark frame was held by a keyframe other than the origin";
+    EXPECT_EQ(out.posed_after, out.frames_after);
+    EXPECT_LT(out.worst_cm_after, 1.0);
+    EXPECT_LT(out.worst_deg_after, 0.3);
+}
+
 SE3 a_loop_correction() {
     SE3 G = SE3::Identity();
     G.linear() = Eigen::AngleAxisd(6.0 * M_PI / 180.0, Vec3::UnitY()).toRotationMatrix();
@@ -153,12 +162,9 @@ TEST(DepthAnchor, ALoopCorrectionWhileHeldByAKeyframeMovesTheDarkPosesWithIt) {
         correct_map(*room.map, room.tracker, G);
         return G;
     });
-    ASSERT_GE(out.held_at, 0);
-    EXPECT_EQ(out.posed_after, out.frames_after);
     // Every dark pose after the correction is where the corrected map says (25 cm and 6 degrees
     // from where it was): neither left behind nor torn between the two.
-    EXPECT_LT(out.worst_cm_after, 1.0);
-    EXPECT_LT(out.worst_deg_after, 0.3);
+    expect_followed(out);
 }
 
 TEST(DepthAnchor, AKeyframeCulledWhileItAnchorsTheDarkHangsFromItsParent) {
@@ -169,10 +175,8 @@ TEST(DepthAnchor, AKeyframeCulledWhileItAnchorsTheDarkHangsFromItsParent) {
         room.map->erase_keyframe(culled);  // as local mapping's culling does
         return SE3::Identity();
     });
-    ASSERT_GE(out.held_at, 0);
     ASSERT_TRUE(culled && culled->is_bad());
-    EXPECT_EQ(out.posed_after, out.frames_after);
-    EXPECT_LT(out.worst_cm_after, 1.0);
+    expect_followed(out);
 }
 
 TEST(DepthAnchor, ALoopCorrectionAfterTheAnchorKeyframeWasCulledStillReachesTheDarkPoses) {
@@ -185,10 +189,7 @@ TEST(DepthAnchor, ALoopCorrectionAfterTheAnchorKeyframeWasCulledStillReachesTheD
         correct_map(*room.map, room.tracker, G);
         return G;
     });
-    ASSERT_GE(out.held_at, 0);
-    EXPECT_EQ(out.posed_after, out.frames_after);
-    EXPECT_LT(out.worst_cm_after, 1.0);
-    EXPECT_LT(out.worst_deg_after, 0.3);
+    expect_followed(out);
 }
 
 /// As the map merger does: the map the tracker is in is re-expressed in a new map's frame.
@@ -205,11 +206,8 @@ TEST(DepthAnchor, AMergeWhileHeldByAKeyframeMovesTheDarkPosesIntoTheOtherMap) {
     DarkRoom room;
     uint32_t anchor = 0;
     const Outcome out = run(room, [&](int) { return merge_into_new_map(room, anchor); });
-    ASSERT_GE(out.held_at, 0);
-    EXPECT_EQ(out.posed_after, out.frames_after);
+    expect_followed(out);
     EXPECT_EQ(out.maps_after, std::set<uint32_t>{anchor});
-    EXPECT_LT(out.worst_cm_after, 1.0);
-    EXPECT_LT(out.worst_deg_after, 0.3);
 }
 
 TEST(DepthAnchor, AMergeAfterTheAnchorKeyframeWasCulledKeepsTheDarkFramesInTheMergedMap) {
@@ -221,12 +219,9 @@ TEST(DepthAnchor, AMergeAfterTheAnchorKeyframeWasCulledKeepsTheDarkFramesInTheMe
         room.map->erase_keyframe(room.tracker.reference_keyframe());
         return merge_into_new_map(room, anchor);
     });
-    ASSERT_GE(out.held_at, 0);
-    EXPECT_EQ(out.posed_after, out.frames_after);
+    expect_followed(out);
     EXPECT_EQ(out.maps_after, std::set<uint32_t>{anchor});
     EXPECT_EQ(room.tracker.map_id(), anchor);
-    EXPECT_LT(out.worst_cm_after, 1.0);
-    EXPECT_LT(out.worst_deg_after, 0.3);
 }
 
 namespace {
