@@ -86,17 +86,26 @@ void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_move
 }
 
 void Tracker::follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w) {
-    // A reference culled since it was set (in the dark, the keyframe the frames hang from) is
-    // not among the corrected keyframes: it moves with its parent by the pose frozen at
-    // culling, so its first good ancestor's correction is its own.
+    if (!reference_) return;
+    // The reference's own correction where the loop moved it (culled since or not: its
+    // resolved pose is the corrected one). A reference culled before the correction is not
+    // among the corrected keyframes: it moves with its parent by the pose frozen at culling, so
+    // its first good ancestor's correction is its own.
     const KeyFrame* reference = reference_.get();
-    while (reference && reference->is_bad()) reference = reference->parent();
-    if (!reference) return;
-    const auto it = old_T_c_w.find(reference);
-    if (it == old_T_c_w.end()) return;
+    auto it = old_T_c_w.find(reference);
+    while (it == old_T_c_w.end() && reference->is_bad() && reference->parent()) {
+        reference = reference->parent();
+        it = old_T_c_w.find(reference);
+    }
+    if (it == old_T_c_w.end()) {
+        if (reference_->is_bad())
+            log(LogLevel::Warning, "a loop correction did not reach the last frame: its reference keyframe " +
+                                       std::to_string(reference_->id()) + " was culled with no corrected ancestor");
+        return;
+    }
     // New world coordinates to old, through the reference's camera: what was posed in the old
     // world keeps its pose relative to the reference.
-    const SE3 T_wold_wnew = it->second.inverse() * reference->T_c_w();
+    const SE3 T_wold_wnew = it->second.inverse() * reference->resolved_T_w_c().inverse();
     last_.T_c_w = last_.T_c_w * T_wold_wnew;
     if (depth_anchor_ && !depth_anchor_->on_keyframes()) depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_wold_wnew;
 }

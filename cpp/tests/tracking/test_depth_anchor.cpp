@@ -49,7 +49,8 @@ double angle_error_deg(const SE3& estimated_T_w_c, const SE3& expected_T_w_c) {
 
 /// Moves every good keyframe and point of the map by `G` on the world side (T_w_c' = G T_w_c),
 /// as a loop correction does, and tells the tracker, as the system does.
-void correct_map(Map& map, Tracker& tracker, const SE3& G) {
+/// `before_telling` runs between the two (in the system, mapping goes on meanwhile).
+void correct_map(Map& map, Tracker& tracker, const SE3& G, const std::function<void()>& before_telling = {}) {
     std::map<const KeyFrame*, SE3> old_T_c_w;
     for (const auto& kf : map.keyframes()) {
         if (kf->is_bad()) continue;
@@ -58,6 +59,7 @@ void correct_map(Map& map, Tracker& tracker, const SE3& G) {
     }
     for (const auto& point : map.points())
         if (!point->is_bad()) point->set_position(G * point->position());
+    if (before_telling) before_telling();
     tracker.follow_correction(old_T_c_w);
 }
 
@@ -187,6 +189,16 @@ TEST(DepthAnchor, ALoopCorrectionAfterTheAnchorKeyframeWasCulledStillReachesTheD
         room.map->erase_keyframe(room.tracker.reference_keyframe());
         const SE3 G = a_loop_correction();
         correct_map(*room.map, room.tracker, G);
+        return G;
+    });
+    expect_followed(out);
+}
+
+TEST(DepthAnchor, AnAnchorKeyframeCulledAfterALoopCorrectionStillTakesItsOwnCorrection) {
+    DarkRoom room;
+    const Outcome out = run(room, [&](int) {
+        const SE3 G = a_loop_correction();
+        correct_map(*room.map, room.tracker, G, [&] { room.map->erase_keyframe(room.tracker.reference_keyframe()); });
         return G;
     });
     expect_followed(out);
