@@ -19,6 +19,18 @@ struct Normal {
     double squared = 0;
 };
 
+// Calls f(i) for the source cells a fit samples: every step-th along rows and columns, valid
+// ones, in row order.
+template <typename F>
+void for_each_sampled_cell(const DepthSurface& source, int step, F&& f) {
+    for (int r = 0; r < source.rows; r += step) {
+        for (int c = 0; c < source.cols; c += step) {
+            const size_t i = static_cast<size_t>(r) * source.cols + c;
+            if (source.is_valid(i)) f(i);
+        }
+    }
+}
+
 // One pass of association and linearisation at the estimate T (first target <- source). The
 // perturbation is on the left, T <- exp(xi) T with xi = (rho, omega), so a moved point q
 // changes by rho + omega x q and its distance along the target normal n by n.rho + (q x n).omega
@@ -38,50 +50,45 @@ Normal linearise(const DepthSurface& source, const std::vector<DepthTarget>& tar
         T_k_source[t] = targets[t].T_target_first * T;
         T_first_k[t] = targets[t].T_target_first.inverse();
     }
-    for (int r = 0; r < source.rows; r += step) {
-        for (int c = 0; c < source.cols; c += step) {
-            const size_t i = static_cast<size_t>(r) * source.cols + c;
-            if (!source.is_valid(i)) continue;
-            const Vec3 point = source.points[i].cast<double>();
-            const Vec3 normal_s = source.normals[i].cast<double>();
-            bool lands = false;
-            double best = gate;
-            Vec3 q, p, n;
-            double target_z = 0;
-            for (size_t t = 0; t < targets.size(); ++t) {
-                const DepthSurface& target = *targets[t].surface;
-                const Vec3 q_k = T_k_source[t] * point;
-                const int cell = target.cell_of(q_k);
-                if (cell < 0 || !target.is_valid(cell)) continue;
-                lands = true;
-                const Vec3 p_k = target.points[cell].cast<double>();
-                const double distance = (q_k - p_k).norm();
-                if (distance > best) continue;
-                const Vec3 n_k = target.normals[cell].cast<double>();
-                if ((T_k_source[t].linear() * normal_s).dot(n_k) < cos_angle) continue;
-                // In the first target's camera (where the perturbation is).
-                best = distance;
-                q = t == 0 ? q_k : T * point;
-                p = t == 0 ? p_k : T_first_k[t] * p_k;
-                n = t == 0 ? n_k : T_first_k[t].linear() * n_k;
-                target_z = p_k.z();
-            }
-            if (lands) ++normal.overlapping;
-            if (target_z <= 0) continue;
-            const double e = n.dot(q - p);
-            Vec6 J;
-            J.head<3>() = n;
-            J.tail<3>() = q.cross(n);
-            const double scale = sigma_1m / sigma(target_z);
-            const double scaled = scale * std::abs(e);
-            const double w = scale * scale * (scaled <= huber ? 1.0 : huber / scaled);
-            normal.H.noalias() += w * J * J.transpose();
-            normal.b.noalias() += w * e * J;
-            normal.information.noalias() += J * J.transpose();
-            normal.squared += e * e;
-            ++normal.inliers;
+    for_each_sampled_cell(source, step, [&](size_t i) {
+        const Vec3 point = source.points[i].cast<double>();
+        const Vec3 normal_s = source.normals[i].cast<double>();
+        const Vec3 q = T * point;  // in the first target's camera, where the perturbation is
+        bool lands = false;
+        double best = gate;
+        Vec3 p = Vec3::Zero(), n = Vec3::Zero();  // set with target_z, read only then
+        double target_z = 0;
+        for (size_t t = 0; t < targets.size(); ++t) {
+            const DepthSurface& target = *targets[t].surface;
+            const Vec3 q_k = t == 0 ? q : T_k_source[t] * point;
+            const int cell = target.cell_of(q_k);
+            if (cell < 0 || !target.is_valid(cell)) continue;
+            lands = true;
+            const Vec3 p_k = target.points[cell].cast<double>();
+            const double distance = (q_k - p_k).norm();
+            if (distance > best) continue;
+            const Vec3 n_k = target.normals[cell].cast<double>();
+            if ((T_k_source[t].linear() * normal_s).dot(n_k) < cos_angle) continue;
+            best = distance;
+            p = t == 0 ? p_k : T_first_k[t] * p_k;
+            n = t == 0 ? n_k : T_first_k[t].linear() * n_k;
+            target_z = p_k.z();
         }
-    }
+        if (lands) ++normal.overlapping;
+        if (target_z <= 0) return;
+        const double e = n.dot(q - p);
+        Vec6 J;
+        J.head<3>() = n;
+        J.tail<3>() = q.cross(n);
+        const double scale = sigma_1m / sigma(target_z);
+        const double scaled = scale * std::abs(e);
+        const double w = scale * scale * (scaled <= huber ? 1.0 : huber / scaled);
+        normal.H.noalias() += w * J * J.transpose();
+        normal.b.noalias() += w * e * J;
+        normal.information.noalias() += J * J.transpose();
+        normal.squared += e * e;
+        ++normal.inliers;
+    });
     return normal;
 }
 
@@ -97,9 +104,7 @@ DepthAlignment align_depth(const DepthSurface& source, const std::vector<DepthTa
     DepthAlignment result;
     result.T_target_source = T_first_source_guess;
     const int step = std::max(1, config.source_step);
-    for (int r = 0; r < source.rows; r += step)
-        for (int c = 0; c < source.cols; c += step)
-            if (source.is_valid(static_cast<size_t>(r) * source.cols + c)) ++result.candidates;
+    for_each_sampled_cell(source, step, [&](size_t) { ++result.candidates; });
     const bool any_target = std::any_of(targets.begin(), targets.end(),
                                         [](const DepthTarget& t) { return t.surface && t.surface->valid > 0; });
     if (result.candidates == 0 || !any_target) return result;
@@ -144,15 +149,10 @@ DepthAlignment align_depth(const DepthSurface& source, const std::vector<DepthTa
 std::vector<bool> cells_in_view(const DepthSurface& source, const DepthSurface& target, const SE3& T_target_source,
                                 const DepthAlignmentConfig& config) {
     std::vector<bool> in_view;
-    const int step = std::max(1, config.source_step);
-    for (int r = 0; r < source.rows; r += step) {
-        for (int c = 0; c < source.cols; c += step) {
-            const size_t i = static_cast<size_t>(r) * source.cols + c;
-            if (!source.is_valid(i)) continue;
-            const int cell = target.cell_of(T_target_source * source.points[i].cast<double>());
-            in_view.push_back(cell >= 0 && target.is_valid(cell));
-        }
-    }
+    for_each_sampled_cell(source, std::max(1, config.source_step), [&](size_t i) {
+        const int cell = target.cell_of(T_target_source * source.points[i].cast<double>());
+        in_view.push_back(cell >= 0 && target.is_valid(cell));
+    });
     return in_view;
 }
 

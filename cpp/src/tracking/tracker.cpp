@@ -1,7 +1,6 @@
 #include "semnav/tracking/tracker.hpp"
 
 #include <algorithm>
-#include <numeric>
 
 #include "semnav/camera/depth_agreement.hpp"
 #include "semnav/core/log.hpp"
