@@ -114,16 +114,16 @@ LoopCorrection LoopCloser::close(const MergeCandidate& loop,
 
     const std::vector<SE3> corrected = optimize_pose_graph(poses, edges, fixed);
     for (size_t k = 0; k < nodes.size(); ++k) {
-        result.old_T_c_w[nodes[k].get()] = poses[k];
         nodes[k]->set_pose(corrected[k]);
+        result.moves.record(*nodes[k], poses[k]);
         if (!poses[k].isApprox(corrected[k], 1e-9)) ++result.keyframes_moved;
     }
     // Each point moves with its oldest observer (its pose before and after).
     for (const auto& p : map_->points()) {
         if (p->is_bad() || p->map_id() != result.map_id || p->observations().empty()) continue;
         const KeyFrame* first = p->observations().begin()->first;  // ordered by id
-        const auto it = result.old_T_c_w.find(first);
-        if (it == result.old_T_c_w.end()) continue;
+        const auto it = result.moves.old_T_c_w.find(first);
+        if (it == result.moves.old_T_c_w.end()) continue;
         p->set_position(first->T_w_c() * (it->second * p->position()));
         p->update_normal_and_depth(pyramid_);
     }

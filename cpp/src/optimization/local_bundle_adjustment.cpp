@@ -99,7 +99,8 @@ namespace {
 using WindowSelector = std::function<bool(std::vector<KeyFrame*>& window, uint64_t token)>;
 
 LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const PinholeCamera& camera,
-                                   const ScalePyramid& pyramid, const std::atomic<bool>* abort, int iterations) {
+                                   const ScalePyramid& pyramid, const std::atomic<bool>* abort, int iterations,
+                                   const std::function<void(const KeyframeMoves&)>& on_moved = {}) {
     static std::atomic<uint64_t> next_token{1};
     const uint64_t token = next_token++;
     LocalBundleAdjustmentResult result;
@@ -222,13 +223,19 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         ++result.outliers_removed;
         if (o.point->num_observations() == 0) map.erase_point(o.point);
     }
-    for (KeyFrame* kf : window)
-        if (!kf->is_bad()) kf->set_pose(from_block(poses[kf]));
+    KeyframeMoves moves;
+    for (KeyFrame* kf : window) {
+        if (kf->is_bad()) continue;
+        const SE3 old_T_c_w = kf->T_c_w();
+        kf->set_pose(from_block(poses[kf]));
+        if (on_moved) moves.record(*kf, old_T_c_w);
+    }
     for (size_t k = 0; k < points.size(); ++k) {
         if (points[k]->is_bad()) continue;
         points[k]->set_position(Vec3(positions[k][0], positions[k][1], positions[k][2]));
         points[k]->update_normal_and_depth(pyramid);
     }
+    if (on_moved) on_moved(moves);
     return result;
 }
 
@@ -262,7 +269,8 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
                                                      const ScalePyramid& pyramid, const std::atomic<bool>* abort,
-                                                     int iterations) {
+                                                     int iterations,
+                                                     const std::function<void(const KeyframeMoves&)>& on_moved) {
     const auto select = [&map, map_id](std::vector<KeyFrame*>& window, uint64_t token) {
         for (const auto& kf : map.keyframes_of(map_id)) {
             if (kf->is_bad()) continue;
@@ -271,7 +279,7 @@ LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, 
         }
         return window.size() >= 2;
     };
-    return adjust(map, select, camera, pyramid, abort, iterations);
+    return adjust(map, select, camera, pyramid, abort, iterations, on_moved);
 }
 
 }  // namespace semnav

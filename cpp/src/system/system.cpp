@@ -188,7 +188,7 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
         ScopedTimer timer(timings, "merge_weld");
         merged = merger_->merge(*candidate, [this](const MergeResult& r) {
             std::lock_guard<std::mutex> lock(merges_mutex_);
-            pending_merges_.push_back(r);
+            pending_moves_.emplace_back(r);
         });
     }
     {
@@ -212,15 +212,15 @@ void System::close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings&
     {
         ScopedTimer timer(timings, "loop_correct");
         closed = loop_closer_->close(*loop, [this](const LoopCorrection& c) {
-            std::lock_guard<std::mutex> lock(merges_mutex_);
-            pending_loops_.push_back(std::make_shared<const LoopCorrection>(c));
+            follow_later(c.moves);
         });
     }
     {
         // The pose graph spread the correction over the keyframes; a full bundle adjustment
         // of the map then settles points and poses together.
         ScopedTimer timer(timings, "loop_global_ba");
-        global_bundle_adjustment(*map_, closed.map_id, config_.camera, pyramid_, nullptr, 10);
+        global_bundle_adjustment(*map_, closed.map_id, config_.camera, pyramid_, nullptr, 10,
+                                 [this](const KeyframeMoves& moves) { follow_later(moves); });
     }
     add_event({SystemEvent::Kind::LoopClosed, keyframe->timestamp(), keyframe->frame_id(), closed.map_id, 0,
                "keyframe " + std::to_string(closed.query_keyframe) + " recognised keyframe " +
@@ -228,12 +228,20 @@ void System::close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings&
                    std::to_string(static_cast<int>(std::round(closed.correction_m * 1000))) + " mm"});
 }
 
-void System::follow_merges() {
+void System::follow_later(const KeyframeMoves& moves) {
     std::lock_guard<std::mutex> lock(merges_mutex_);
-    for (const MergeResult& r : pending_merges_) tracker_->reanchor(r.moved, r.anchor, r.T_anchor_moved);
-    pending_merges_.clear();
-    for (const auto& c : pending_loops_) tracker_->follow_correction(c->old_T_c_w);
-    pending_loops_.clear();
+    pending_moves_.emplace_back(moves);
+}
+
+void System::follow_map_moves() {
+    std::lock_guard<std::mutex> lock(merges_mutex_);
+    for (const auto& move : pending_moves_) {
+        if (const auto* merge = std::get_if<MergeResult>(&move))
+            tracker_->reanchor(merge->moved, merge->anchor, merge->T_anchor_moved);
+        else
+            tracker_->follow_correction(std::get<KeyframeMoves>(move));
+    }
+    pending_moves_.clear();
 }
 
 void System::add_event(SystemEvent event) {
@@ -298,11 +306,11 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     const TrackingState before = tracker_->state();
     if (tracker_->may_create_map(timestamp)) {
         std::unique_lock<std::shared_mutex> lock(map_->update_mutex());  // may create a map
-        follow_merges();
+        follow_map_moves();
         result = tracker_->track(std::move(frame), timings_, mapper, true);
     } else {
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
-        follow_merges();
+        follow_map_moves();
         result = tracker_->track(std::move(frame), timings_, mapper, false);
     }
     const uint64_t frame_id = next_frame_id_ - 1;
@@ -335,7 +343,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         {
             ScopedTimer timer(timings_, "keyframe");
             std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
-            follow_merges();
+            follow_map_moves();
             keyframe = tracker_->insert_keyframe();
         }
         result.keyframe_id = static_cast<int64_t>(keyframe->id());
@@ -345,7 +353,7 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     FrameRecord record{next_frame_id_ - 1, timestamp, result.state, nullptr, SE3::Identity(), false, nullptr, {}};
     if (result.state == TrackingState::Ok) {
         std::shared_lock<std::shared_mutex> lock(map_->update_mutex());
-        follow_merges();  // a merge since tracking moved the frame: its pose is in the new coordinates
+        follow_map_moves();  // a merge since tracking moved the frame: its pose is in the new coordinates
         record.reference = tracker_->last_frame().reference_keyframe;
         result.T_w_c = tracker_->last_frame().T_c_w.inverse();
         result.map_id = tracker_->map_id();
@@ -427,7 +435,8 @@ void System::finish() {
     for (const auto& kf : map_->keyframes()) maps.insert(kf->map_id());
     for (uint32_t id : maps) {
         ScopedTimer timer(timings_, "global_ba");
-        global_bundle_adjustment(*map_, id, config_.camera, pyramid_);
+        global_bundle_adjustment(*map_, id, config_.camera, pyramid_, nullptr, 20,
+                                 [this](const KeyframeMoves& moves) { follow_later(moves); });
     }
     if (refines_frames()) {
         ScopedTimer timer(timings_, "refine_frames");

@@ -84,29 +84,20 @@ void Tracker::reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_move
     map_id_ = anchor;
 }
 
-void Tracker::follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w) {
+void Tracker::follow_correction(const KeyframeMoves& moves) {
     if (!reference_) return;
-    // The reference's own correction where the loop moved it (culled since or not: its
-    // resolved pose is the corrected one). A reference culled before the correction is not
-    // among the corrected keyframes: it moves with its parent by the pose frozen at culling, so
-    // its first good ancestor's correction is its own.
-    const KeyFrame* reference = reference_.get();
-    auto it = old_T_c_w.find(reference);
-    while (it == old_T_c_w.end() && reference->is_bad() && reference->parent()) {
-        reference = reference->parent();
-        it = old_T_c_w.find(reference);
-    }
-    if (it == old_T_c_w.end()) {
+    // The reference's own move where it was moved (culled since or not), else its first moved
+    // ancestor's, which a reference culled before the move follows.
+    const std::optional<SE3> T_wold_wnew = moves.world_change_through(*reference_);
+    if (!T_wold_wnew) {
         if (reference_->is_bad())
-            log(LogLevel::Warning, "a loop correction did not reach the last frame: its reference keyframe " +
-                                       std::to_string(reference_->id()) + " was culled with no corrected ancestor");
+            log(LogLevel::Warning, "a map correction did not reach the last frame: its reference keyframe " +
+                                       std::to_string(reference_->id()) + " was culled with no moved ancestor");
         return;
     }
-    // New world coordinates to old, through the reference's camera: what was posed in the old
-    // world keeps its pose relative to the reference.
-    const SE3 T_wold_wnew = it->second.inverse() * reference->resolved_T_w_c().inverse();
-    last_.T_c_w = last_.T_c_w * T_wold_wnew;
-    if (depth_anchor_ && !depth_anchor_->on_keyframes()) depth_anchor_->T_c_w = depth_anchor_->T_c_w * T_wold_wnew;
+    // What was posed in the old world keeps its pose relative to the reference.
+    last_.T_c_w = last_.T_c_w * *T_wold_wnew;
+    if (depth_anchor_ && !depth_anchor_->on_keyframes()) depth_anchor_->T_c_w = depth_anchor_->T_c_w * *T_wold_wnew;
 }
 
 TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatus& mapper, bool may_create_map) {

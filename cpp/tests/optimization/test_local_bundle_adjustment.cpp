@@ -168,3 +168,27 @@ TEST(LocalBundleAdjustment, AWrongDepthUnderTheNoiseModelKeepsItsPixel) {
     EXPECT_EQ(result.outliers_removed, 0);
     expect_poses_within(s, 2e-3, 1e-3);
 }
+
+TEST(GlobalBundleAdjustment, ReportsEachKeyframeItMovedWithItsPosesBeforeAndAfter) {
+    // Whoever tracks against a keyframe follows it through this record (the tracker's last frame).
+    BaScene s;
+    build(s, true, 0.0);
+    perturb(s, 0.003, 0.005);
+    std::vector<SE3> before;
+    for (const auto& kf : s.keyframes) before.push_back(kf->T_c_w());
+    int calls = 0;
+    KeyframeMoves reported;
+    global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, nullptr, 20,
+                             [&](const KeyframeMoves& moves) {
+                                 ++calls;
+                                 reported = moves;
+                             });
+    EXPECT_EQ(calls, 1);
+    expect_poses_within(s, 1e-4, 1e-5);
+    ASSERT_EQ(reported.old_T_c_w.size(), s.keyframes.size());
+    for (size_t k = 0; k < s.keyframes.size(); ++k) {
+        const KeyFrame* kf = s.keyframes[k].get();
+        EXPECT_TRUE(reported.old_T_c_w.at(kf).isApprox(before[k], 1e-12)) << "keyframe " << k;
+        EXPECT_TRUE(reported.new_T_c_w.at(kf).isApprox(kf->T_c_w(), 1e-12)) << "keyframe " << k;
+    }
+}

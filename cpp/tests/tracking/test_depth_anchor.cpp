@@ -48,19 +48,26 @@ double angle_error_deg(const SE3& estimated_T_w_c, const SE3& expected_T_w_c) {
 }
 
 /// Moves every good keyframe and point of the map by `G` on the world side (T_w_c' = G T_w_c),
-/// as a loop correction does, and tells the tracker, as the system does.
-/// `before_telling` runs between the two (in the system, mapping goes on meanwhile).
-void correct_map(Map& map, Tracker& tracker, const SE3& G, const std::function<void()>& before_telling = {}) {
-    std::map<const KeyFrame*, SE3> old_T_c_w;
+/// as a loop correction does; returns what it moved.
+KeyframeMoves move_map(Map& map, const SE3& G) {
+    KeyframeMoves moves;
     for (const auto& kf : map.keyframes()) {
         if (kf->is_bad()) continue;
-        old_T_c_w[kf.get()] = kf->T_c_w();
-        kf->set_pose(kf->T_c_w() * G.inverse());
+        const SE3 old_T_c_w = kf->T_c_w();
+        kf->set_pose(old_T_c_w * G.inverse());
+        moves.record(*kf, old_T_c_w);
     }
     for (const auto& point : map.points())
         if (!point->is_bad()) point->set_position(G * point->position());
+    return moves;
+}
+
+/// A loop correction by `G`, and the tracker told of it, as the system does. `before_telling`
+/// runs between the two (in the system, mapping goes on meanwhile).
+void correct_map(Map& map, Tracker& tracker, const SE3& G, const std::function<void()>& before_telling = {}) {
+    const KeyframeMoves moves = move_map(map, G);
     if (before_telling) before_telling();
-    tracker.follow_correction(old_T_c_w);
+    tracker.follow_correction(moves);
 }
 
 struct DarkRoom {
@@ -200,6 +207,25 @@ TEST(DepthAnchor, AnAnchorKeyframeCulledAfterALoopCorrectionStillTakesItsOwnCorr
         const SE3 G = a_loop_correction();
         correct_map(*room.map, room.tracker, G, [&] { room.map->erase_keyframe(room.tracker.reference_keyframe()); });
         return G;
+    });
+    expect_followed(out);
+}
+
+TEST(DepthAnchor, TwoCorrectionsMadeBeforeTheTrackerHearsAreEachFollowedOnce) {
+    // A loop correction and the global bundle adjustment after it can both land between two
+    // frames. (When the tracker read the keyframes' current poses for each, the first record
+    // already took the tracker through both moves and the second moved it again.)
+    DarkRoom room;
+    const Outcome out = run(room, [&](int) {
+        const SE3 G1 = a_loop_correction();
+        SE3 G2 = SE3::Identity();
+        G2.linear() = Eigen::AngleAxisd(-4.0 * M_PI / 180.0, Vec3::UnitY()).toRotationMatrix();
+        G2.translation() = Vec3(-0.1, 0.02, 0.12);
+        const KeyframeMoves first = move_map(*room.map, G1);
+        const KeyframeMoves second = move_map(*room.map, G2);
+        room.tracker.follow_correction(first);
+        room.tracker.follow_correction(second);
+        return SE3(G2 * G1);
     });
     expect_followed(out);
 }

@@ -7,17 +7,18 @@
 #include <vector>
 
 #include "semnav/loop/map_merger.hpp"
+#include "semnav/map/keyframe_moves.hpp"
 
 namespace semnav {
 
-/// What a loop correction did: every keyframe's pose before it (so whoever tracks against
-/// one can follow), and the loop's two keyframes.
+/// What a loop correction did: every keyframe's pose before and after it (so whoever tracks
+/// against one can follow), and the loop's two keyframes.
 struct LoopCorrection {
     uint32_t map_id = 0;
     uint64_t query_keyframe = 0, match_keyframe = 0;
     int inliers = 0, points_fused = 0, keyframes_moved = 0;
     double correction_m = 0, correction_deg = 0;  ///< how far the query keyframe moved
-    std::map<const KeyFrame*, SE3> old_T_c_w;
+    KeyframeMoves moves;
 };
 
 /// Loop closing within one map: a new keyframe that recognises an older keyframe of its own

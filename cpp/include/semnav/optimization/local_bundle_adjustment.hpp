@@ -1,9 +1,11 @@
 #pragma once
 #include <atomic>
+#include <functional>
 #include <memory>
 
 #include "semnav/camera/pinhole_camera.hpp"
 #include "semnav/features/orb_config.hpp"
+#include "semnav/map/keyframe_moves.hpp"
 #include "semnav/map/map.hpp"
 
 namespace semnav {
@@ -32,9 +34,12 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
                                                     int extra_keyframes = 0);
 
 /// The same over every keyframe of one map of the atlas (its origin holds the gauge): run
-/// once the map is complete (the end of a run), `iterations` in the second pass.
+/// after a loop correction and once the map is complete (the end of a run), `iterations` in
+/// the second pass. `on_moved` runs under the exclusive lock right after the poses are written
+/// (the tracker follows the keyframes it tracks against).
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
                                                      const ScalePyramid& pyramid,
-                                                     const std::atomic<bool>* abort = nullptr, int iterations = 20);
+                                                     const std::atomic<bool>* abort = nullptr, int iterations = 20,
+                                                     const std::function<void(const KeyframeMoves&)>& on_moved = {});
 
 }  // namespace semnav

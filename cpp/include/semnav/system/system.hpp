@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <variant>
 #include <vector>
 
 #include "semnav/core/timing.hpp"
@@ -162,8 +163,11 @@ private:
     void mapping_loop();
     /// Local mapping, then place recognition, for one keyframe (mapping thread or inline).
     void process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort);
-    /// Moves the tracker with maps merged since it last looked. Caller holds the map lock.
-    void follow_merges();
+    /// Moves the tracker with the merges, loop corrections and global bundle adjustments made
+    /// since it last looked, in their order. Caller holds the map lock.
+    void follow_map_moves();
+    /// Queues keyframes an optimisation moved for the tracker to follow (any thread).
+    void follow_later(const KeyframeMoves& moves);
     /// Optimises each tracked frame's pose again against its matched points, once they have
     /// been adjusted by the final bundle adjustment. Returns the frames refined.
     size_t refine_frame_poses();
@@ -187,9 +191,10 @@ private:
     double vocabulary_load_ms_ = 0;
     std::unique_ptr<MapMerger> merger_;
     std::unique_ptr<LoopCloser> loop_closer_;
-    std::vector<std::shared_ptr<const LoopCorrection>> pending_loops_;  // under merges_mutex_
     mutable std::mutex merges_mutex_;
-    std::vector<MergeResult> pending_merges_;  // moved maps the tracker has not followed yet
+    // Merges, loop corrections and global bundle adjustments the tracker has not followed yet,
+    // in the order they were made (each is relative to the map as the one before left it).
+    std::vector<std::variant<MergeResult, KeyframeMoves>> pending_moves_;  // under merges_mutex_
     std::vector<MergeCandidate> merge_requests_;  // found by tracking, merged by the mapping thread
     StageTimings merge_timings_;               // written by the mapping thread
     mutable std::mutex events_mutex_;

@@ -6,6 +6,7 @@
 
 #include "semnav/core/timing.hpp"
 #include "semnav/map/frame.hpp"
+#include "semnav/map/keyframe_moves.hpp"
 #include "semnav/map/map.hpp"
 #include "semnav/matching/matcher.hpp"
 #include "semnav/optimization/depth_alignment.hpp"
@@ -73,9 +74,10 @@ public:
     /// Map `moved` was re-expressed in map `anchor` (a merge): moves the last frame with it.
     /// Caller holds the map lock (either kind).
     void reanchor(uint32_t moved, uint32_t anchor, const SE3& T_anchor_moved);
-    /// Keyframes moved by a loop correction (their poses before): the last frame keeps its
-    /// pose relative to its reference keyframe. Caller holds the map lock.
-    void follow_correction(const std::map<const KeyFrame*, SE3>& old_T_c_w);
+    /// Keyframes moved by a loop correction or a global bundle adjustment: the last frame
+    /// keeps its pose relative to its reference keyframe. Follow each record once, in the order
+    /// they were made. Caller holds the map lock.
+    void follow_correction(const KeyframeMoves& moves);
     uint32_t map_id() const { return map_id_; }
     /// Poses found by appearance (relocalisation, the reference-keyframe fallback) that the
     /// depth refuted: look-alike places. Any thread may read it.
