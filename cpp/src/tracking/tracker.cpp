@@ -105,7 +105,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
     last_.refresh_points();  // mapping may have fused or culled points since
     if (state_ == TrackingState::NotInitialized) {
         ScopedTimer timer(timings, "initialize");
-        if (may_create_map && initialize(frame, 0)) {
+        if (may_create_map && initialize(frame, false)) {
             state_ = TrackingState::Ok;
             result.initialized = true;
             result.inliers = frame.num_matches();
@@ -229,7 +229,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
             frame.clear_matches();
             const uint32_t previous = map_id_;
             const int lost = lost_frames_;
-            if (initialize(frame, map_->new_map_id())) {
+            if (initialize(frame, true)) {
                 ok = true;
                 frames_in_young_map_ = 1;
                 young_map_ = map_id_;
@@ -614,9 +614,12 @@ std::string Tracker::initialization_failure(const Frame& frame) const {
     return "not enough features with valid depth to start the map";
 }
 
-bool Tracker::initialize(Frame& frame, uint32_t map_id) {
+bool Tracker::initialize(Frame& frame, bool new_map) {
     const int with_depth = Tracker::with_depth(frame);
     if (with_depth < config_.min_init_features) return false;
+    // The id only once the map is made: each lost frame that tries would otherwise use one
+    // up (a new map after 30 dark frames was "map 27").
+    const uint32_t map_id = new_map ? map_->new_map_id() : 0;
     frame.T_c_w = SE3::Identity();  // the map's world frame is its first camera's
     auto kf = map_->create_keyframe(frame.id, frame.timestamp, frame.T_c_w, frame.features, map_id);
     kf->set_origin();

@@ -144,6 +144,25 @@ TEST(Atlas, NewMapWhenLostInANewPlaceThenMergedWhenThePlacesMeet) {
     EXPECT_EQ(events.back().kind, SystemEvent::Kind::MapsMerged);
 }
 
+TEST(Atlas, ANewMapAfterFramesThatCouldNotStartOneTakesTheNextMapId) {
+    // Every lost frame past the 0.5 s tries to start a map; those without features must not
+    // use up ids (events, trajectory_map<N>.txt and the saved map's map count name them).
+    Wall wall(false);
+    System system(wall.config);
+    double t = 0;
+    for (int frame = 0; frame < 30; ++frame, t += 1 / 30.0)
+        ASSERT_EQ(wall.feed(system, t, pose_at(0.01 * frame, 0, 0.1 * frame)).state, TrackingState::Ok);
+    const int w = wall.config.camera.width, h = wall.config.camera.height;
+    const cv::Mat black(h, w, CV_8UC3, cv::Scalar::all(0)), no_depth(h, w, CV_32F, cv::Scalar(0));
+    for (int frame = 0; frame < 30; ++frame, t += 1 / 30.0)
+        EXPECT_NE(system.track(t, black, no_depth).state, TrackingState::Ok);
+    const TrackResult r = wall.feed(system, t, pose_at(3.5, 0, 0));  // a part never seen
+    ASSERT_TRUE(r.new_map) << r.reason;
+    EXPECT_EQ(r.map_id, 1u);
+    system.finish();
+    EXPECT_EQ(system.stats().maps_created, 2u);
+}
+
 TEST(MapFile, SaveLoadRoundTripThenLocaliseWithoutChangingTheMap) {
     Wall wall(true);
     std::map<double, SE3> truth;

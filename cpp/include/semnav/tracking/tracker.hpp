@@ -106,7 +106,9 @@ public:
     const std::shared_ptr<KeyFrame>& reference_keyframe() const { return reference_; }
 
 private:
-    bool initialize(Frame& frame, uint32_t map_id);
+    /// Starts a map at `frame` (the first map, or with `new_map` a new one beside the others);
+    /// false when it has too few features with depth.
+    bool initialize(Frame& frame, bool new_map);
     bool relocalize(Frame& frame, std::string& reason, bool other_maps_only = false);
     /// In a map started after being lost, every few frames: is this frame also in an older map?
     void recognise_other_maps(const Frame& frame);
