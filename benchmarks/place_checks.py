@@ -42,8 +42,10 @@ from semnav.sources import open_source  # noqa: E402
 from semnav.system import System  # noqa: E402
 
 CHECK = re.compile(
-    r"(\(relocalisation\)|\(reference keyframe\)|place check).*depth confirms (\d+) .*sees through (\d+)"
+    r"(\(relocalisation\)|\(reference keyframe\)|place check).*?depth confirms (\d+) .*?sees through (\d+)"
 )
+# A place check also looks from the match's side: the query side's points in its depth.
+REVERSE = re.compile(r"place check.*from the match's side confirms (\d+) and sees through (\d+)")
 KINDS = {"(relocalisation)": "reloc", "(reference keyframe)": "reference", "place check": "place"}
 KITCHEN_CASES = ["full", "blackout", "every10", "jump", "revisit-merge", "cabinet"]
 
@@ -52,7 +54,9 @@ KITCHEN_CASES = ["full", "blackout", "every10", "jump", "revisit-merge", "cabine
 class Checks:
     """The checks one run's log reports."""
 
-    shares: dict[str, list[float]] = field(default_factory=lambda: {k: [] for k in KINDS.values()})
+    shares: dict[str, list[float]] = field(
+        default_factory=lambda: {k: [] for k in [*KINDS.values(), "place_reverse"]}
+    )
     refused: dict[str, int] = field(default_factory=lambda: dict.fromkeys(KINDS.values(), 0))
 
     def handler(self) -> logging.Handler:
@@ -67,6 +71,10 @@ class Checks:
                 confirmed, through = int(m.group(2)), int(m.group(3))
                 if confirmed + through >= 20:
                     checks.shares[kind].append(through / (confirmed + through))
+                if r := REVERSE.search(record.getMessage()):
+                    confirmed, through = int(r.group(1)), int(r.group(2))
+                    if confirmed + through >= 20:
+                        checks.shares["place_reverse"].append(through / (confirmed + through))
                 if "refused" in record.getMessage():
                     checks.refused[kind] += 1
 
@@ -189,19 +197,22 @@ def main() -> None:
         "local-map search; tracking's fallback when the motion model fails: the reference "
         "keyframe matched by descriptors; a recognised place's, for a merge or a loop), the share of the map "
         "points the depth decides on that it sees through (reads free space in front of where "
-        "the map has a surface); above 25 % (of at least 20) the pose is refused. Checks: how "
+        "the map has a surface); a place check also looks from the match's side (the query's "
+        "neighbourhood's points in the match's neighbours' depth); above 25 % (of at least 20) "
+        "either way the pose is refused. Checks: how "
         "many, the range and median of that share. ATE after one SE3 alignment of the main "
         "map's frames (redkitchen: the SfM colour reference; cabinet: its ground truth; rendered: "
         "the exact pose).",
         "",
-        "| sequence | frames | relocalisation checks: share seen through | refused | reference-keyframe fallback checks | refused | place checks (merges, loops) | refused | relocalisations | maps made / merged | loops | ATE cm (max) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| sequence | frames | relocalisation checks: share seen through | refused | reference-keyframe fallback checks | refused | place checks (merges, loops) | from the match's side | refused | relocalisations | maps made / merged | loops | ATE cm (max) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r, c in rows:
         lines.append(
             f"| {name} | {r['frames']} | {shares(c.shares['reloc'])} | {c.refused['reloc']} "
             f"| {shares(c.shares['reference'])} | {c.refused['reference']} "
-            f"| {shares(c.shares['place'])} | {c.refused['place']} | {r['relocalisations']} "
+            f"| {shares(c.shares['place'])} | {shares(c.shares['place_reverse'])} "
+            f"| {c.refused['place']} | {r['relocalisations']} "
             f"| {r['maps']} / {r['merged']} | {r['loops']} | {r['ate_cm']:.2f} ({r['max_cm']:.2f}) vs {r['reference']} |"
         )
     args.out.write_text("\n".join(lines) + "\n")

@@ -12,15 +12,22 @@ import numpy as np
 import semnav
 from semnav import _core
 from semnav.config import SystemConfig
+from semnav.eval.trajectory import aligned_position_errors
 
 from tests.conftest import SAMPLE
 
 
-def test_a_relocalisation_at_a_wrong_place_with_the_same_texture_is_refused(tmp_path, caplog):
-    """The rendered room's walls repeat their texture every 1.6 m. A head turning through 150
-    degrees in the dark (no depth tracking) comes back where the map has not been; before the
-    check it was relocalised 1.6 m from the truth against the first keyframes and reported
-    tracked. Now the depth refutes it and a new map starts there instead."""
+def test_a_wrong_place_with_the_same_texture_is_refused_and_the_right_one_merged(tmp_path, caplog):
+    """The rendered room's walls repeat their texture every 1.6 m, and its furniture wears
+    the walls' textures. A head turning through 150 degrees in the dark (no depth tracking)
+    comes back where the map has not been; before the check it was relocalised 1.6 m from the
+    truth against the first keyframes and reported tracked. Now the depth refutes it and a new
+    map starts there instead. Turning on, the new map's keyframes see the left wall, whose
+    pattern the first map saw on a shelf: the match's points all agreed with the query's depth
+    (the copy lines up, what stands behind it is only occluded), so the maps were merged 90
+    degrees and 0.8 m off. The query side's points seen from the match's side (what stands in
+    front of the wall floats in free space in front of the shelf) refuse it now, and the maps
+    are merged where the turn comes round to its start."""
     sys.path.insert(0, str(SAMPLE.parents[1] / "benchmarks"))
     from head_turns import head
     from lights_off import CASES, looking_down
@@ -28,7 +35,9 @@ def test_a_relocalisation_at_a_wrong_place_with_the_same_texture_is_refused(tmp_
 
     case = CASES["turn"]
     folder = tmp_path / "seq"
-    write_sequence(folder, 51, 520.0, looking_down(head(case.step_deg)), case.rate, boxes=FURNITURE)
+    write_sequence(
+        folder, case.frames, 520.0, looking_down(head(case.step_deg)), case.rate, boxes=FURNITURE
+    )
     source = semnav.open_source(folder)
     config = SystemConfig()
     config.semantics.segment = False
@@ -46,6 +55,13 @@ def test_a_relocalisation_at_a_wrong_place_with_the_same_texture_is_refused(tmp_
     assert back.state == "ok" and not back.relocalized and back.new_map
     assert "a wrong place that looks the same: refused" in caplog.text
     assert system.stats()["places_refused_by_depth"] >= 1
+
+    assert re.search(r"place check: .*from the match's side .*refused", caplog.text)
+    assert system.stats()["maps_merged"] == 1
+    system.save_trajectory(tmp_path / "estimate.txt")
+    times, errors = aligned_position_errors(folder / "groundtruth.txt", tmp_path / "estimate.txt")
+    assert len(times) == sum(r.state == "ok" for r in results)  # every posed frame, one map
+    assert errors.max() < 0.10  # no pose reported tracked is 10 cm off (40 cm before)
 
 
 def test_right_relocalisations_pass_the_check(caplog):

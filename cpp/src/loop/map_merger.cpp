@@ -150,18 +150,32 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
     positions.reserve(local.size());
     for (const auto& point : local) positions.push_back(point->position());
     // Its neighbours' too: they see more of the place than one view.
-    DepthAgreement agreement;
+    const std::vector<KeyFrame*> query_side = neighbourhood(*query, 10);
     const SE3 T_w_query = query->T_c_w().inverse();
-    for (KeyFrame* kf : neighbourhood(*query, 10))
+    DepthAgreement agreement;
+    for (KeyFrame* kf : query_side)
         agreement += depth_agreement(kf->coarse_depth(), kf->T_c_w() * T_w_query * frame.T_c_w, positions,
                                      kAgreementMinDepth, kMaxAgreementDepth);
-    if (agreement.refutes() || log_enabled(LogLevel::Debug))
-        log(agreement.refutes() ? LogLevel::Info : LogLevel::Debug,
+    // And the other way: the query side's points in the match side's depth. A look-alike
+    // surface (a poster of a wall, a wall's pattern on a cabinet) lines up with the copy, and
+    // what stands behind the copy in one place is only occluded, not seen through, from the
+    // other; what stands in front of it is seen through from the other side.
+    std::vector<Vec3> query_positions;
+    for (const auto& point : neighbourhood_points(query_side)) query_positions.push_back(point->position());
+    const SE3 T_query_match = query->T_c_w().inverse() * frame.T_c_w;  // query's map from the match's
+    DepthAgreement reverse;
+    for (KeyFrame* kf : neighbourhood(*match, 10))
+        reverse += depth_agreement(kf->coarse_depth(), kf->T_c_w() * T_query_match.inverse(), query_positions,
+                                   kAgreementMinDepth, kMaxAgreementDepth);
+    const bool refuted = agreement.refutes() || reverse.refutes();
+    if (refuted || log_enabled(LogLevel::Debug))
+        log(refuted ? LogLevel::Info : LogLevel::Debug,
             "place check: keyframe " + std::to_string(query->id()) + " against keyframe " + std::to_string(match->id()) +
                 ": depth confirms " + std::to_string(agreement.confirmed) + " points and sees through " +
-                std::to_string(agreement.seen_through) +
-                (agreement.refutes() ? " (a wrong place that looks the same: refused)" : ""));
-    if (agreement.refutes()) {
+                std::to_string(agreement.seen_through) + "; from the match's side confirms " +
+                std::to_string(reverse.confirmed) + " and sees through " + std::to_string(reverse.seen_through) +
+                (refuted ? " (a wrong place that looks the same: refused)" : ""));
+    if (refuted) {
         if (refused_by_depth) *refused_by_depth = true;
         return std::nullopt;
     }

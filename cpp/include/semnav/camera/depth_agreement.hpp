@@ -26,7 +26,8 @@ struct DepthAgreement {
     /// The share of the decided points the depth contradicts (0 when none is decided).
     double contradiction() const { return decided() > 0 ? double(seen_through) / decided() : 0.0; }
     /// Right relocalisations and merges measured 0.2-10 % (redkitchen, cabinet), poses at a
-    /// wrong place with the same texture 27-51 % (a rendered room; benchmarks/place_checks.py);
+    /// wrong place with the same texture 27-51 % (a rendered room; benchmarks/place_checks.py),
+    /// merges checked from the match's side 0.2-7 % right, 37-40 % wrong;
     /// fewer than 20 decided points (a map barely in view) say nothing either way.
     bool refutes() const { return decided() >= 20 && contradiction() > 0.25; }
 };

@@ -75,8 +75,10 @@ private:
 /// covisible neighbourhood; accepted with at least `min_inliers`. The candidate's
 /// T_match_query maps the query's map into the match's (the same map for a loop: the
 /// correction). Caller holds the map lock shared.
-/// `refused_by_depth` (may be null) is set when the place passed every check but the depth's
-/// (see DepthAgreement): a look-alike.
+/// The depth checks it both ways (see DepthAgreement): the match's neighbourhood's points in
+/// the depth of the query and its neighbours, and the query's neighbourhood's points in the
+/// depth of the match and its neighbours. `refused_by_depth` (may be null) is set when the
+/// place passed every check but the depth's: a look-alike.
 std::optional<MergeCandidate> verify_place(const Matcher& matcher, const PinholeCamera& camera,
                                            const ScalePyramid& pyramid, const std::shared_ptr<KeyFrame>& query,
                                            const std::shared_ptr<KeyFrame>& match, double score, int min_inliers,
