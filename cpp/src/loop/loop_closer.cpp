@@ -57,6 +57,14 @@ std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>
         if (refused) ++refused_by_depth_;
         if (!verified) continue;
         const Correction correction = correction_of(*keyframe, verified->T_match_query);
+        if (log_enabled(LogLevel::Debug))
+            log(LogLevel::Debug,
+                "loop candidate: keyframe " + std::to_string(keyframe->id()) + " against keyframe " +
+                    std::to_string(c.keyframe->id()) + ": correction " + std::to_string(correction.moved_m) + " m, " +
+                    std::to_string(correction.turned_deg) + " deg; the previous keyframe's " +
+                    (!previous ? std::string("none")
+                               : same_transform(previous->T_match_query, verified->T_match_query) ? "agrees"
+                                                                                                   : "differs"));
         if (correction.moved_m < kMinCorrectionM && correction.turned_deg < kMinCorrectionDeg)
             return std::nullopt;  // no drift to close
         if (correction.turned_deg > kMaxCorrectionDeg) continue;  // not drift: a look-alike place
