@@ -32,7 +32,8 @@ TEST(KeyframeMoves, AFrameKeepsItsPoseRelativeToTheKeyframeItFollows) {
 
     const std::optional<SE3> T_wold_wnew = moves.world_change_through(*kf);
     ASSERT_TRUE(T_wold_wnew);
-    EXPECT_LT(difference(frame_T_c_w * *T_wold_wnew, T_c_r * moves.new_T_c_w.at(kf.get())), 1e-12);
+    // Where that move took the keyframe, not where the later one did.
+    EXPECT_LT(difference(frame_T_c_w * *T_wold_wnew, T_c_r * pose(25, Vec3(-0.3, 0.05, 0.4))), 1e-12);
 }
 
 TEST(KeyframeMoves, AKeyframeCulledBeforeTheMoveFollowsItsFirstMovedAncestor) {
