@@ -149,24 +149,26 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
     std::vector<Vec3> positions;
     positions.reserve(local.size());
     for (const auto& point : local) positions.push_back(point->position());
+    // The depth of `keyframes` (in map `here`) against `points_there` (in the other map).
+    const auto agreement_of = [](const std::vector<KeyFrame*>& keyframes, const SE3& T_here_there,
+                                 const std::vector<Vec3>& points_there) {
+        DepthAgreement sum;
+        for (KeyFrame* kf : keyframes)
+            sum += depth_agreement(kf->coarse_depth(), kf->T_c_w() * T_here_there, points_there, kAgreementMinDepth,
+                                   kMaxAgreementDepth);
+        return sum;
+    };
+    const SE3 T_query_match = query->T_c_w().inverse() * frame.T_c_w;  // query's map from the match's
     // Its neighbours' too: they see more of the place than one view.
     const std::vector<KeyFrame*> query_side = neighbourhood(*query, 10);
-    const SE3 T_w_query = query->T_c_w().inverse();
-    DepthAgreement agreement;
-    for (KeyFrame* kf : query_side)
-        agreement += depth_agreement(kf->coarse_depth(), kf->T_c_w() * T_w_query * frame.T_c_w, positions,
-                                     kAgreementMinDepth, kMaxAgreementDepth);
+    const DepthAgreement agreement = agreement_of(query_side, T_query_match, positions);
     // And the other way: the query side's points in the match side's depth. A look-alike
     // surface (a poster of a wall, a wall's pattern on a cabinet) lines up with the copy, and
     // what stands behind the copy in one place is only occluded, not seen through, from the
     // other; what stands in front of it is seen through from the other side.
     std::vector<Vec3> query_positions;
     for (const auto& point : neighbourhood_points(query_side)) query_positions.push_back(point->position());
-    const SE3 T_query_match = query->T_c_w().inverse() * frame.T_c_w;  // query's map from the match's
-    DepthAgreement reverse;
-    for (KeyFrame* kf : neighbourhood(*match, 10))
-        reverse += depth_agreement(kf->coarse_depth(), kf->T_c_w() * T_query_match.inverse(), query_positions,
-                                   kAgreementMinDepth, kMaxAgreementDepth);
+    const DepthAgreement reverse = agreement_of(neighbourhood(*match, 10), T_query_match.inverse(), query_positions);
     const bool refuted = agreement.refutes() || reverse.refutes();
     if (refuted || log_enabled(LogLevel::Debug))
         log(refuted ? LogLevel::Info : LogLevel::Debug,
