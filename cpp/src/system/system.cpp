@@ -186,10 +186,7 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
     MergeResult merged;
     {
         ScopedTimer timer(timings, "merge_weld");
-        merged = merger_->merge(*candidate, [this](const MergeResult& r) {
-            std::lock_guard<std::mutex> lock(merges_mutex_);
-            pending_moves_.emplace_back(r);
-        });
+        merged = merger_->merge(*candidate, [this](const MergeResult& r) { follow_later(r); });
     }
     {
         // Bundle adjustment across the seam, now that both sides share points.
@@ -228,9 +225,9 @@ void System::close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings&
                    std::to_string(static_cast<int>(std::round(closed.correction_m * 1000))) + " mm"});
 }
 
-void System::follow_later(const KeyframeMoves& moves) {
+void System::follow_later(MapMove move) {
     std::lock_guard<std::mutex> lock(merges_mutex_);
-    pending_moves_.emplace_back(moves);
+    pending_moves_.push_back(std::move(move));
 }
 
 void System::follow_map_moves() {

@@ -166,8 +166,10 @@ private:
     /// Moves the tracker with the merges, loop corrections and global bundle adjustments made
     /// since it last looked, in their order. Caller holds the map lock.
     void follow_map_moves();
-    /// Queues keyframes an optimisation moved for the tracker to follow (any thread).
-    void follow_later(const KeyframeMoves& moves);
+    /// A merge, or keyframes an optimisation moved (loop correction, global bundle adjustment).
+    using MapMove = std::variant<MergeResult, KeyframeMoves>;
+    /// Queues a move for the tracker to follow (any thread; the mover holds the map lock).
+    void follow_later(MapMove move);
     /// Optimises each tracked frame's pose again against its matched points, once they have
     /// been adjusted by the final bundle adjustment. Returns the frames refined.
     size_t refine_frame_poses();
@@ -194,7 +196,7 @@ private:
     mutable std::mutex merges_mutex_;
     // Merges, loop corrections and global bundle adjustments the tracker has not followed yet,
     // in the order they were made (each is relative to the map as the one before left it).
-    std::vector<std::variant<MergeResult, KeyframeMoves>> pending_moves_;  // under merges_mutex_
+    std::vector<MapMove> pending_moves_;  // under merges_mutex_
     std::vector<MergeCandidate> merge_requests_;  // found by tracking, merged by the mapping thread
     StageTimings merge_timings_;               // written by the mapping thread
     mutable std::mutex events_mutex_;
