@@ -33,16 +33,16 @@ def _run(
     return results, poses, system.stats()
 
 
-def _lit_poses() -> list[np.ndarray]:
+def _lit_poses(deterministic: bool = False) -> list[np.ndarray]:
     source = semnav.open_source(SAMPLE)
     config = SystemConfig()
     config.semantics.segment = False
+    config.deterministic = deterministic
     system = semnav.System(source.camera, config)
     return [system.track(frame).T_w_c for frame in source.frames()]
 
 
-def test_frames_in_the_dark_are_posed_by_depth_and_agree_with_the_lit_run():
-    results, poses, stats = _run(10.0)
+def _assert_the_dark_frames_are_posed_by_depth(results: list, stats: dict) -> None:
     assert all(r.state == "ok" for r in results)
     assert [i for i, r in enumerate(results) if r.by_depth] == list(DARK)
     assert stats["tracked_by_depth"] == len(DARK)
@@ -50,12 +50,24 @@ def test_frames_in_the_dark_are_posed_by_depth_and_agree_with_the_lit_run():
     assert all(r.inliers == 0 and not r.new_keyframe for r in results[DARK.start : DARK.stop])
     # Colour back: features found again at once (relocalised in the same map).
     assert not results[DARK.stop].by_depth and results[DARK.stop].inliers >= 50
+
+
+def test_frames_in_the_dark_are_posed_by_depth_while_the_mapper_runs_beside_tracking():
+    results, _, stats = _run(10.0)
+    _assert_the_dark_frames_are_posed_by_depth(results, stats)
+
+
+def test_frames_in_the_dark_are_posed_by_depth_and_agree_with_the_lit_run():
+    # Deterministic, both runs: with the mapper in its own thread the lit run and the dark run's
+    # keyframes depend on its timing, and the distance between them spread 3.5-5.0 cm (CI).
+    results, poses, stats = _run(10.0, deterministic=True)
+    _assert_the_dark_frames_are_posed_by_depth(results, stats)
     # The lit run is colour's estimate; 7-Scenes' depth turns ~9 % more than its colour images
     # do (benchmarks/results/seven_scenes_depth_odometry.md; here 13.99 vs 12.85 degrees over
-    # the dark frames), so depth alone ends ~3.4 cm from it after 1.7 s.
-    lit = _lit_poses()
+    # the dark frames), so depth alone ends 3.3 cm from it after 1.7 s.
+    lit = _lit_poses(deterministic=True)
     off = [np.linalg.norm(poses[i][:3, 3] - lit[i][:3, 3]) for i in DARK]
-    assert max(off) < 0.05, f"dark frames up to {100 * max(off):.1f} cm from the lit run"
+    assert max(off) < 0.04, f"dark frames up to {100 * max(off):.1f} cm from the lit run"
 
 
 def test_without_depth_tracking_the_dark_frames_are_lost():
