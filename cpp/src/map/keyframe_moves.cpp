@@ -1,5 +1,7 @@
 #include "semnav/map/keyframe_moves.hpp"
 
+#include "semnav/map/map.hpp"
+
 namespace semnav {
 
 void KeyframeMoves::record(const KeyFrame& keyframe, const SE3& old_pose) {
@@ -18,6 +20,28 @@ std::optional<SE3> KeyframeMoves::world_change_through(const KeyFrame& keyframe)
     }
     if (it == old_T_c_w.end()) return std::nullopt;
     return it->second.inverse() * new_T_c_w.at(through);
+}
+
+int carry_unlisted_keyframes(Map& map, uint32_t map_id, KeyframeMoves& moves, const ScalePyramid& pyramid) {
+    std::map<const KeyFrame*, SE3> carried;  // T_wold_wnew of each
+    for (const auto& kf : map.keyframes_of(map_id)) {  // by id: parents before children
+        if (kf->is_bad() || moves.old_T_c_w.count(kf.get()) || !kf->parent()) continue;
+        const std::optional<SE3> T_wold_wnew = moves.world_change_through(*kf->parent());
+        if (!T_wold_wnew) continue;
+        const SE3 old_T_c_w = kf->T_c_w();
+        kf->set_pose(old_T_c_w * *T_wold_wnew);
+        moves.record(*kf, old_T_c_w);
+        carried[kf.get()] = *T_wold_wnew;
+    }
+    if (carried.empty()) return 0;
+    for (const auto& p : map.points()) {
+        if (p->is_bad() || p->map_id() != map_id || p->observations().empty()) continue;
+        const auto it = carried.find(p->observations().begin()->first);  // ordered by id
+        if (it == carried.end()) continue;
+        p->set_position(it->second.inverse() * p->position());
+        p->update_normal_and_depth(pyramid);
+    }
+    return static_cast<int>(carried.size());
 }
 
 }  // namespace semnav

@@ -6,6 +6,7 @@
 #include <ceres/rotation.h>
 
 #include <array>
+#include <optional>
 #include <mutex>
 #include <shared_mutex>
 
@@ -100,7 +101,8 @@ using WindowSelector = std::function<bool(std::vector<KeyFrame*>& window, uint64
 
 LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const PinholeCamera& camera,
                                    const ScalePyramid& pyramid, const std::atomic<bool>* abort, int iterations,
-                                   const std::function<void(const KeyframeMoves&)>& on_moved = {}) {
+                                   const std::function<void(const KeyframeMoves&)>& on_moved = {},
+                                   std::optional<uint32_t> whole_map = std::nullopt) {
     static std::atomic<uint64_t> next_token{1};
     const uint64_t token = next_token++;
     LocalBundleAdjustmentResult result;
@@ -228,8 +230,10 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         if (kf->is_bad()) continue;
         const SE3 old_T_c_w = kf->T_c_w();
         kf->set_pose(from_block(poses[kf]));
-        if (on_moved) moves.record(*kf, old_T_c_w);
+        if (on_moved || whole_map) moves.record(*kf, old_T_c_w);
     }
+    // The whole map was solved with the lock free: what tracking added meanwhile follows.
+    if (whole_map) result.keyframes_carried = carry_unlisted_keyframes(map, *whole_map, moves, pyramid);
     for (size_t k = 0; k < points.size(); ++k) {
         if (points[k]->is_bad()) continue;
         points[k]->set_position(Vec3(positions[k][0], positions[k][1], positions[k][2]));
@@ -279,7 +283,7 @@ LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, 
         }
         return window.size() >= 2;
     };
-    return adjust(map, select, camera, pyramid, abort, iterations, on_moved);
+    return adjust(map, select, camera, pyramid, abort, iterations, on_moved, map_id);
 }
 
 }  // namespace semnav

@@ -216,8 +216,12 @@ void System::close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings&
         // The pose graph spread the correction over the keyframes; a full bundle adjustment
         // of the map then settles points and poses together.
         ScopedTimer timer(timings, "loop_global_ba");
-        global_bundle_adjustment(*map_, closed.map_id, config_.camera, pyramid_, nullptr, 10,
-                                 [this](const KeyframeMoves& moves) { follow_later(moves); });
+        const auto adjusted = global_bundle_adjustment(*map_, closed.map_id, config_.camera, pyramid_, nullptr, 10,
+                                                       [this](const KeyframeMoves& moves) { follow_later(moves); });
+        if (adjusted.keyframes_carried > 0)
+            log(LogLevel::Info, "global bundle adjustment of map " + std::to_string(closed.map_id) + ": " +
+                                    std::to_string(adjusted.keyframes_carried) +
+                                    " keyframes made while it solved moved with their parents");
     }
     add_event({SystemEvent::Kind::LoopClosed, keyframe->timestamp(), keyframe->frame_id(), closed.map_id, 0,
                "keyframe " + std::to_string(closed.query_keyframe) + " recognised keyframe " +

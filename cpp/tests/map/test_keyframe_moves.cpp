@@ -62,3 +62,43 @@ TEST(KeyframeMoves, AKeyframeCulledBeforeTheMoveFollowsItsFirstMovedAncestor) {
     auto d = map.create_keyframe(3, 0.3, pose(3, Vec3(0, 0, 1)), features);
     EXPECT_FALSE(moves.world_change_through(*d));
 }
+
+TEST(KeyframeMoves, KeyframesMadeWhileAnOptimisationSolvedFollowTheirParentsAndTakeTheirPointsAlong) {
+    // A global BA solves without the map lock; the tracker meanwhile adds b (child of the
+    // solved a) and c (child of b), posed against a's old pose, and b makes a point.
+    Map map;
+    ScalePyramid pyramid;
+    auto features = std::make_shared<FrameFeatures>();
+    features->keypoints.assign(2, cv::KeyPoint(100.f, 100.f, 31.f, -1.f, 0.f, 0));
+    features->u_right.assign(2, 90.f);
+    features->depth.assign(2, 2.0f);
+    features->descriptors = cv::Mat::zeros(2, 32, CV_8U);
+    auto a = map.create_keyframe(0, 0.0, pose(0, Vec3::Zero()), features);
+    auto b = map.create_keyframe(1, 0.1, pose(8, Vec3(0.2, 0, 0)), features);
+    auto c = map.create_keyframe(2, 0.2, pose(16, Vec3(0.4, 0, 0)), features);
+    auto d = map.create_keyframe(3, 0.3, pose(3, Vec3(0, 0, 1)), features);  // no parent: left
+    b->set_parent(a);
+    c->set_parent(b);
+    auto solved_point = map.create_point(Vec3(0.5, 0.1, 2.0), a.get(), 0, pyramid);
+    auto made_by_b = map.create_point(Vec3(-0.3, 0.2, 1.5), b.get(), 1, pyramid);
+    made_by_b->add_observation(c.get(), 1);
+    const SE3 T_b_a = b->T_c_w() * a->T_w_c(), T_c_b = c->T_c_w() * b->T_w_c();
+    const Vec3 point_in_b = b->T_c_w() * made_by_b->position();
+    const SE3 d_T_c_w = d->T_c_w();
+
+    KeyframeMoves moves;
+    const SE3 a_before = a->T_c_w();
+    a->set_pose(pose(-6, Vec3(0.25, -0.05, 0.15)));  // what the solver found for a
+    moves.record(*a, a_before);
+    EXPECT_EQ(carry_unlisted_keyframes(map, a->map_id(), moves, pyramid), 2);
+
+    EXPECT_LT(difference(b->T_c_w() * a->T_w_c(), T_b_a), 1e-12);
+    EXPECT_LT(difference(c->T_c_w() * b->T_w_c(), T_c_b), 1e-12);
+    EXPECT_LT((b->T_c_w() * made_by_b->position() - point_in_b).norm(), 1e-12);
+    EXPECT_LT((solved_point->position() - Vec3(0.5, 0.1, 2.0)).norm(), 1e-12);  // its solver writes it
+    EXPECT_LT(difference(d->T_c_w(), d_T_c_w), 1e-12);
+    // The tracker follows the carried keyframes as it follows the solved ones.
+    ASSERT_TRUE(moves.new_T_c_w.count(c.get()));
+    EXPECT_LT(difference(moves.new_T_c_w.at(c.get()), c->T_c_w()), 1e-12);
+    EXPECT_FALSE(moves.old_T_c_w.count(d.get()));
+}

@@ -5,6 +5,11 @@
 #include "semnav/map/keyframe.hpp"
 
 namespace semnav {
+class Map;
+struct ScalePyramid;
+}  // namespace semnav
+
+namespace semnav {
 
 /// Keyframes one optimisation moved (a loop's pose graph, a global bundle adjustment): each
 /// one's pose before and after, so that what was posed relative to one of them (the tracker's
@@ -22,5 +27,15 @@ struct KeyframeMoves {
     /// none is listed.
     std::optional<SE3> world_change_through(const KeyFrame& keyframe) const;
 };
+
+/// Makes map `map_id` whole again after an optimisation that solved without the map lock (a
+/// global bundle adjustment): keyframes the tracker made meanwhile are not in `moves` and were
+/// posed against the old poses. Each follows its spanning-tree parent's move (ORB-SLAM's global
+/// BA does the same), in id order so that a parent made meanwhile is carried first; the points
+/// such a keyframe is the oldest observer of (the ones it made) follow it. The carried keyframes
+/// are added to `moves`, so the tracker follows them too. Call under the map's exclusive lock,
+/// before the optimised points are written (a point the optimisation solved keeps its solution).
+/// Returns the number of keyframes carried.
+int carry_unlisted_keyframes(Map& map, uint32_t map_id, KeyframeMoves& moves, const ScalePyramid& pyramid);
 
 }  // namespace semnav

@@ -13,6 +13,8 @@ namespace semnav {
 struct LocalBundleAdjustmentResult {
     int keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0;
     int outliers_removed = 0;
+    /// Global BA: keyframes tracking made while it solved, moved with their parents.
+    int keyframes_carried = 0;
     bool aborted = false;
 };
 
@@ -35,8 +37,10 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 
 /// The same over every keyframe of one map of the atlas (its origin holds the gauge): run
 /// after a loop correction and once the map is complete (the end of a run), `iterations` in
-/// the second pass. `on_moved` runs under the exclusive lock right after the poses are written
-/// (the tracker follows the keyframes it tracks against).
+/// the second pass. Keyframes tracking added while it solved (the map lock is free then)
+/// follow their spanning-tree parents, and their points them (`carry_unlisted_keyframes`).
+/// `on_moved` runs under the exclusive lock right after the poses are written, with the
+/// carried keyframes in its record (the tracker follows the keyframes it tracks against).
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
                                                      const ScalePyramid& pyramid,
                                                      const std::atomic<bool>* abort = nullptr, int iterations = 20,
