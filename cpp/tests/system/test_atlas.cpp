@@ -161,6 +161,17 @@ TEST(Atlas, ANewMapAfterFramesThatCouldNotStartOneTakesTheNextMapId) {
     EXPECT_EQ(r.map_id, 1u);
     system.finish();
     EXPECT_EQ(system.stats().maps_created, 2u);
+
+    // Saved and loaded, the atlas goes on numbering after its two maps.
+    const std::string path = ::testing::TempDir() + "map_ids.map";
+    system.save_map(path);
+    System loaded(wall.config);
+    loaded.load_map(path);
+    TrackResult next;
+    for (int frame = 0; frame < 30 && !next.new_map; ++frame, t += 1 / 30.0)
+        next = wall.feed(loaded, t, pose_at(-3.0 - 0.01 * frame, 0, 0));  // nowhere the maps saw
+    ASSERT_TRUE(next.new_map) << next.reason;
+    EXPECT_EQ(next.map_id, 2u);
 }
 
 TEST(MapFile, SaveLoadRoundTripThenLocaliseWithoutChangingTheMap) {
