@@ -88,3 +88,35 @@ def test_right_relocalisations_pass_the_check(caplog):
     assert checks and all(
         int(c) + int(t) >= 20 and int(t) < 0.25 * (int(c) + int(t)) for c, t in checks
     )
+
+
+def test_a_look_alike_further_off_than_drift_could_take_is_not_closed_as_a_loop(tmp_path, caplog):
+    """The head turning in place at 5 degrees a frame (benchmarks/head_turns.py): coming round,
+    keyframes recognise both the place they left and its copy 1.6 m along the wall (the room's
+    texture repeats; a flat wall shifted along itself agrees with any depth check). Two
+    consecutive keyframes agreed on the copy, and a loop was closed with a 1.55 m correction
+    after 0.33 m of way. A correction is drift only up to 0.3 m + 20 % of the way between the
+    two keyframes: the copy is refused, the true loop (2 cm) is closed."""
+    sys.path.insert(0, str(SAMPLE.parents[1] / "benchmarks"))
+    from head_turns import EXPOSURE, RATE, head
+    from synthetic_room import write_sequence
+
+    folder = tmp_path / "turn"
+    write_sequence(folder, 109, 520.0, head(5.0), RATE, EXPOSURE, 3)
+    source = semnav.open_source(folder)
+    config = SystemConfig()
+    config.semantics.segment = False
+    caplog.set_level(logging.DEBUG, logger="semnav.core")
+    system = semnav.System(source.camera, config)
+    _core.set_log_level(0)
+    results = [system.track(frame) for frame in source.frames()]
+    system.finish()
+    assert all(r.state == "ok" for r in results)
+    assert re.search(r"loop candidate refused: a 1\.\d+ m correction .* is not drift", caplog.text)
+    closed = [e for e in system.events() if e["kind"] == "loop_closed"]
+    assert len(closed) >= 1 and system.stats()["loops_closed"] == len(closed)
+    corrected_mm = [int(re.search(r"corrected (\d+) mm", e["detail"]).group(1)) for e in closed]
+    assert max(corrected_mm) < 100, corrected_mm
+    system.save_trajectory(tmp_path / "estimate.txt")
+    _, errors = aligned_position_errors(folder / "groundtruth.txt", tmp_path / "estimate.txt")
+    assert len(errors) == len(results) and errors.max() < 0.05

@@ -1,7 +1,9 @@
 #include "semnav/loop/loop_closer.hpp"
 
 #include <cmath>
+#include <algorithm>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <shared_mutex>
 #include <unordered_map>
@@ -17,6 +19,10 @@ constexpr double kMinCorrectionM = 0.01, kMinCorrectionDeg = 0.5;
 constexpr int kStrongCovisibility = 100;
 constexpr uint64_t kMinKeyframeGap = 10;  // a loop spans at least this many keyframes
 constexpr double kMaxCorrectionDeg = 20.0;
+// Drift grows with the way travelled (RGB-D SLAM drifts ~1 % of it; tracking by depth in the
+// dark more): a correction beyond this, for the way between the two keyframes, is a
+// look-alike place (a repeated picture on a parallel surface), not drift.
+constexpr double kMaxDriftM = 0.3, kMaxDriftPerMetre = 0.2;
 
 /// Where a verified loop puts the query keyframe, and how far that moves it.
 struct Correction {
@@ -28,6 +34,21 @@ Correction correction_of(const KeyFrame& query, const SE3& T_match_query) {
     const SE3 corrected = query.T_c_w() * T_match_query.inverse();
     return {corrected, (corrected.inverse().translation() - query.camera_center()).norm(),
             so3_log(T_match_query.linear()).norm() * 180 / M_PI};
+}
+
+/// The way the camera went between keyframes `a` and `b` of map `map_id`: the steps between
+/// the map's keyframes made in between, in order.
+double way_between(const Map& map, uint32_t map_id, uint64_t a, uint64_t b) {
+    const uint64_t first = std::min(a, b), last = std::max(a, b);
+    double way = 0;
+    std::optional<Vec3> previous;
+    for (const auto& kf : map.keyframes_of(map_id)) {  // by id
+        if (kf->id() < first || kf->id() > last || kf->is_bad()) continue;
+        const Vec3 centre = kf->camera_center();
+        if (previous) way += (centre - *previous).norm();
+        previous = centre;
+    }
+    return way;
 }
 
 }  // namespace
@@ -68,6 +89,13 @@ std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>
         if (correction.moved_m < kMinCorrectionM && correction.turned_deg < kMinCorrectionDeg)
             return std::nullopt;  // no drift to close
         if (correction.turned_deg > kMaxCorrectionDeg) continue;  // not drift: a look-alike place
+        if (const double way = way_between(*map_, own, c.keyframe->id(), keyframe->id());
+            correction.moved_m > kMaxDriftM + kMaxDriftPerMetre * way) {
+            log(LogLevel::Debug, "loop candidate refused: a " + std::to_string(correction.moved_m) +
+                                     " m correction after " + std::to_string(way) +
+                                     " m of way is not drift");
+            continue;
+        }
         if (previous && same_transform(previous->T_match_query, verified->T_match_query)) return verified;
         pending_ = verified;  // wait for the next keyframe to agree
         return std::nullopt;
