@@ -106,6 +106,7 @@ def test_a_look_alike_further_off_than_drift_could_take_is_not_closed_as_a_loop(
     source = semnav.open_source(folder)
     config = SystemConfig()
     config.semantics.segment = False
+    config.deterministic = True  # which keyframes see the copy depends on the mapper's timing
     caplog.set_level(logging.DEBUG, logger="semnav.core")
     system = semnav.System(source.camera, config)
     _core.set_log_level(0)
