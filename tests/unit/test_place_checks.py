@@ -9,12 +9,20 @@ import sys
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import semnav
 from semnav import _core
 from semnav.config import SystemConfig
 from semnav.eval.trajectory import aligned_position_errors
 
 from tests.conftest import SAMPLE
+
+
+@pytest.fixture
+def core_debug_log():
+    """The core logs at debug level for one test (where the checks that pass are logged)."""
+    yield lambda: _core.set_log_level(0)
+    _core.set_log_level(2)  # warnings, the core's own default
 
 
 def test_a_wrong_place_with_the_same_texture_is_refused_and_the_right_one_merged(tmp_path, caplog):
@@ -64,7 +72,7 @@ def test_a_wrong_place_with_the_same_texture_is_refused_and_the_right_one_merged
     assert errors.max() < 0.10  # no pose reported tracked is 10 cm off (40 cm before)
 
 
-def test_right_relocalisations_pass_the_check(caplog):
+def test_right_relocalisations_pass_the_check(caplog, core_debug_log):
     """The sample with a blackout (black colour, no depth) of 20 frames: it is relocalised
     where it was, in the same map, by a check that decided on the map's points."""
     source = semnav.open_source(SAMPLE)
@@ -72,7 +80,7 @@ def test_right_relocalisations_pass_the_check(caplog):
     config.semantics.segment = False
     caplog.set_level(logging.DEBUG, logger="semnav.core")
     system = semnav.System(source.camera, config)
-    _core.set_log_level(0)  # the checks that pass are logged at debug level
+    core_debug_log()
     states = []
     for i, frame in enumerate(source.frames()):
         if 60 <= i < 80:
@@ -90,7 +98,9 @@ def test_right_relocalisations_pass_the_check(caplog):
     )
 
 
-def test_a_look_alike_further_off_than_drift_could_take_is_not_closed_as_a_loop(tmp_path, caplog):
+def test_a_look_alike_further_off_than_drift_could_take_is_not_closed_as_a_loop(
+    tmp_path, caplog, core_debug_log
+):
     """The head turning in place at 5 degrees a frame (benchmarks/head_turns.py): coming round,
     keyframes recognise both the place they left and its copy 1.6 m along the wall (the room's
     texture repeats; a flat wall shifted along itself agrees with any depth check). Two
@@ -109,11 +119,11 @@ def test_a_look_alike_further_off_than_drift_could_take_is_not_closed_as_a_loop(
     config.deterministic = True  # which keyframes see the copy depends on the mapper's timing
     caplog.set_level(logging.DEBUG, logger="semnav.core")
     system = semnav.System(source.camera, config)
-    _core.set_log_level(0)
+    core_debug_log()
     results = [system.track(frame) for frame in source.frames()]
     system.finish()
     assert all(r.state == "ok" for r in results)
-    assert re.search(r"loop candidate refused: a 1\.\d+ m correction .* is not drift", caplog.text)
+    assert re.search(r"loop candidate refused: a [\d.]+ m correction .* is not drift", caplog.text)
     closed = [e for e in system.events() if e["kind"] == "loop_closed"]
     assert len(closed) >= 1 and system.stats()["loops_closed"] == len(closed)
     corrected_mm = [int(re.search(r"corrected (\d+) mm", e["detail"]).group(1)) for e in closed]

@@ -35,6 +35,9 @@ struct KeyframeMoves {
 /// such a keyframe is the oldest observer of (the ones it made) follow it. The carried keyframes
 /// are added to `moves`, so the tracker follows them too. Call under the map's exclusive lock,
 /// before the optimised points are written (a point the optimisation solved keeps its solution).
+/// Points are carried by their oldest observer, which for a point made meanwhile is the keyframe
+/// that made it only while no mapper triangulates beside the solve (the global BAs run on the
+/// mapping thread, or after it stopped).
 /// Returns the number of keyframes carried.
 int carry_unlisted_keyframes(Map& map, uint32_t map_id, KeyframeMoves& moves, const ScalePyramid& pyramid);
 
