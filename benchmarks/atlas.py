@@ -198,6 +198,8 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
         "finish_s": finish_s,
         "track_ms": stats["timings_ms"].get("track_total", []),
         "depth_ms": stats["timings_ms"].get("track_depth", []),
+        # frames tracked while a merge or a loop correction ran on the mapping thread
+        "during_ms": stats["timings_ms"].get("track_during_correction", []),
         "merge_ms": {
             k: v
             for k, v in stats["timings_ms"].items()
@@ -273,10 +275,12 @@ def write_table(
             "",
             "Place recognition on the mapping thread, per keyframe (detect) and per merge "
             "(weld: move the map, fuse the seam; ba: bundle adjustment across it) and per loop "
-            "(correct: pose graph, points, seam; global BA), ms:",
+            "(correct: pose graph, points, seam; global BA), ms; and the frames tracked while a "
+            "merge or a loop correction ran (the weld and the pose graph hold the map lock; the "
+            "bundle adjustments share the two cores), ms per frame:",
             "",
-            "| sequence | merge detect median / p95 / max | merges: weld, ba | loop detect median / p95 | loops: correct, global BA |",
-            "|---|---|---|---|---|",
+            "| sequence | merge detect median / p95 / max | merges: weld, ba | loop detect median / p95 | loops: correct, global BA | tracked meanwhile: frames, ms median / p95 / max |",
+            "|---|---|---|---|---|---|",
         ]
         for case, vocabulary, r in merges:
             m = r["merge_ms"]
@@ -290,9 +294,15 @@ def write_table(
                     m.get("loop_correct", []), m.get("loop_global_ba", []), strict=False
                 )
             )
+            during = r["during_ms"]
+            meanwhile = (
+                f"{len(during)}, {stat(during, 50):.1f} / {stat(during, 95):.1f} / {max(during):.1f}"
+                if during
+                else "-"
+            )
             lines.append(
                 f"| {case.name} | {stat(d, 50):.1f} / {stat(d, 95):.1f} / {max(d, default=0):.1f} "
-                f"| {weld}; {ba} | {stat(ld, 50):.1f} / {stat(ld, 95):.1f} | {fix or '-'} |"
+                f"| {weld}; {ba} | {stat(ld, 50):.1f} / {stat(ld, 95):.1f} | {fix or '-'} | {meanwhile} |"
             )
     depth = [(c, v, r) for c, v, r in results if r["depth_ms"]]
     if depth:

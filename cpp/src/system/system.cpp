@@ -134,6 +134,18 @@ void System::mapping_loop() {
     }
 }
 
+namespace {
+/// Marks a correction (merge, loop) as running on the mapping thread for its scope.
+struct CorrectionRunning {
+    std::atomic<int>& running;
+    CorrectionRunning(std::atomic<int>& running, std::atomic<uint64_t>& started) : running(running) {
+        ++started;
+        ++running;
+    }
+    ~CorrectionRunning() { --running; }
+};
+}  // namespace
+
 void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const std::atomic<bool>* abort) {
     mapper_->process(keyframe, abort);
     if (!merger_ && !loop_closer_) return;
@@ -183,6 +195,7 @@ void System::process_keyframe(const std::shared_ptr<KeyFrame>& keyframe, const s
         if (loop_closer_) close_loop(keyframe, timings);
         return;
     }
+    const CorrectionRunning running(corrections_running_, corrections_started_);
     MergeResult merged;
     {
         ScopedTimer timer(timings, "merge_weld");
@@ -205,6 +218,7 @@ void System::close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings&
         loop = loop_closer_->detect(keyframe);
     }
     if (!loop) return;
+    const CorrectionRunning running(corrections_running_, corrections_started_);
     LoopCorrection closed;
     {
         ScopedTimer timer(timings, "loop_correct");
@@ -291,6 +305,8 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     }
 
     ScopedTimer total(timings_, "track_total");
+    const uint64_t corrections_before = corrections_started_;
+    const bool correcting = corrections_running_ > 0;
     std::shared_ptr<const FrameFeatures> features;
     {
         ScopedTimer timer(timings_, "orb");
@@ -373,6 +389,11 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
         std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
         records_.push_back(record);
     }
+    // Tracking while a merge or loop is corrected on the other core (it holds the map lock
+    // while it moves the map): the time the wearer waits then, measured apart.
+    const double ms = total.stop();
+    if (correcting || corrections_running_ > 0 || corrections_started_ != corrections_before)
+        timings_.add("track_during_correction", ms);
     return result;
 }
 

@@ -122,6 +122,11 @@ TEST(Atlas, NewMapWhenLostInANewPlaceThenMergedWhenThePlacesMeet) {
     const RunStats stats = system.stats();
     EXPECT_EQ(stats.maps_created, 2u);
     EXPECT_EQ(stats.maps_merged, 1u);
+    // Frames tracked while a merge ran are timed apart; deterministic, the merge runs inside
+    // the track() call of the frame whose keyframe found the seam: that one frame.
+    ASSERT_TRUE(stats.timings_ms.count("track_during_correction"));
+    EXPECT_EQ(stats.timings_ms.at("track_during_correction").size(), 1u);
+    EXPECT_GE(stats.timings_ms.at("track_during_correction")[0], stats.timings_ms.at("merge_weld")[0]);
     const std::vector<MapSummary> maps = system.maps();
     ASSERT_EQ(maps.size(), 1u) << "the new map was merged into the first";
     EXPECT_EQ(maps[0].id, 0u);
