@@ -61,6 +61,7 @@ def run(
     depth_noise: float = DEFAULT_NOISE,
     depth_spread_noise: float = DEFAULT_SPREAD,
     config: SystemConfig | None = None,
+    paced: bool = False,
 ) -> dict:
     camera = (folder / "camera.yaml").read_text().split("depth_noise")[0]
     (folder / "camera.yaml").write_text(
@@ -70,8 +71,17 @@ def run(
     config = config.model_copy(deep=True) if config is not None else SystemConfig()
     config.semantics.segment = False
     config.places.loop_closing = loop_closing
+    if paced:
+        # A live camera: frames come at their own pace and none waits for the mapper (what
+        # `semnav run` does with a camera), so corrections run beside tracking.
+        config.mapping.wait_for_mapper_max_s = 0.0
     system = System(source.camera, config)
-    states = [system.track(frame).state for frame in source.frames()]
+    states = []
+    start = time.perf_counter()
+    for k, frame in enumerate(source.frames()):
+        if paced:
+            time.sleep(max(0.0, k / RATE - (time.perf_counter() - start)))
+        states.append(system.track(frame).state)
     system.finish()
     stats = system.stats()
     system.save_trajectory(work / "estimate.txt")
@@ -89,6 +99,8 @@ def run(
         "merged": stats["maps_merged"],
         "relocalisations": stats["relocalisations"],
         "wait_timeouts": stats.get("mapper_wait_timeouts", 0),
+        "track_ms": stats["timings_ms"].get("track_total", []),
+        "during_ms": stats["timings_ms"].get("track_during_correction", []),
     }
     if out["main"] >= 3:
         metrics = evaluate_trajectory(folder / "groundtruth.txt", work / "estimate.txt")
@@ -125,6 +137,12 @@ def main() -> None:
     )
     parser.add_argument("--rounds", type=int, default=3, help="repeated runs per gap")
     parser.add_argument(
+        "--no-paced",
+        dest="paced",
+        action="store_false",
+        help="skip the runs at the camera's pace without waiting for the mapper",
+    )
+    parser.add_argument(
         "--no-loop-off",
         dest="loop_off",
         action="store_false",
@@ -132,7 +150,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     start = time.perf_counter()
-    rows, repeats = [], []
+    rows, repeats, paced = [], [], []
     for step in [float(s) for s in args.steps.split(",")]:
         with tempfile.TemporaryDirectory() as work:
             folder = Path(work) / "turn"
@@ -148,6 +166,10 @@ def main() -> None:
                 r = run(folder, step, False, Path(work))
                 print(r, flush=True)
                 rows.append(r)
+            if args.paced:
+                r = run(folder, step, True, Path(work), paced=True)
+                print(r, flush=True)
+                paced.append(r)
             if step == 10.0 and args.repeat_gaps:
                 # Threaded runs differ by timing: how much, with and without the wait.
                 for k in range(args.rounds):
@@ -199,6 +221,32 @@ def main() -> None:
             lines.append(
                 f"| {r['gap']:g} | {r['round']} | {r['posed']}/{r['frames']} | {r['loops']} "
                 f"| {r['wait_timeouts']} | {ate} |"
+            )
+    if paced:
+        lines += [
+            "",
+            f"At the camera's pace ({RATE:g} Hz, frames fed at their timestamps) with no wait for "
+            "the mapper, as a live camera runs: loop corrections and bundle adjustments run on "
+            "the other core while frames are tracked. Default depth residual; tracking ms per "
+            "frame, and over the frames whose track() call overlapped a loop correction (pose "
+            "graph under the map lock, then the global BA).",
+            "",
+            "| degrees per frame | posed | loops closed | ATE cm | max error cm | track ms median / p95 | tracked during a correction: frames, ms median / p95 / max |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in paced:
+            ate = f"{r['ate_cm']:.2f} | {r['max_cm']:.2f}" if "ate_cm" in r else "- | -"
+            during = r["during_ms"]
+            meanwhile = (
+                f"{len(during)}, {np.percentile(during, 50):.1f} / "
+                f"{np.percentile(during, 95):.1f} / {max(during):.1f}"
+                if during
+                else "-"
+            )
+            lines.append(
+                f"| {r['step']:g} | {r['posed']}/{r['frames']} | {r['loops']} | {ate} "
+                f"| {np.percentile(r['track_ms'], 50):.1f} / {np.percentile(r['track_ms'], 95):.1f} "
+                f"| {meanwhile} |"
             )
     out = ROOT / "benchmarks" / "results" / "head_turns.md"
     out.write_text("\n".join(lines) + "\n")
