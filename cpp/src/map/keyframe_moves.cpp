@@ -23,7 +23,7 @@ std::optional<SE3> KeyframeMoves::world_change_through(const KeyFrame& keyframe)
 }
 
 int carry_unlisted_keyframes(Map& map, uint32_t map_id, KeyframeMoves& moves, const ScalePyramid& pyramid) {
-    std::map<const KeyFrame*, SE3> carried;  // T_wold_wnew of each
+    int carried = 0;
     for (const auto& kf : map.keyframes_of(map_id)) {  // by id: parents before children
         if (kf->is_bad() || moves.old_T_c_w.count(kf.get()) || !kf->parent()) continue;
         const std::optional<SE3> T_wold_wnew = moves.world_change_through(*kf->parent());
@@ -31,17 +31,21 @@ int carry_unlisted_keyframes(Map& map, uint32_t map_id, KeyframeMoves& moves, co
         const SE3 old_T_c_w = kf->T_c_w();
         kf->set_pose(old_T_c_w * *T_wold_wnew);
         moves.record(*kf, old_T_c_w);
-        carried[kf.get()] = *T_wold_wnew;
+        ++carried;
     }
-    if (carried.empty()) return 0;
+    // Every point with its oldest observer (those a carried keyframe made, and those the
+    // optimisation left out: on moving things); the solved ones are written after this.
+    std::map<const KeyFrame*, std::optional<SE3>> change_of;
     for (const auto& p : map.points()) {
         if (p->is_bad() || p->map_id() != map_id || p->observations().empty()) continue;
-        const auto it = carried.find(p->observations().begin()->first);  // ordered by id
-        if (it == carried.end()) continue;
-        p->set_position(it->second.inverse() * p->position());
+        const KeyFrame* oldest = p->observations().begin()->first;  // ordered by id
+        auto it = change_of.find(oldest);
+        if (it == change_of.end()) it = change_of.emplace(oldest, moves.world_change_through(*oldest)).first;
+        if (!it->second) continue;
+        p->set_position(it->second->inverse() * p->position());
         p->update_normal_and_depth(pyramid);
     }
-    return static_cast<int>(carried.size());
+    return carried;
 }
 
 }  // namespace semnav

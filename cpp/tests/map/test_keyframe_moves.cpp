@@ -81,6 +81,7 @@ TEST(KeyframeMoves, KeyframesMadeWhileAnOptimisationSolvedFollowTheirParentsAndT
     c->set_parent(b);
     auto solved_point = map.create_point(Vec3(0.5, 0.1, 2.0), a.get(), 0, pyramid);
     auto made_by_b = map.create_point(Vec3(-0.3, 0.2, 1.5), b.get(), 1, pyramid);
+    auto made_by_d = map.create_point(Vec3(0.2, 0.0, 3.0), d.get(), 0, pyramid);
     made_by_b->add_observation(c.get(), 1);
     const SE3 T_b_a = b->T_c_w() * a->T_w_c(), T_c_b = c->T_c_w() * b->T_w_c();
     const Vec3 point_in_b = b->T_c_w() * made_by_b->position();
@@ -95,8 +96,11 @@ TEST(KeyframeMoves, KeyframesMadeWhileAnOptimisationSolvedFollowTheirParentsAndT
     EXPECT_LT(difference(b->T_c_w() * a->T_w_c(), T_b_a), 1e-12);
     EXPECT_LT(difference(c->T_c_w() * b->T_w_c(), T_c_b), 1e-12);
     EXPECT_LT((b->T_c_w() * made_by_b->position() - point_in_b).norm(), 1e-12);
-    EXPECT_LT((solved_point->position() - Vec3(0.5, 0.1, 2.0)).norm(), 1e-12);  // its solver writes it
+    // A point a solved keyframe made moves with it (one the solver left out, on a person, stays
+    // where that keyframe saw it; a solved one is then overwritten with its solution).
+    EXPECT_LT((a->T_c_w() * solved_point->position() - a_before * Vec3(0.5, 0.1, 2.0)).norm(), 1e-12);
     EXPECT_LT(difference(d->T_c_w(), d_T_c_w), 1e-12);
+    EXPECT_LT((made_by_d->position() - Vec3(0.2, 0.0, 3.0)).norm(), 1e-12);
     // The tracker follows the carried keyframes as it follows the solved ones.
     ASSERT_TRUE(moves.new_T_c_w.count(c.get()));
     EXPECT_LT(difference(moves.new_T_c_w.at(c.get()), c->T_c_w()), 1e-12);

@@ -192,3 +192,26 @@ TEST(GlobalBundleAdjustment, ReportsEachKeyframeItMovedWithItsPosesBeforeAndAfte
         EXPECT_TRUE(reported.new_T_c_w.at(kf).isApprox(kf->T_c_w(), 1e-12)) << "keyframe " << k;
     }
 }
+
+TEST(GlobalBundleAdjustment, APointItLeavesOutMovesWithTheKeyframeThatFirstSawIt) {
+    // Points on moving things (a person) are no landmarks and are not solved; the map they are
+    // in still moves, so they keep where their first observer saw them.
+    BaScene s;
+    build(s, true, 0.0);
+    perturb(s, 0.003, 0.005);
+    std::shared_ptr<MapPoint> moving;
+    for (const auto& p : s.points)
+        if (p->observations().begin()->first != s.keyframes[0].get()) {
+            moving = p;
+            break;
+        }
+    ASSERT_TRUE(moving) << "a point first seen by a keyframe the adjustment moves";
+    moving->set_dynamic(true);
+    const KeyFrame* first = moving->observations().begin()->first;
+    const Vec3 in_first = first->T_c_w() * moving->position();
+    const SE3 first_before = first->T_c_w();
+    const auto result = global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid);
+    EXPECT_EQ(result.keyframes_carried, 0);
+    ASSERT_GT((first->T_c_w().translation() - first_before.translation()).norm(), 1e-4) << "the keyframe moved";
+    EXPECT_LT((first->T_c_w() * moving->position() - in_first).norm(), 1e-9);
+}

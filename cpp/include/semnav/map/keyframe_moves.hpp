@@ -31,14 +31,13 @@ struct KeyframeMoves {
 /// Makes map `map_id` whole again after an optimisation that solved without the map lock (a
 /// global bundle adjustment): keyframes the tracker made meanwhile are not in `moves` and were
 /// posed against the old poses. Each follows its spanning-tree parent's move (ORB-SLAM's global
-/// BA does the same), in id order so that a parent made meanwhile is carried first; the points
-/// such a keyframe is the oldest observer of (the ones it made) follow it. The carried keyframes
-/// are added to `moves`, so the tracker follows them too. Call under the map's exclusive lock,
-/// before the optimised points are written (a point the optimisation solved keeps its solution).
-/// Points are carried by their oldest observer, which for a point made meanwhile is the keyframe
-/// that made it only while no mapper triangulates beside the solve (the global BAs run on the
-/// mapping thread, or after it stopped).
-/// Returns the number of keyframes carried.
+/// BA does the same), in id order so that a parent made meanwhile is carried first, and is added
+/// to `moves`, so the tracker follows it too. Then every point of the map follows its oldest
+/// observer's move: what a carried keyframe made, and what the optimisation left out (points on
+/// moving things); call under the map's exclusive lock before the optimised points are written,
+/// so that a solved point ends at its solution. (A point made meanwhile has the keyframe that
+/// made it for its oldest observer only while no mapper triangulates beside the solve: the
+/// global BAs run on the mapping thread, or after it stopped.) Returns the keyframes carried.
 int carry_unlisted_keyframes(Map& map, uint32_t map_id, KeyframeMoves& moves, const ScalePyramid& pyramid);
 
 }  // namespace semnav
