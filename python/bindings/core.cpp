@@ -97,6 +97,7 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["tracked_by_depth"] = s.tracked_by_depth;
     d["tracked_by_depth_on_keyframes"] = s.tracked_by_depth_on_keyframes;
     d["places_refused_by_depth"] = s.places_refused_by_depth;
+    d["loops_refused_beyond_drift"] = s.loops_refused_beyond_drift;
     d["frames_refined"] = s.frames_refined;
     d["refinement_matches"] = s.refinement_matches;
     d["keyframes_labelled"] = s.keyframes_labelled;

@@ -356,6 +356,8 @@ def _atlas(system: System, stats: dict[str, Any]) -> dict[str, Any]:
         "tracked_by_depth_on_keyframes": stats["tracked_by_depth_on_keyframes"],
         # Poses found by appearance that the depth refuted: places that only look alike.
         "places_refused_by_depth": stats["places_refused_by_depth"],
+        # Loop candidates further off than drift could make: look-alikes further along.
+        "loops_refused_beyond_drift": stats["loops_refused_beyond_drift"],
         "events": events[:500],
         "events_left_out": max(0, len(events) - 500),
     }

@@ -124,6 +124,7 @@ def test_a_look_alike_further_off_than_drift_could_take_is_not_closed_as_a_loop(
     system.finish()
     assert all(r.state == "ok" for r in results)
     assert re.search(r"loop candidate refused: a [\d.]+ m correction .* is not drift", caplog.text)
+    assert system.stats()["loops_refused_beyond_drift"] >= 1
     closed = [e for e in system.events() if e["kind"] == "loop_closed"]
     assert len(closed) >= 1 and system.stats()["loops_closed"] == len(closed)
     corrected_mm = [int(re.search(r"corrected (\d+) mm", e["detail"]).group(1)) for e in closed]

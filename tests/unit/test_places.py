@@ -126,6 +126,7 @@ def test_run_report_has_the_atlas(tmp_path: Path):
         "trajectory": "trajectory.txt",
     }
     assert atlas["events"][0]["kind"] == "map_created"
+    assert atlas["loops_closed"] == 0 and atlas["loops_refused_beyond_drift"] == 0
     assert not list(out.glob("trajectory_map*.txt"))
 
 

@@ -91,6 +91,7 @@ std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>
         if (correction.turned_deg > kMaxCorrectionDeg) continue;  // not drift: a look-alike place
         if (const double way = way_between(*map_, own, c.keyframe->id(), keyframe->id());
             correction.moved_m > kMaxDriftM + kMaxDriftPerMetre * way) {
+            ++refused_beyond_drift_;
             log(LogLevel::Debug, "loop candidate refused: a " + std::to_string(correction.moved_m) +
                                      " m correction after " + std::to_string(way) +
                                      " m of way is not drift");

@@ -639,6 +639,7 @@ RunStats System::stats() const {
     s.places_refused_by_depth = recognitions_refused_by_depth_ + (tracker_ ? tracker_->refused_by_depth() : 0) +
                                 (merger_ ? merger_->refused_by_depth() : 0) +
                                 (loop_closer_ ? loop_closer_->refused_by_depth() : 0);
+    s.loops_refused_beyond_drift = loop_closer_ ? loop_closer_->refused_beyond_drift() : 0;
     s.keyframes = map_->num_keyframes();
     s.map_points = map_->num_points();
     s.keyframes_created = keyframes_created_;

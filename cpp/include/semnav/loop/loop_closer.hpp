@@ -42,9 +42,13 @@ public:
 
     /// Loop candidates refused because the depth saw through the map there (look-alikes).
     size_t refused_by_depth() const { return refused_by_depth_; }
+    /// Loop candidates whose correction was larger than drift over the way between the two
+    /// keyframes could make (a look-alike further along: repeated texture on a flat wall).
+    size_t refused_beyond_drift() const { return refused_beyond_drift_; }
 
 private:
     std::atomic<size_t> refused_by_depth_{0};
+    std::atomic<size_t> refused_beyond_drift_{0};
     struct LoopEdge {
         std::weak_ptr<KeyFrame> a, b;
         SE3 T_a_b;

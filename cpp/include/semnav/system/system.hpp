@@ -104,6 +104,8 @@ struct RunStats {
     /// Poses found by appearance (relocalisations, merges, loops, tracking's fallback) that the
     /// depth refuted: places that only look alike.
     size_t places_refused_by_depth = 0;
+    /// Loop candidates refused as further off than drift could take the map (look-alikes).
+    size_t loops_refused_beyond_drift = 0;
     size_t frames_refined = 0;        ///< poses optimised again after the final bundle adjustment
     /// Matches kept for that refinement (memory: ~56 bytes each), held until it has run, then freed.
     size_t refinement_matches = 0;
