@@ -106,7 +106,6 @@ std::optional<MergeCandidate> LoopCloser::detect(const std::shared_ptr<KeyFrame>
 
 LoopCorrection LoopCloser::close(const MergeCandidate& loop,
                                  const std::function<void(const LoopCorrection&)>& on_moved) {
-    std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
     LoopCorrection result;
     result.map_id = loop.query->map_id();
     result.query_keyframe = loop.query->id();
@@ -114,17 +113,20 @@ LoopCorrection LoopCloser::close(const MergeCandidate& loop,
     result.inliers = loop.inliers;
 
     std::vector<std::shared_ptr<KeyFrame>> nodes;
+    std::vector<SE3> poses;
+    std::vector<bool> fixed;
+    std::vector<PoseGraphEdge> edges;
+    // The graph is copied under the shared lock and solved with none held: tracking goes on
+    // meanwhile, and what it adds is carried along when the poses are written.
+    std::shared_lock<std::shared_mutex> shared(map_->update_mutex());
     for (const auto& kf : map_->keyframes_of(result.map_id))
         if (!kf->is_bad()) nodes.push_back(kf);
     std::unordered_map<const KeyFrame*, size_t> index;
-    std::vector<SE3> poses;
-    std::vector<bool> fixed;
     for (const auto& kf : nodes) {
         index[kf.get()] = poses.size();
         poses.push_back(kf->T_c_w());
         fixed.push_back(kf->is_origin() || kf == loop.match);
     }
-    std::vector<PoseGraphEdge> edges;
     const auto relative = [](const KeyFrame& a, const KeyFrame& b) { return a.T_c_w() * b.T_c_w().inverse(); };
     for (const auto& kf : nodes) {
         const size_t i = index[kf.get()];
@@ -149,21 +151,18 @@ LoopCorrection LoopCloser::close(const MergeCandidate& loop,
     edges.push_back({index[loop.query.get()], index[loop.match.get()], T_q_m, 10.0});
     loops_.push_back({loop.query, loop.match, T_q_m});
 
+    shared.unlock();
+
     const std::vector<SE3> corrected = optimize_pose_graph(poses, edges, fixed);
+    std::unique_lock<std::shared_mutex> lock(map_->update_mutex());
     for (size_t k = 0; k < nodes.size(); ++k) {
         nodes[k]->set_pose(corrected[k]);
         result.moves.record(*nodes[k], poses[k]);
         if (!poses[k].isApprox(corrected[k], 1e-9)) ++result.keyframes_moved;
     }
-    // Each point moves with its oldest observer (its pose before and after).
-    for (const auto& p : map_->points()) {
-        if (p->is_bad() || p->map_id() != result.map_id || p->observations().empty()) continue;
-        const KeyFrame* first = p->observations().begin()->first;  // ordered by id
-        const auto it = result.moves.old_T_c_w.find(first);
-        if (it == result.moves.old_T_c_w.end()) continue;
-        p->set_position(first->T_w_c() * (it->second * p->position()));
-        p->update_normal_and_depth(pyramid_);
-    }
+    // Keyframes tracking made while the graph was solved follow their parents; every point
+    // moves with its oldest observer (its pose before and after).
+    result.keyframes_carried = carry_unlisted_keyframes(*map_, result.map_id, result.moves, pyramid_);
     if (on_moved) on_moved(result);
     result.points_fused = weld(*map_, matcher_, *loop.query, *loop.match);
     log(LogLevel::Info, "loop closed in map " + std::to_string(result.map_id) + ": keyframe " +
@@ -171,7 +170,10 @@ LoopCorrection LoopCloser::close(const MergeCandidate& loop,
                             std::to_string(result.match_keyframe) + " (" + std::to_string(loop.inliers) +
                             " inliers), correction " + std::to_string(result.correction_m * 100) + " cm / " +
                             std::to_string(result.correction_deg) + " deg, " + std::to_string(result.keyframes_moved) +
-                            " keyframes moved");
+                            " keyframes moved" +
+                            (result.keyframes_carried > 0
+                                 ? ", " + std::to_string(result.keyframes_carried) + " made meanwhile carried along"
+                                 : std::string()));
     return result;
 }
 

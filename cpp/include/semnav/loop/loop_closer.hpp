@@ -17,6 +17,7 @@ struct LoopCorrection {
     uint32_t map_id = 0;
     uint64_t query_keyframe = 0, match_keyframe = 0;
     int inliers = 0, points_fused = 0, keyframes_moved = 0;
+    int keyframes_carried = 0;  ///< made by tracking while the pose graph was solved
     double correction_m = 0, correction_deg = 0;  ///< how far the query keyframe moved
     KeyframeMoves moves;
 };
@@ -25,8 +26,9 @@ struct LoopCorrection {
 /// map that it is not covisible with (drift kept them apart) is verified like a merge, then
 /// the map is corrected by a pose graph over the spanning tree, the strong covisibility edges
 /// (>= 100 shared points) and the loop edges, points move with their first observer, the seam
-/// is fused. Runs on the mapping thread between keyframes; the pose graph is solved under
-/// the exclusive lock (a few milliseconds for a room's keyframes).
+/// is fused. Runs on the mapping thread between keyframes; the pose graph is solved with no
+/// map lock held (tracking goes on; keyframes it makes meanwhile follow their parents), the
+/// poses and points are written under the exclusive lock.
 class LoopCloser {
 public:
     LoopCloser(std::shared_ptr<Map> map, const PinholeCamera& camera, const ScalePyramid& pyramid,
