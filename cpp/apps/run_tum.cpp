@@ -1,5 +1,7 @@
 // Runs the tracker on a TUM-layout folder from C++ alone, for profilers and sanitizers:
 //   semnav_run_tum FOLDER FX FY CX CY DEPTH_SCALE [MAX_FRAMES]
+// SEMNAV_THREADED=1: local mapping on its thread (else deterministic); SEMNAV_VOCABULARY=FILE:
+// place recognition (relocalisation over the atlas, merges, loop closing) with that vocabulary.
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
@@ -25,6 +27,7 @@ int main(int argc, char** argv) {
     const double depth_scale = std::stod(argv[6]);
     const long max_frames = argc > 7 ? std::stol(argv[7]) : -1;
     config.deterministic = std::getenv("SEMNAV_THREADED") == nullptr;
+    if (const char* vocabulary = std::getenv("SEMNAV_VOCABULARY")) config.vocabulary = vocabulary;
     std::ifstream list(folder + "/associations.txt");
     if (!list) {
         std::cerr << folder << "/associations.txt: cannot open\n";
@@ -55,7 +58,8 @@ int main(int argc, char** argv) {
         system.finish();
         const semnav::RunStats stats = system.stats();
         std::cout << "frames " << stats.frames << " tracked " << stats.tracked << " lost " << stats.lost
-                  << " keyframes " << stats.keyframes << " points " << stats.map_points << '\n';
+                  << " keyframes " << stats.keyframes << " points " << stats.map_points << " loops "
+                  << stats.loops_closed << " merges " << stats.maps_merged << '\n';
         // Per-frame stage times, for comparing builds on the same frames.
         for (const char* stage : {"orb", "track_total"}) {
             const auto found = stats.timings_ms.find(stage);
