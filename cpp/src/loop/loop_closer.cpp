@@ -1,7 +1,7 @@
 #include "semnav/loop/loop_closer.hpp"
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <mutex>
 #include <optional>
 #include <set>

@@ -6,8 +6,8 @@
 #include <ceres/rotation.h>
 
 #include <array>
-#include <optional>
 #include <mutex>
+#include <optional>
 #include <shared_mutex>
 
 #include "semnav/core/chi2.hpp"

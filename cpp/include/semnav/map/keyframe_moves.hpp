@@ -5,11 +5,9 @@
 #include "semnav/map/keyframe.hpp"
 
 namespace semnav {
+
 class Map;
 struct ScalePyramid;
-}  // namespace semnav
-
-namespace semnav {
 
 /// Keyframes one optimisation moved (a loop's pose graph, a global bundle adjustment): each
 /// one's pose before and after, so that what was posed relative to one of them (the tracker's
@@ -29,15 +27,15 @@ struct KeyframeMoves {
 };
 
 /// Makes map `map_id` whole again after an optimisation that solved without the map lock (a
-/// global bundle adjustment): keyframes the tracker made meanwhile are not in `moves` and were
+/// global bundle adjustment, a loop's pose graph): keyframes the tracker made meanwhile are not in `moves` and were
 /// posed against the old poses. Each follows its spanning-tree parent's move (ORB-SLAM's global
 /// BA does the same), in id order so that a parent made meanwhile is carried first, and is added
 /// to `moves`, so the tracker follows it too. Then every point of the map follows its oldest
 /// observer's move: what a carried keyframe made, and what the optimisation left out (points on
 /// moving things); call under the map's exclusive lock before the optimised points are written,
 /// so that a solved point ends at its solution. (A point made meanwhile has the keyframe that
-/// made it for its oldest observer only while no mapper triangulates beside the solve: the
-/// global BAs run on the mapping thread, or after it stopped.) Returns the keyframes carried.
+/// made it for its oldest observer only while no mapper triangulates beside the solve: both run
+/// on the mapping thread, or after it stopped.) Returns the keyframes carried.
 int carry_unlisted_keyframes(Map& map, uint32_t map_id, KeyframeMoves& moves, const ScalePyramid& pyramid);
 
 }  // namespace semnav

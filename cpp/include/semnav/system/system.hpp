@@ -213,11 +213,11 @@ private:
     std::atomic<size_t> skipped_{0}, keyframes_created_{0}, max_queue_{0};
     std::atomic<size_t> tracked_by_depth_{0};
     std::atomic<size_t> tracked_by_depth_on_keyframes_{0};
-    std::atomic<size_t> recognitions_refused_by_depth_{0};
+    std::atomic<size_t> recognitions_refused_by_depth_{0};  ///< tracking's recognitions, confirmed on the mapping thread
     /// Merges and loop corrections (with their bundle adjustments) running on the mapping
     /// thread, and how many ever started: frames tracked meanwhile are timed on their own.
     std::atomic<int> corrections_running_{0};
-    std::atomic<uint64_t> corrections_started_{0};  ///< tracking's recognitions, confirmed on the mapping thread
+    std::atomic<uint64_t> corrections_started_{0};
     std::atomic<size_t> mapper_wait_timeouts_{0};  ///< waits for the mapper that ran out (frame tracked anyway)
     std::atomic<size_t> keyframes_labelled_{0}, label_votes_{0};
     StageTimings label_timings_;  // written by the labelling thread, not tracking
