@@ -28,7 +28,7 @@ KITCHEN = DATA / "7scenes-redkitchen"
 CABINET = DATA / "tum-fr3-cabinet-kf"
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from slam import camera_file, cpu_model, load_note  # noqa: E402
+from slam import camera_file, cpu_model, frames_ms, load_note  # noqa: E402
 
 from semnav.config import SystemConfig, resolve_camera  # noqa: E402
 from semnav.eval import evaluate_trajectory  # noqa: E402
@@ -276,8 +276,8 @@ def write_table(
             "Place recognition on the mapping thread, per keyframe (detect) and per merge "
             "(weld: move the map, fuse the seam; ba: bundle adjustment across it) and per loop "
             "(correct: pose graph, points, seam; global BA), ms; and the frames tracked while a "
-            "merge or a loop correction ran (the weld and the pose graph hold the map lock; the "
-            "bundle adjustments share the two cores), ms per frame:",
+            "merge or a loop correction ran (the weld and the writing of a corrected pose graph "
+            "hold the map lock; the solves share the two cores), ms per frame:",
             "",
             "| sequence | merge detect median / p95 / max | merges: weld, ba | loop detect median / p95 | loops: correct, global BA | tracked meanwhile: frames, ms median / p95 / max |",
             "|---|---|---|---|---|---|",
@@ -294,15 +294,9 @@ def write_table(
                     m.get("loop_correct", []), m.get("loop_global_ba", []), strict=False
                 )
             )
-            during = r["during_ms"]
-            meanwhile = (
-                f"{len(during)}, {stat(during, 50):.1f} / {stat(during, 95):.1f} / {max(during):.1f}"
-                if during
-                else "-"
-            )
             lines.append(
                 f"| {case.name} | {stat(d, 50):.1f} / {stat(d, 95):.1f} / {max(d, default=0):.1f} "
-                f"| {weld}; {ba} | {stat(ld, 50):.1f} / {stat(ld, 95):.1f} | {fix or '-'} | {meanwhile} |"
+                f"| {weld}; {ba} | {stat(ld, 50):.1f} / {stat(ld, 95):.1f} | {fix or '-'} | {frames_ms(r['during_ms'])} |"
             )
     depth = [(c, v, r) for c, v, r in results if r["depth_ms"]]
     if depth:

@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from slam import cpu_model  # noqa: E402
+from slam import cpu_model, frames_ms  # noqa: E402
 from synthetic_room import write_sequence  # noqa: E402
 
 from semnav.config import CameraConfig, SystemConfig  # noqa: E402
@@ -229,24 +229,18 @@ def main() -> None:
             "the mapper, as a live camera runs: loop corrections and bundle adjustments run on "
             "the other core while frames are tracked. Default depth residual; tracking ms per "
             "frame, and over the frames whose track() call overlapped a loop correction (pose "
-            "graph under the map lock, then the global BA).",
+            "graph, then the global BA: both solve with the map lock free and take it to write "
+            "their result).",
             "",
             "| degrees per frame | posed | loops closed | ATE cm | max error cm | track ms median / p95 | tracked during a correction: frames, ms median / p95 / max |",
             "|---|---|---|---|---|---|---|",
         ]
         for r in paced:
             ate = f"{r['ate_cm']:.2f} | {r['max_cm']:.2f}" if "ate_cm" in r else "- | -"
-            during = r["during_ms"]
-            meanwhile = (
-                f"{len(during)}, {np.percentile(during, 50):.1f} / "
-                f"{np.percentile(during, 95):.1f} / {max(during):.1f}"
-                if during
-                else "-"
-            )
             lines.append(
                 f"| {r['step']:g} | {r['posed']}/{r['frames']} | {r['loops']} | {ate} "
                 f"| {np.percentile(r['track_ms'], 50):.1f} / {np.percentile(r['track_ms'], 95):.1f} "
-                f"| {meanwhile} |"
+                f"| {frames_ms(r['during_ms'])} |"
             )
     out = ROOT / "benchmarks" / "results" / "head_turns.md"
     out.write_text("\n".join(lines) + "\n")

@@ -17,6 +17,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
 CALIBRATED = "7scenes"  # the configs/cameras preset, with the folder's own depth units
@@ -125,6 +127,14 @@ def run_one(
 def ms(report: dict, stage: str, key: str) -> str:
     t = report["timings"].get(stage)
     return "–" if t is None else f"{t[key]:.1f}"
+
+
+def frames_ms(values: list[float]) -> str:
+    """'N, median / p95 / max' of per-frame times in ms, or '-' for none."""
+    if not values:
+        return "-"
+    p50, p95 = np.percentile(values, [50, 95])
+    return f"{len(values)}, {p50:.1f} / {p95:.1f} / {max(values):.1f}"
 
 
 def cm(report: dict, key: str) -> str:
