@@ -391,7 +391,8 @@ TrackResult System::track(double timestamp, const cv::Mat& rgb, const cv::Mat& d
     }
     // Tracking while a merge or loop is corrected on the other core (it holds the map lock
     // while it moves the map): the time the wearer waits then, measured apart. Running at the
-    // end counts too: a correction that started between the two reads at the start.
+    // end counts too: a correction counted as started just before the first read above but not
+    // yet marked running at the second is seen only there.
     const double ms = total.stop();
     if (correcting || corrections_running_ > 0 || corrections_started_ != corrections_before)
         timings_.add("track_during_correction", ms);
