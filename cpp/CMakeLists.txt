@@ -53,14 +53,17 @@ if(SEMNAV_BUILD_TESTS)
 endif()
 
 # Google Benchmark micro-benchmarks of the ORB extractor's stages (benchmarks/orb_extractor.py
-# runs them and writes the table).
+# runs them and writes the table) and of the global bundle adjustment (benchmarks/global_ba.py).
 option(SEMNAV_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" ON)
 if(SEMNAV_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_executable(semnav_bench_orb bench/bench_orb_extractor.cpp)
   target_link_libraries(semnav_bench_orb PRIVATE semnav::features opencv_imgcodecs benchmark::benchmark)
   target_compile_definitions(semnav_bench_orb PRIVATE SEMNAV_SAMPLE_DIR="${PROJECT_SOURCE_DIR}/data/sample")
-  if(SEMNAV_BUILD_TESTS)  # keeps the benchmark working; times nothing
+  add_executable(semnav_bench_global_ba bench/bench_global_ba.cpp)
+  target_link_libraries(semnav_bench_global_ba PRIVATE semnav::optimization benchmark::benchmark)
+  if(SEMNAV_BUILD_TESTS)  # keeps the benchmarks working; times nothing
+    add_test(NAME Bench.GlobalBaCheckMode COMMAND semnav_bench_global_ba --check 30)
     add_test(NAME Bench.OrbExtractorProfileMode COMMAND semnav_bench_orb ${PROJECT_SOURCE_DIR}/data/sample --profile 3)
   endif()
 endif()

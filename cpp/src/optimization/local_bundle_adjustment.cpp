@@ -96,13 +96,18 @@ bool is_outlier(ceres::Problem& problem, const Observation& o) {
 
 namespace {
 
+// Above this many optimised keyframes the reduced camera matrix is factored sparse: dense
+// Schur's cost grows with their cube; break-even by instruction count (benchmarks/global_ba.py).
+constexpr size_t kDenseSchurMaxKeyframes = 100;
+
 /// Fills the window (keyframes to optimise, each marked with the token); false: nothing to do.
 using WindowSelector = std::function<bool(std::vector<KeyFrame*>& window, uint64_t token)>;
 
 LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const PinholeCamera& camera,
                                    const ScalePyramid& pyramid, const std::atomic<bool>* abort, int iterations,
                                    const std::function<void(const KeyframeMoves&)>& on_moved = {},
-                                   std::optional<uint32_t> whole_map = std::nullopt) {
+                                   std::optional<uint32_t> whole_map = std::nullopt,
+                                   BaLinearSolver solver = BaLinearSolver::Automatic) {
     static std::atomic<uint64_t> next_token{1};
     const uint64_t token = next_token++;
     LocalBundleAdjustmentResult result;
@@ -190,7 +195,9 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
 
     AbortCallback callback(abort);
     ceres::Solver::Options options;
-    options.linear_solver_type = ceres::DENSE_SCHUR;
+    if (solver == BaLinearSolver::Automatic)
+        solver = window.size() > kDenseSchurMaxKeyframes ? BaLinearSolver::SparseSchur : BaLinearSolver::DenseSchur;
+    options.linear_solver_type = solver == BaLinearSolver::SparseSchur ? ceres::SPARSE_SCHUR : ceres::DENSE_SCHUR;
     options.num_threads = 1;
     options.callbacks.push_back(&callback);
     options.logging_type = ceres::SILENT;
@@ -274,7 +281,8 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
                                                      const ScalePyramid& pyramid, const std::atomic<bool>* abort,
                                                      int iterations,
-                                                     const std::function<void(const KeyframeMoves&)>& on_moved) {
+                                                     const std::function<void(const KeyframeMoves&)>& on_moved,
+                                                     BaLinearSolver solver) {
     const auto select = [&map, map_id](std::vector<KeyFrame*>& window, uint64_t token) {
         for (const auto& kf : map.keyframes_of(map_id)) {
             if (kf->is_bad()) continue;
@@ -283,7 +291,7 @@ LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, 
         }
         return window.size() >= 2;
     };
-    return adjust(map, select, camera, pyramid, abort, iterations, on_moved, map_id);
+    return adjust(map, select, camera, pyramid, abort, iterations, on_moved, map_id, solver);
 }
 
 }  // namespace semnav

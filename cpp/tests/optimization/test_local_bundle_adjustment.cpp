@@ -215,3 +215,20 @@ TEST(GlobalBundleAdjustment, APointItLeavesOutMovesWithTheKeyframeThatFirstSawIt
     ASSERT_GT((first->T_c_w().translation() - first_before.translation()).norm(), 1e-4) << "the keyframe moved";
     EXPECT_LT((first->T_c_w() * moving->position() - in_first).norm(), 1e-9);
 }
+
+TEST(GlobalBundleAdjustment, SparseSchurReachesTheSolutionDenseSchurReaches) {
+    // A whole map is factored sparse (dense Schur grows with the cube of the keyframes); the
+    // answer must not depend on how the normal equations are factored.
+    std::vector<std::vector<SE3>> solved;
+    for (const auto solver : {BaLinearSolver::DenseSchur, BaLinearSolver::SparseSchur}) {
+        BaScene s;
+        build(s, true, 0.5);  // noisy: the optimum is not the truth, so both must find the same one
+        perturb(s, 0.003, 0.005);
+        global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, nullptr, 20, {}, solver);
+        solved.emplace_back();
+        for (const auto& kf : s.keyframes) solved.back().push_back(kf->T_c_w());
+        expect_poses_within(s, 5e-3, 2e-3);
+    }
+    for (size_t k = 0; k < solved[0].size(); ++k)
+        EXPECT_LT(se3_log(solved[0][k] * solved[1][k].inverse()).norm(), 1e-7) << "keyframe " << k;
+}

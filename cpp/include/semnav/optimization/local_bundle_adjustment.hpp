@@ -18,6 +18,12 @@ struct LocalBundleAdjustmentResult {
     bool aborted = false;
 };
 
+/// How a bundle adjustment factors its reduced camera matrix (the Schur complement over the
+/// keyframes). Dense is quickest for a local window; its cost grows with the cube of the
+/// keyframes, so a whole map is factored sparse (the covisibility graph leaves most keyframe
+/// pairs unlinked). Automatic picks by the number of keyframes.
+enum class BaLinearSolver { Automatic, DenseSchur, SparseSchur };
+
 /// Local bundle adjustment around `keyframe` with Ceres: the keyframe and its covisible
 /// neighbours (plus up to `extra_keyframes` of their best neighbours) are optimised together
 /// with every point they see; keyframes that see those
@@ -44,6 +50,7 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
                                                      const ScalePyramid& pyramid,
                                                      const std::atomic<bool>* abort = nullptr, int iterations = 20,
-                                                     const std::function<void(const KeyframeMoves&)>& on_moved = {});
+                                                     const std::function<void(const KeyframeMoves&)>& on_moved = {},
+                                                     BaLinearSolver solver = BaLinearSolver::Automatic);
 
 }  // namespace semnav
