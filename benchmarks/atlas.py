@@ -174,12 +174,15 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
     maps: list[int] = []
     stamps: list[float] = []
     own: dict[float, float] = {}  # fed timestamp -> the source frame's own
-    for _, frame, stamp in feed(case, source):
+    online: dict[int, np.ndarray] = {}  # position -> T_w_c as tracking reported it
+    for position, frame, stamp in feed(case, source):
         result = system.track(frame)
         states.append(result.state)
         maps.append(result.map_id)
         stamps.append(frame.timestamp)
         own[frame.timestamp] = stamp
+        if result.state == "ok":
+            online[position] = np.array(result.T_w_c)
     start = time.perf_counter()
     system.finish()
     finish_s = time.perf_counter() - start
@@ -219,6 +222,7 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
         except Exception as error:  # noqa: BLE001 - reported in the table
             out[f"ate_{reference}"] = None
             out[f"error_{reference}"] = str(error)
+    out["repeat_gaps"] = repeat_gaps(case, online, maps)
     if case.jump_at is not None:
         after = states[case.jump_at :]
         first = next((k for k, s in enumerate(after) if s == "ok"), None)
@@ -228,6 +232,26 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
         )
         out["map_after"] = maps[case.jump_at + first] if first is not None else None
     return out
+
+
+def repeat_gaps(
+    case: Case, online: dict[int, np.ndarray], maps: list[int]
+) -> list[tuple[float, float]]:
+    """For each source frame fed twice and posed both times in the same map: how far apart
+    tracking put the two (cm, degrees), each pose as tracking reported it then. Coming back
+    to where it was, this is the drift a loop closure would have to correct."""
+    first: dict[int, int] = {}
+    gaps = []
+    for position, index in enumerate(case.indices):
+        if index not in first:
+            first[index] = position
+            continue
+        a, b = first[index], position
+        if a in online and b in online and maps[a] == maps[b]:
+            rotation = online[a][:3, :3].T @ online[b][:3, :3]
+            angle = np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)))
+            gaps.append((100 * float(np.linalg.norm(online[a][:3, 3] - online[b][:3, 3])), angle))
+    return gaps
 
 
 def stat(values: list[float], q: float) -> float:
@@ -312,6 +336,27 @@ def write_table(
             ms = r["depth_ms"]
             lines.append(
                 f"| {case.name} | {vocabulary} | {len(ms)} | {stat(ms, 50):.1f} / {stat(ms, 95):.1f} |"
+            )
+    repeats = [(c, v, r) for c, v, r in results if r["repeat_gaps"]]
+    if repeats:
+        lines += [
+            "",
+            "The same images fed twice: where tracking posed each on its second pass against "
+            "its first, both as tracking reported them at the time (before any final "
+            "adjustment), frames posed in the same map both times. Coming back, this is the "
+            "drift a loop closure would correct (loop closing acts on 1 cm or 0.5 degrees and "
+            "more):",
+            "",
+            "| sequence | vocabulary | frames compared | cm median / max | degrees median / max | first frame compared: cm, degrees |",
+            "|---|---|---|---|---|---|",
+        ]
+        for case, vocabulary, r in repeats:
+            cms = [g[0] for g in r["repeat_gaps"]]
+            degs = [g[1] for g in r["repeat_gaps"]]
+            lines.append(
+                f"| {case.name} | {vocabulary} | {len(cms)} | {stat(cms, 50):.2f} / {max(cms):.2f} "
+                f"| {stat(degs, 50):.2f} / {max(degs):.2f} "
+                f"| {cms[0]:.2f}, {degs[0]:.2f} |"
             )
     notes = list(dict.fromkeys(f"- {c.name}: {c.note}" for c, _, _ in results if c.note))
     if notes:
