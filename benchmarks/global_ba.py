@@ -25,8 +25,6 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from slam import cpu_model, load_note  # noqa: E402
 
 SIZES = [25, 50, 100, 200, 300, 400, 800]
-# What the global BA picks by itself (cpp/src/optimization/local_bundle_adjustment.cpp).
-DENSE_SCHUR_MAX_KEYFRAMES = 100
 
 
 def bench_binary() -> Path:
@@ -102,7 +100,7 @@ def write_table(
         f"{datetime.date.today()}, {cpu_model()}, Python {platform.python_version()}, "
         f"{seconds:.0f} s.{load_note()} One thread, wall time, median of three runs. A synthetic walk down a corridor "
         "3 m wide, a keyframe every 0.25 m, each seeing the walls and floor 0.5-5 m ahead "
-        "(about 300 points a keyframe, each point seen by about 18 keyframes), half-pixel "
+        "(about 300 points a keyframe, each point seen by 7-10 keyframes), half-pixel "
         "noise and depth; poses start 3 mm / 0.1 degree off, points 5 mm. The global BA is "
         "the loop's: 5 iterations, outliers out, then 10. The redkitchen map has 42 "
         "keyframes; a walk through a building at a keyframe every 0.25 m reaches 400 in "
@@ -117,7 +115,7 @@ def write_table(
         dense = f"BM_GlobalBa/dense_schur/{n}/iterations:1"
         sparse = f"BM_GlobalBa/sparse_schur/{n}/iterations:1"
         graph = runs[f"BM_PoseGraph/{n}"]
-        chosen = "dense" if n <= DENSE_SCHUR_MAX_KEYFRAMES else "sparse"
+        chosen = "sparse" if runs[sparse]["automatic_sparse"] else "dense"  # solver_for()
         counted = (
             f"{counts[n, 'dense'] / 1e9:.2f} G / {counts[n, 'sparse'] / 1e9:.2f} G"
             if (n, "dense") in counts
@@ -133,14 +131,19 @@ def write_table(
     lines += [
         "",
         "Wall times vary from run to run here by up to 2x at the small sizes; the "
-        "instruction counts do not, and put the break-even near 100 keyframes. "
+        "instruction counts do not, and break even near 100 keyframes; wall time between 100 "
+        "and 200, hence the 150. "
         f"Both solvers reach the same poses (`semnav_bench_global_ba --check 150`: {agreement}). "
-        "The loop's global BA and the final one at the end of a run use sparse Schur above "
-        f"{DENSE_SCHUR_MAX_KEYFRAMES} keyframes (before 2026-12-24 always dense); no map in the "
-        "other benchmarks has that many, so their tables are unchanged. The pose graph is solved "
-        "with no lock held; the write (every keyframe's corrected pose, every point moved "
-        "with its oldest observer) holds the exclusive map lock, so a frame tracked meanwhile "
-        "waits at most that long for it.",
+        "Bundle adjustments of more than 150 keyframes (the loop's global BA and the final one "
+        "at the end of a run; a local window in a place visited many times) use sparse Schur "
+        "('chosen'; before 2026-12-24 always dense); no map in the other benchmarks has that "
+        "many, so their tables are unchanged. A corridor walk that never comes back is sparse "
+        "Schur's best case (its reduced camera matrix is banded); the points a loop fuses link "
+        "far keyframes and fill it in. The pose graph is solved with no lock held; the last "
+        "column is the part of a loop correction's write under the exclusive map lock that "
+        "grows with the map (every keyframe's corrected pose, every point moved with its "
+        "oldest observer). The seam's fusion and the global BA's own write (outliers, poses, "
+        "points) hold the lock too and are not timed here.",
         "",
     ]
     out.write_text("\n".join(lines))

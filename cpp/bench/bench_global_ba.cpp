@@ -116,10 +116,10 @@ std::unique_ptr<Walk> make_walk(int keyframes) {
     return w;
 }
 
-std::vector<Vec3> camera_centres(const Walk& w) {
-    std::vector<Vec3> centres;
-    for (const auto& kf : w.keyframes) centres.push_back(kf->camera_center());
-    return centres;
+std::vector<SE3> poses(const Walk& w) {
+    std::vector<SE3> T_c_w;
+    for (const auto& kf : w.keyframes) T_c_w.push_back(kf->T_c_w());
+    return T_c_w;
 }
 
 void BM_GlobalBa(benchmark::State& state, BaLinearSolver solver) {
@@ -134,6 +134,7 @@ void BM_GlobalBa(benchmark::State& state, BaLinearSolver solver) {
         state.PauseTiming();
         state.counters["points"] = result.points;
         state.counters["observations"] = result.observations;
+        state.counters["automatic_sparse"] = solver_for(keyframes) == BaLinearSolver::SparseSchur;
         w.reset();
         state.ResumeTiming();
     }
@@ -198,17 +199,24 @@ BENCHMARK(BM_CorrectionWrite)->Arg(25)->Arg(50)->Arg(100)->Arg(200)->Arg(300)->A
 int main(int argc, char** argv) {
     if (argc == 3 && std::strcmp(argv[1], "--check") == 0) {
         const int keyframes = std::stoi(argv[2]);
-        std::vector<std::vector<Vec3>> solved;
+        std::vector<std::vector<SE3>> solved;
         for (const auto solver : {BaLinearSolver::DenseSchur, BaLinearSolver::SparseSchur}) {
             auto w = make_walk(keyframes);
-            global_bundle_adjustment(w->map, w->keyframes[0]->map_id(), w->camera, w->pyramid, nullptr, 10, {}, solver);
-            solved.push_back(camera_centres(*w));
+            const auto result = global_bundle_adjustment(w->map, w->keyframes[0]->map_id(), w->camera, w->pyramid,
+                                                         nullptr, 10, {}, solver);
+            if (result.failed || result.solver_used != solver) return 1;
+            solved.push_back(poses(*w));
         }
-        double apart = 0;
-        for (int k = 0; k < keyframes; ++k) apart = std::max(apart, (solved[0][k] - solved[1][k]).norm());
-        std::printf("%d keyframes: dense and sparse Schur solutions at most %.4f mm apart\n", keyframes,
-                    apart * 1000);
-        return apart < 1e-4 ? 0 : 1;
+        double apart_m = 0, apart_deg = 0;
+        for (int k = 0; k < keyframes; ++k) {
+            const Vec6 d = se3_log(solved[0][k] * solved[1][k].inverse());
+            const Vec3 centres_apart = solved[0][k].inverse().translation() - solved[1][k].inverse().translation();
+            apart_m = std::max(apart_m, centres_apart.norm());
+            apart_deg = std::max(apart_deg, d.tail<3>().norm() * 180 / M_PI);
+        }
+        std::printf("%d keyframes: dense and sparse Schur poses at most %.4f mm and %.5f degrees apart\n", keyframes,
+                    apart_m * 1000, apart_deg);
+        return apart_m < 1e-4 && apart_deg < 1e-3 ? 0 : 1;
     }
     if (argc == 4 && std::strcmp(argv[1], "--once") == 0) {
         auto w = make_walk(std::stoi(argv[2]));

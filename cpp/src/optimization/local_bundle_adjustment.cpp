@@ -11,6 +11,7 @@
 #include <shared_mutex>
 
 #include "semnav/core/chi2.hpp"
+#include "semnav/core/log.hpp"
 
 namespace semnav {
 namespace {
@@ -94,11 +95,19 @@ bool is_outlier(ceres::Problem& problem, const Observation& o) {
 
 }  // namespace
 
-namespace {
-
 // Above this many optimised keyframes the reduced camera matrix is factored sparse: dense
-// Schur's cost grows with their cube; break-even by instruction count (benchmarks/global_ba.py).
-constexpr size_t kDenseSchurMaxKeyframes = 100;
+// Schur's cost grows with their cube. On benchmarks/global_ba.py's walks the instruction
+// counts break even near 100 keyframes and wall time between 100 and 200.
+constexpr size_t kDenseSchurMaxKeyframes = 150;
+
+BaLinearSolver solver_for(size_t keyframes) {
+    static const bool sparse_available =
+        ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::Solver::Options().sparse_linear_algebra_library_type);
+    return keyframes > kDenseSchurMaxKeyframes && sparse_available ? BaLinearSolver::SparseSchur
+                                                                   : BaLinearSolver::DenseSchur;
+}
+
+namespace {
 
 /// Fills the window (keyframes to optimise, each marked with the token); false: nothing to do.
 using WindowSelector = std::function<bool(std::vector<KeyFrame*>& window, uint64_t token)>;
@@ -195,8 +204,7 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
 
     AbortCallback callback(abort);
     ceres::Solver::Options options;
-    if (solver == BaLinearSolver::Automatic)
-        solver = window.size() > kDenseSchurMaxKeyframes ? BaLinearSolver::SparseSchur : BaLinearSolver::DenseSchur;
+    if (solver == BaLinearSolver::Automatic) solver = solver_for(window.size());
     options.linear_solver_type = solver == BaLinearSolver::SparseSchur ? ceres::SPARSE_SCHUR : ceres::DENSE_SCHUR;
     options.num_threads = 1;
     options.callbacks.push_back(&callback);
@@ -205,6 +213,14 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
     options.max_num_iterations = 5;
     ceres::Solve(options, &problem, &summary);
     result.aborted = summary.termination_type == ceres::USER_FAILURE;
+    result.solver_used = summary.linear_solver_type_used == ceres::SPARSE_SCHUR ? BaLinearSolver::SparseSchur
+                                                                                : BaLinearSolver::DenseSchur;
+    // A solve that failed outright (no usable solution) would judge outliers at its start.
+    if (!result.aborted && !summary.IsSolutionUsable()) {
+        log(LogLevel::Warning, "bundle adjustment failed: " + summary.message);
+        result.failed = true;
+        return result;
+    }
     if (!result.aborted) {
         for (Observation& o : observations) {
             if (!is_outlier(problem, o)) continue;
@@ -219,6 +235,11 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         options.max_num_iterations = iterations;
         ceres::Solve(options, &problem, &summary);
         result.aborted = summary.termination_type == ceres::USER_FAILURE;
+        if (!result.aborted && !summary.IsSolutionUsable()) {
+            log(LogLevel::Warning, "bundle adjustment failed: " + summary.message);
+            result.failed = true;
+            return result;
+        }
         for (Observation& o : observations)
             if (!o.outlier && is_outlier(problem, o) && !only_depth_disagrees(o)) o.outlier = true;
     }

@@ -224,11 +224,24 @@ TEST(GlobalBundleAdjustment, SparseSchurReachesTheSolutionDenseSchurReaches) {
         BaScene s;
         build(s, true, 0.5);  // noisy: the optimum is not the truth, so both must find the same one
         perturb(s, 0.003, 0.005);
-        global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, nullptr, 20, {}, solver);
+        const auto result =
+            global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, nullptr, 20, {}, solver);
+        EXPECT_EQ(result.solver_used, solver);
+        EXPECT_FALSE(result.failed);
         solved.emplace_back();
         for (const auto& kf : s.keyframes) solved.back().push_back(kf->T_c_w());
         expect_poses_within(s, 5e-3, 2e-3);
     }
     for (size_t k = 0; k < solved[0].size(); ++k)
         EXPECT_LT(se3_log(solved[0][k] * solved[1][k].inverse()).norm(), 1e-7) << "keyframe " << k;
+}
+
+TEST(GlobalBundleAdjustment, AWholeMapIsFactoredSparseAbove150KeyframesAndALocalWindowDense) {
+    EXPECT_EQ(solver_for(5), BaLinearSolver::DenseSchur);
+    EXPECT_EQ(solver_for(150), BaLinearSolver::DenseSchur);
+    EXPECT_EQ(solver_for(151), BaLinearSolver::SparseSchur);  // Debian's Ceres has SuiteSparse
+    BaScene s;
+    build(s, true, 0.0);
+    EXPECT_EQ(global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid).solver_used,
+              BaLinearSolver::DenseSchur);
 }

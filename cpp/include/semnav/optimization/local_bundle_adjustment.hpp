@@ -10,19 +10,26 @@
 
 namespace semnav {
 
+/// How a bundle adjustment factors its reduced camera matrix (the Schur complement over the
+/// keyframes). Dense is quickest for a local window; its cost grows with the cube of the
+/// keyframes, so a whole map is factored sparse (the covisibility graph leaves most keyframe
+/// pairs unlinked). Automatic picks by the number of keyframes optimised (`solver_for`).
+enum class BaLinearSolver { Automatic, DenseSchur, SparseSchur };
+
+/// What Automatic picks for `keyframes` optimised keyframes: dense up to 150, sparse above
+/// (the break-even on benchmarks/global_ba.py's walks), dense where Ceres has no sparse backend.
+BaLinearSolver solver_for(size_t keyframes);
+
 struct LocalBundleAdjustmentResult {
     int keyframes = 0, fixed_keyframes = 0, points = 0, observations = 0;
     int outliers_removed = 0;
     /// Global BA: keyframes tracking made while it solved, moved with their parents.
     int keyframes_carried = 0;
     bool aborted = false;
+    /// The solve failed (Ceres found no usable solution): nothing was written to the map.
+    bool failed = false;
+    BaLinearSolver solver_used = BaLinearSolver::DenseSchur;  ///< as Ceres reports it
 };
-
-/// How a bundle adjustment factors its reduced camera matrix (the Schur complement over the
-/// keyframes). Dense is quickest for a local window; its cost grows with the cube of the
-/// keyframes, so a whole map is factored sparse (the covisibility graph leaves most keyframe
-/// pairs unlinked). Automatic picks by the number of keyframes.
-enum class BaLinearSolver { Automatic, DenseSchur, SparseSchur };
 
 /// Local bundle adjustment around `keyframe` with Ceres: the keyframe and its covisible
 /// neighbours (plus up to `extra_keyframes` of their best neighbours) are optimised together
