@@ -223,6 +223,10 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
             out[f"ate_{reference}"] = None
             out[f"error_{reference}"] = str(error)
     out["repeat_gaps"] = repeat_gaps(case, online, maps)
+    out["seam"] = {
+        reference: seam_error(case, online, maps, [own[t] for t in stamps], case.folder / reference)
+        for reference in case.references
+    }
     if case.jump_at is not None:
         after = states[case.jump_at :]
         first = next((k for k, s in enumerate(after) if s == "ok"), None)
@@ -252,6 +256,48 @@ def repeat_gaps(
             angle = np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)))
             gaps.append((100 * float(np.linalg.norm(online[a][:3, 3] - online[b][:3, 3])), angle))
     return gaps
+
+
+def reference_poses(path: Path) -> dict[float, np.ndarray]:
+    """T_w_c of each timestamp (rounded to 0.1 ms) of a TUM-format trajectory."""
+    from scipy.spatial.transform import Rotation
+
+    poses = {}
+    for line in path.read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            v = [float(x) for x in line.split()]
+            pose = np.eye(4)
+            pose[:3, :3] = Rotation.from_quat(v[4:8]).as_matrix()
+            pose[:3, 3] = v[1:4]
+            poses[round(v[0], 4)] = pose
+    return poses
+
+
+def seam_error(
+    case: Case,
+    online: dict[int, np.ndarray],
+    maps: list[int],
+    source_stamps: list[float],
+    reference: Path,
+) -> tuple[float, float] | None:
+    """Where the source jumps (the return to frame 0 after frame 999): the camera's motion
+    from the last frame before to the first after, as tracking estimated it at the time,
+    against the reference's (cm, degrees). Tracking locks onto the first frames' map on
+    return, so this is the drift the walk had gathered by then, the error a loop closure
+    would correct. None where there is no jump in the source or a side was not posed."""
+    j = case.jump_at
+    if j is None or case.indices[j] == case.indices[j - 1] + 1:
+        return None
+    if j - 1 not in online or j not in online or maps[j - 1] != maps[j]:
+        return None
+    truth = reference_poses(reference)
+    a, b = truth.get(round(source_stamps[j - 1], 4)), truth.get(round(source_stamps[j], 4))
+    if a is None or b is None:
+        return None
+    estimated = np.linalg.inv(online[j - 1]) @ online[j]
+    error = np.linalg.inv(np.linalg.inv(a) @ b) @ estimated
+    angle = np.degrees(np.arccos(np.clip((np.trace(error[:3, :3]) - 1) / 2, -1, 1)))
+    return 100 * float(np.linalg.norm(error[:3, 3])), float(angle)
 
 
 def stat(values: list[float], q: float) -> float:
@@ -337,26 +383,37 @@ def write_table(
             lines.append(
                 f"| {case.name} | {vocabulary} | {len(ms)} | {stat(ms, 50):.1f} / {stat(ms, 95):.1f} |"
             )
-    repeats = [(c, v, r) for c, v, r in results if r["repeat_gaps"]]
+    repeats = [(c, v, r) for c, v, r in results if len(set(c.indices)) < len(c.indices)]
     if repeats:
         lines += [
             "",
-            "The same images fed twice: where tracking posed each on its second pass against "
-            "its first, both as tracking reported them at the time (before any final "
-            "adjustment), frames posed in the same map both times. Coming back, this is the "
-            "drift a loop closure would correct (loop closing acts on 1 cm or 0.5 degrees and "
-            "more):",
+            "Coming back: the images fed twice, where tracking posed each on its second pass "
+            "against its first (frames posed in the same map both times; re-tracking "
+            "consistency), and the camera's motion across the jump back (the last frame before "
+            "to the first after) as tracking estimated it against the reference's (the drift "
+            "gathered by then, which tracking's lock onto the first frames' map leaves at the "
+            "seam: what a loop closure would correct). Both as tracking reported the poses at "
+            "the time, before any final adjustment:",
             "",
-            "| sequence | vocabulary | frames compared | cm median / max | degrees median / max | first frame compared: cm, degrees |",
-            "|---|---|---|---|---|---|",
+            "| sequence | vocabulary | frames compared | cm median / max | degrees median / max | across the jump vs sfm: cm, degrees | vs gt |",
+            "|---|---|---|---|---|---|---|",
         ]
+
+        def seam(r: dict[str, Any], reference: str) -> str:
+            e = r["seam"].get(reference)
+            return "-" if e is None else f"{e[0]:.2f}, {e[1]:.2f}"
+
         for case, vocabulary, r in repeats:
             cms = [g[0] for g in r["repeat_gaps"]]
             degs = [g[1] for g in r["repeat_gaps"]]
+            gaps = (
+                f"{stat(cms, 50):.2f} / {max(cms):.2f} | {stat(degs, 50):.2f} / {max(degs):.2f}"
+                if cms
+                else "- | -"
+            )
             lines.append(
-                f"| {case.name} | {vocabulary} | {len(cms)} | {stat(cms, 50):.2f} / {max(cms):.2f} "
-                f"| {stat(degs, 50):.2f} / {max(degs):.2f} "
-                f"| {cms[0]:.2f}, {degs[0]:.2f} |"
+                f"| {case.name} | {vocabulary} | {len(cms)} | {gaps} "
+                f"| {seam(r, 'groundtruth_sfm.txt')} | {seam(r, 'groundtruth.txt')} |"
             )
     notes = list(dict.fromkeys(f"- {c.name}: {c.note}" for c, _, _ in results if c.note))
     if notes:
