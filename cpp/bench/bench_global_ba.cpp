@@ -23,6 +23,7 @@
 #include "semnav/map/map.hpp"
 #include "semnav/optimization/local_bundle_adjustment.hpp"
 #include "semnav/optimization/pose_graph.hpp"
+#include "../tests/synthetic.hpp"  // the test camera
 
 namespace {
 
@@ -40,12 +41,7 @@ struct Walk {
 };
 
 PinholeCamera walk_camera() {
-    PinholeCamera camera;
-    camera.width = 640;
-    camera.height = 480;
-    camera.fx = camera.fy = 525;
-    camera.cx = 319.5;
-    camera.cy = 239.5;
+    PinholeCamera camera = test::test_camera();  // 640x480, f 525
     camera.depth_noise = 0.0;  // the right coordinate carries the keypoint noise (ORB-SLAM's model)
     return camera;
 }
