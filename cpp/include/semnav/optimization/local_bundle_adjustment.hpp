@@ -54,6 +54,7 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 /// follow their spanning-tree parents, and their points them (`carry_unlisted_keyframes`).
 /// `on_moved` runs under the exclusive lock right after the poses are written, with the
 /// carried keyframes in its record (the tracker follows the keyframes it tracks against).
+/// `solver` forces a factorisation (benchmarks compare them); by default `solver_for` picks.
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
                                                      const ScalePyramid& pyramid,
                                                      const std::atomic<bool>* abort = nullptr, int iterations = 20,
