@@ -10,8 +10,8 @@ bool KeyFrameIdLess::operator()(const KeyFrame* a, const KeyFrame* b) const { re
 
 KeyFrame::KeyFrame(uint64_t id, uint64_t frame_id, double timestamp, const SE3& T_c_w,
                    std::shared_ptr<const FrameFeatures> features, uint32_t map_id)
-    : id_(id), frame_id_(frame_id), timestamp_(timestamp), T_c_w_(T_c_w), features_(std::move(features)),
-      map_id_(map_id) {
+    : id_(id), frame_id_(frame_id), timestamp_(timestamp), T_c_w_(T_c_w), center_(T_c_w.inverse().translation()),
+      features_(std::move(features)), map_id_(map_id) {
     points_.resize(features_->size());
 }
 

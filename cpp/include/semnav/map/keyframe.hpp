@@ -31,8 +31,13 @@ public:
     double timestamp() const { return timestamp_; }
     const SE3& T_c_w() const { return T_c_w_; }
     SE3 T_w_c() const { return T_c_w_.inverse(); }
-    Vec3 camera_center() const { return T_c_w_.inverse().translation(); }
-    void set_pose(const SE3& T_c_w) { T_c_w_ = T_c_w; }
+    /// Kept with the pose: every point's normal reads each of its observers' (a loop
+    /// correction recomputes them all under the map lock).
+    Vec3 camera_center() const { return center_; }
+    void set_pose(const SE3& T_c_w) {
+        T_c_w_ = T_c_w;
+        center_ = T_c_w.inverse().translation();
+    }
     const FrameFeatures& features() const { return *features_; }
     const std::shared_ptr<const FrameFeatures>& shared_features() const { return features_; }
 
@@ -111,6 +116,7 @@ private:
     uint64_t id_, frame_id_;
     double timestamp_;
     SE3 T_c_w_;
+    Vec3 center_;  ///< T_c_w_.inverse().translation()
     std::shared_ptr<const FrameFeatures> features_;
     uint32_t map_id_ = 0;
     bool origin_ = false;
