@@ -216,11 +216,12 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
     result.solver_used = summary.linear_solver_type_used == ceres::SPARSE_SCHUR ? BaLinearSolver::SparseSchur
                                                                                 : BaLinearSolver::DenseSchur;
     // A solve that failed outright (no usable solution) would judge outliers at its start.
-    if (!result.aborted && !summary.IsSolutionUsable()) {
-        log(LogLevel::Warning, "bundle adjustment failed: " + summary.message);
-        result.failed = true;
-        return result;
-    }
+    const auto failed = [&summary, &result] {
+        result.failed = !result.aborted && !summary.IsSolutionUsable();
+        if (result.failed) log(LogLevel::Warning, "bundle adjustment failed: " + summary.message);
+        return result.failed;
+    };
+    if (failed()) return result;
     if (!result.aborted) {
         for (Observation& o : observations) {
             if (!is_outlier(problem, o)) continue;
@@ -235,11 +236,7 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         options.max_num_iterations = iterations;
         ceres::Solve(options, &problem, &summary);
         result.aborted = summary.termination_type == ceres::USER_FAILURE;
-        if (!result.aborted && !summary.IsSolutionUsable()) {
-            log(LogLevel::Warning, "bundle adjustment failed: " + summary.message);
-            result.failed = true;
-            return result;
-        }
+        if (failed()) return result;
         for (Observation& o : observations)
             if (!o.outlier && is_outlier(problem, o) && !only_depth_disagrees(o)) o.outlier = true;
     }
