@@ -222,6 +222,13 @@ def run_case(case: Case, vocabulary: str, work: Path) -> dict[str, Any]:
         except Exception as error:  # noqa: BLE001 - reported in the table
             out[f"ate_{reference}"] = None
             out[f"error_{reference}"] = str(error)
+    # Where the state or the map changed (position, state, map): what a failed check needs
+    # to say how the run went.
+    out["transitions"] = [
+        (p, states[p], maps[p])
+        for p in range(len(states))
+        if p == 0 or (states[p], maps[p]) != (states[p - 1], maps[p - 1])
+    ]
     out["repeat_gaps"] = repeat_gaps(case, online, maps)
     out["seam"] = {
         reference: seam_error(case, online, maps, [own[t] for t in stamps], case.folder / reference)

@@ -31,13 +31,13 @@ def test_blackout_relocalises_in_the_same_map(atlas, tmp_path: Path):
 
 def test_jump_every_frame_has_a_pose_soon_after(atlas, tmp_path: Path):
     r = atlas.run_case(atlas.cases()["jump"], "shipped", tmp_path)
-    assert r["frames_to_pose_after"] <= 5 and r["lost_after_first_pose"] == 0
+    assert r["frames_to_pose_after"] <= 5 and r["lost_after_first_pose"] == 0, how_it_went(r)
     # Relocalised at once, or a new map that is usually (not always: see
     # benchmarks/results/atlas.md) merged back by the end: either way the run's main map is
     # right, and every frame after the jump has a pose in some map.
     assert r["posed_any_map"] >= r["frames"] - 5
     assert r["main_map_frames"] >= 200
-    assert r["ate_groundtruth_sfm.txt"] < 0.05
+    assert r["ate_groundtruth_sfm.txt"] < 0.05, how_it_went(r)
 
 
 def ate_over(work: Path, reference: str, keep) -> float:
@@ -56,17 +56,27 @@ def ate_over(work: Path, reference: str, keep) -> float:
     return evaluate_trajectory(work / f"ref_{reference}", subset).ate_rmse
 
 
+def how_it_went(r: dict) -> str:
+    """What a failed check prints: the run's counts, its state and map changes, its seams."""
+    keys = ("maps_created", "maps_merged", "loops_closed", "relocalisations", "main_map_frames")
+    return (
+        " ".join(f"{k}={r[k]}" for k in keys)
+        + f" transitions={r['transitions']} seam={r['seam']}"
+        + f" ate={r.get('ate_groundtruth_sfm.txt')} max={r.get('ate_max_groundtruth_sfm.txt')}"
+    )
+
+
 def test_forced_new_map_is_merged_when_the_start_is_seen_again(atlas, tmp_path: Path):
     r = atlas.run_case(atlas.cases()["revisit-merge"], "shipped", tmp_path)
-    assert r["maps_merged"] >= 1  # the revisit's new map joined the first
-    assert r["main_map_frames"] >= 330  # 200 + the revisit's frames after its new map
+    assert r["maps_merged"] >= 1, how_it_went(r)  # the revisit's new map joined the first
+    assert r["main_map_frames"] >= 330, how_it_went(r)  # 200 + the revisit's frames after it
     # The merge is judged where it acts: the first map's frames and the revisit's, one frame.
     seam = ate_over(
         tmp_path, "groundtruth_sfm.txt", lambda position: position < 200 or position >= 400
     )
-    assert seam < 0.015  # measured 0.74 cm
+    assert seam < 0.015, how_it_went(r)  # measured 0.74 cm
     # The middle part (frames 350-549, the map forced after the jump) joins the main map too
     # when tracking carries that map on to the revisit (the extractor of issue 13 does, the one
     # before lost track there and started a third map); what that map drifted before it met
     # the first one nothing corrects (it shares no view with the first map): 2.2 cm over all.
-    assert r["ate_groundtruth_sfm.txt"] < 0.03
+    assert r["ate_groundtruth_sfm.txt"] < 0.03, how_it_went(r)

@@ -11,6 +11,9 @@
 namespace semnav {
 namespace {
 
+/// 3D-3D pairs that must agree on one motion for a pose from a keyframe's matches.
+constexpr size_t kMinRigidConsensus = 10;
+
 /// Adds one more cause to a frame's "why not tracked" text.
 void append_reason(std::string& reason, const std::string& cause) {
     reason += (reason.empty() ? "" : "; ") + cause;
@@ -705,13 +708,17 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
         camera.push_back(camera_.unproject(pt.x, pt.y, z));
         tolerance.push_back(0.03 + 0.02 * z);  // Kinect depth noise grows with distance
     }
-    const RigidRansacResult ransac = ransac_rigid(world, camera, tolerance, 200, 10, config_.seed + frame.id);
+    const RigidRansacResult ransac = ransac_rigid(world, camera, tolerance, 200, kMinRigidConsensus, config_.seed + frame.id);
     if (log_enabled(LogLevel::Debug))
         log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": keyframe " + std::to_string(keyframe->id()) + " " +
                                  std::to_string(matches) + " descriptor matches, " + std::to_string(world.size()) +
                                  " with depth, RANSAC " + (ransac.success ? std::to_string(ransac.inliers.size()) : std::string("failed")));
     if (!ransac.success) {
-        if (relocalizing) return false;
+        // With enough matches with depth for RANSAC to judge, its failure says they agree on no
+        // motion; fitting them from the last pose then keeps the camera where it was while the
+        // view jumped (a 67 cm jump once tracked as no motion). Only matches RANSAC could not
+        // judge (too few with depth) are fitted from the last pose.
+        if (relocalizing || world.size() >= kMinRigidConsensus) return false;
         frame.T_c_w = last_.T_c_w;
         optimize_pose(frame, camera_, pyramid_);
         return discard_outliers(frame) >= 10;
