@@ -32,6 +32,7 @@ from slam import camera_file, cpu_model, frames_ms, load_note  # noqa: E402
 
 from semnav.config import SystemConfig, resolve_camera  # noqa: E402
 from semnav.eval import evaluate_trajectory  # noqa: E402
+from semnav.eval.trajectory import parse_tum, pose_of_row, read_text  # noqa: E402
 from semnav.sources import open_source  # noqa: E402
 from semnav.sources.frame import RGBDFrame  # noqa: E402
 from semnav.system import System  # noqa: E402
@@ -144,18 +145,20 @@ def feed(case: Case, source: Any) -> Iterator[tuple[int, RGBDFrame, float]]:
         yield position, frame, own
 
 
+def reference_rows(path: Path) -> dict[float, np.ndarray]:
+    """The rows (timestamp tx ty tz qx qy qz qw) of a TUM-format reference by timestamp
+    (rounded to 0.1 ms), read and checked by semnav's trajectory reader."""
+    return {round(float(row[0]), 4): row for row in parse_tum(read_text(path), path)}
+
+
 def restamped_reference(reference: Path, own: dict[float, float], out: Path) -> Path:
     """The reference's poses under the fed timestamps (a frame fed twice appears twice)."""
-    poses = {}
-    for line in reference.read_text().splitlines():
-        if line.strip() and not line.startswith("#"):
-            values = line.split()
-            poses[round(float(values[0]), 4)] = " ".join(values[1:])
+    rows = reference_rows(reference)
     with out.open("w") as f:
         for fed, stamp in sorted(own.items()):
-            pose = poses.get(round(stamp, 4))
-            if pose is not None:
-                f.write(f"{fed:.6f} {pose}\n")
+            row = rows.get(round(stamp, 4))
+            if row is not None:
+                f.write(f"{fed:.6f} " + " ".join(f"{v:.10g}" for v in row[1:]) + "\n")
     return out
 
 
@@ -267,17 +270,7 @@ def repeat_gaps(
 
 def reference_poses(path: Path) -> dict[float, np.ndarray]:
     """T_w_c of each timestamp (rounded to 0.1 ms) of a TUM-format trajectory."""
-    from scipy.spatial.transform import Rotation
-
-    poses = {}
-    for line in path.read_text().splitlines():
-        if line.strip() and not line.startswith("#"):
-            v = [float(x) for x in line.split()]
-            pose = np.eye(4)
-            pose[:3, :3] = Rotation.from_quat(v[4:8]).as_matrix()
-            pose[:3, 3] = v[1:4]
-            poses[round(v[0], 4)] = pose
-    return poses
+    return {stamp: pose_of_row(row) for stamp, row in reference_rows(path).items()}
 
 
 def seam_error(
