@@ -112,6 +112,14 @@ std::unique_ptr<Walk> make_walk(int keyframes) {
     return w;
 }
 
+// The loop's global BA (10 iterations after the outlier pass) with a forced factorisation.
+GlobalBundleAdjustmentOptions bench_options(BaLinearSolver solver) {
+    GlobalBundleAdjustmentOptions options;
+    options.iterations = 10;
+    options.solver = solver;
+    return options;
+}
+
 std::vector<SE3> poses(const Walk& w) {
     std::vector<SE3> T_c_w;
     for (const auto& kf : w.keyframes) T_c_w.push_back(kf->T_c_w());
@@ -125,7 +133,7 @@ void BM_GlobalBa(benchmark::State& state, BaLinearSolver solver) {
         auto w = make_walk(keyframes);
         state.ResumeTiming();
         const auto result = global_bundle_adjustment(w->map, w->keyframes[0]->map_id(), w->camera, w->pyramid,
-                                                     nullptr, 10, {}, solver);
+                                                     bench_options(solver));
         benchmark::DoNotOptimize(result);
         state.PauseTiming();
         state.counters["points"] = result.points;
@@ -199,7 +207,7 @@ int main(int argc, char** argv) {
         for (const auto solver : {BaLinearSolver::DenseSchur, BaLinearSolver::SparseSchur}) {
             auto w = make_walk(keyframes);
             const auto result = global_bundle_adjustment(w->map, w->keyframes[0]->map_id(), w->camera, w->pyramid,
-                                                         nullptr, 10, {}, solver);
+                                                         bench_options(solver));
             if (result.failed || result.solver_used != solver) return 1;
             solved.push_back(poses(*w));
         }
@@ -218,7 +226,7 @@ int main(int argc, char** argv) {
         auto w = make_walk(std::stoi(argv[2]));
         const auto solver =
             std::strcmp(argv[3], "dense") == 0 ? BaLinearSolver::DenseSchur : BaLinearSolver::SparseSchur;
-        global_bundle_adjustment(w->map, w->keyframes[0]->map_id(), w->camera, w->pyramid, nullptr, 10, {}, solver);
+        global_bundle_adjustment(w->map, w->keyframes[0]->map_id(), w->camera, w->pyramid, bench_options(solver));
         return 0;
     }
     benchmark::Initialize(&argc, argv);

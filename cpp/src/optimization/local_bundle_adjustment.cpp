@@ -297,10 +297,8 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 }
 
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
-                                                     const ScalePyramid& pyramid, const std::atomic<bool>* abort,
-                                                     int iterations,
-                                                     const std::function<void(const KeyframeMoves&)>& on_moved,
-                                                     BaLinearSolver solver) {
+                                                     const ScalePyramid& pyramid,
+                                                     const GlobalBundleAdjustmentOptions& options) {
     const auto select = [&map, map_id](std::vector<KeyFrame*>& window, uint64_t token) {
         for (const auto& kf : map.keyframes_of(map_id)) {
             if (kf->is_bad()) continue;
@@ -309,7 +307,8 @@ LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, 
         }
         return window.size() >= 2;
     };
-    return adjust(map, select, camera, pyramid, abort, iterations, on_moved, map_id, solver);
+    return adjust(map, select, camera, pyramid, options.abort, options.iterations, options.on_moved, map_id,
+                  options.solver);
 }
 
 }  // namespace semnav

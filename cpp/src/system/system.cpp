@@ -230,8 +230,10 @@ void System::close_loop(const std::shared_ptr<KeyFrame>& keyframe, StageTimings&
         // The pose graph spread the correction over the keyframes; a full bundle adjustment
         // of the map then settles points and poses together.
         ScopedTimer timer(timings, "loop_global_ba");
-        const auto adjusted = global_bundle_adjustment(*map_, closed.map_id, config_.camera, pyramid_, nullptr, 10,
-                                                       [this](const KeyframeMoves& moves) { follow_later(moves); });
+        GlobalBundleAdjustmentOptions options;
+        options.iterations = 10;
+        options.on_moved = [this](const KeyframeMoves& moves) { follow_later(moves); };
+        const auto adjusted = global_bundle_adjustment(*map_, closed.map_id, config_.camera, pyramid_, options);
         if (adjusted.keyframes_carried > 0)
             log(LogLevel::Info, "global bundle adjustment of map " + std::to_string(closed.map_id) + ": " +
                                     std::to_string(adjusted.keyframes_carried) +
@@ -459,8 +461,9 @@ void System::finish() {
     for (const auto& kf : map_->keyframes()) maps.insert(kf->map_id());
     for (uint32_t id : maps) {
         ScopedTimer timer(timings_, "global_ba");
-        global_bundle_adjustment(*map_, id, config_.camera, pyramid_, nullptr, 20,
-                                 [this](const KeyframeMoves& moves) { follow_later(moves); });
+        GlobalBundleAdjustmentOptions options;
+        options.on_moved = [this](const KeyframeMoves& moves) { follow_later(moves); };
+        global_bundle_adjustment(*map_, id, config_.camera, pyramid_, options);
     }
     if (refines_frames()) {
         ScopedTimer timer(timings_, "refine_frames");

@@ -178,11 +178,12 @@ TEST(GlobalBundleAdjustment, ReportsEachKeyframeItMovedWithItsPosesBeforeAndAfte
     for (const auto& kf : s.keyframes) before.push_back(kf->T_c_w());
     int calls = 0;
     KeyframeMoves reported;
-    global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, nullptr, 20,
-                             [&](const KeyframeMoves& moves) {
-                                 ++calls;
-                                 reported = moves;
-                             });
+    GlobalBundleAdjustmentOptions options;
+    options.on_moved = [&](const KeyframeMoves& moves) {
+        ++calls;
+        reported = moves;
+    };
+    global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, options);
     EXPECT_EQ(calls, 1);
     expect_poses_within(s, 1e-4, 1e-5);
     ASSERT_EQ(reported.old_T_c_w.size(), s.keyframes.size());
@@ -224,8 +225,9 @@ TEST(GlobalBundleAdjustment, SparseSchurReachesTheSolutionDenseSchurReaches) {
         BaScene s;
         build(s, true, 0.5);  // noisy: the optimum is not the truth, so both must find the same one
         perturb(s, 0.003, 0.005);
-        const auto result =
-            global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, nullptr, 20, {}, solver);
+        GlobalBundleAdjustmentOptions options;
+        options.solver = solver;
+        const auto result = global_bundle_adjustment(s.map, s.keyframes[0]->map_id(), s.camera, s.pyramid, options);
         EXPECT_EQ(result.solver_used, solver);
         EXPECT_FALSE(result.failed);
         solved.emplace_back();

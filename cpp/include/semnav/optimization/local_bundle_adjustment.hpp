@@ -52,13 +52,17 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 /// after a loop correction and once the map is complete (the end of a run), `iterations` in
 /// the second pass. Keyframes tracking added while it solved (the map lock is free then)
 /// follow their spanning-tree parents, and their points them (`carry_unlisted_keyframes`).
-/// `on_moved` runs under the exclusive lock right after the poses are written, with the
-/// carried keyframes in its record (the tracker follows the keyframes it tracks against).
-/// `solver` forces a factorisation (benchmarks compare them); by default `solver_for` picks.
+struct GlobalBundleAdjustmentOptions {
+    int iterations = 20;                          ///< of the second pass (after outliers are dropped)
+    const std::atomic<bool>* abort = nullptr;     ///< set to stop the solve: poses and points stay where they were
+    /// Runs under the exclusive lock right after the poses are written, with the carried
+    /// keyframes in its record (the tracker follows the keyframes it tracks against).
+    std::function<void(const KeyframeMoves&)> on_moved;
+    /// Forces a factorisation (benchmarks compare them); by default `solver_for` picks.
+    BaLinearSolver solver = BaLinearSolver::Automatic;
+};
 LocalBundleAdjustmentResult global_bundle_adjustment(Map& map, uint32_t map_id, const PinholeCamera& camera,
                                                      const ScalePyramid& pyramid,
-                                                     const std::atomic<bool>* abort = nullptr, int iterations = 20,
-                                                     const std::function<void(const KeyframeMoves&)>& on_moved = {},
-                                                     BaLinearSolver solver = BaLinearSolver::Automatic);
+                                                     const GlobalBundleAdjustmentOptions& options = {});
 
 }  // namespace semnav
