@@ -12,7 +12,7 @@ namespace semnav {
 namespace {
 
 /// 3D-3D pairs that must agree on one motion for a pose from a keyframe's matches.
-constexpr size_t kMinRigidConsensus = 10;
+constexpr int kMinRigidConsensus = 10;
 
 /// Adds one more cause to a frame's "why not tracked" text.
 void append_reason(std::string& reason, const std::string& cause) {
@@ -191,6 +191,11 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         if (state_ == TrackingState::Ok && reference_->resolved_map_id() == map_at_start)
             velocity_ = frame.T_c_w * last_.T_c_w.inverse();
         else velocity_.reset();
+        // Nor does a jump no wearer makes (the view jumped: the stream skipped, or the camera
+        // was moved by hand): it would predict a second one.
+        if (velocity_ && velocity_->inverse().translation().norm() >
+                             0.25 + 2.0 * std::max(0.0, frame.timestamp - last_.timestamp))
+            velocity_.reset();
         state_ = TrackingState::Ok;
         if (result.by_depth) {
             if (depth_frames_++ == 0)
@@ -714,14 +719,19 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
                                  std::to_string(matches) + " descriptor matches, " + std::to_string(world.size()) +
                                  " with depth, RANSAC " + (ransac.success ? std::to_string(ransac.inliers.size()) : std::string("failed")));
     if (!ransac.success) {
-        // With enough matches with depth for RANSAC to judge, its failure says they agree on no
-        // motion; fitting them from the last pose then keeps the camera where it was while the
-        // view jumped (a 67 cm jump once tracked as no motion). Only matches RANSAC could not
-        // judge (too few with depth) are fitted from the last pose.
-        if (relocalizing || world.size() >= kMinRigidConsensus) return false;
+        if (relocalizing) return false;
+        // RANSAC's 200 samples can miss a consensus among many false matches, so the matches
+        // are fitted from the last pose instead. Where the view jumped, that fit can keep the
+        // camera where it was; so where enough pairs have depth, as many as RANSAC needs must
+        // agree with the fitted pose in 3D.
         frame.T_c_w = last_.T_c_w;
         optimize_pose(frame, camera_, pyramid_);
-        return discard_outliers(frame) >= 10;
+        if (discard_outliers(frame) < 10) return false;
+        if (world.size() < static_cast<size_t>(kMinRigidConsensus)) return true;
+        int agreeing = 0;
+        for (size_t k = 0; k < world.size(); ++k)
+            if ((camera[k] - frame.T_c_w * world[k]).norm() < tolerance[k]) ++agreeing;
+        return agreeing >= kMinRigidConsensus;
     }
     // Keep the RANSAC-consistent matches. With few of them (large motion, low texture) the
     // pixel-level optimisation may reject too many; then the 3D-3D pose stands and the local
