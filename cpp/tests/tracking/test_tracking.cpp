@@ -87,3 +87,29 @@ TEST(Tracking, BlankFramesAreReportedNotGuessed) {
     EXPECT_FALSE(r.reason.empty());
     EXPECT_EQ(system.trajectory().size(), 0u);
 }
+
+TEST(Tracking, AViewThatJumpsIsPosedWhereItJumpedToOrReportedLost) {
+    // 30 frames of the smooth motion, then the camera is 0.6 m to the side from one frame to
+    // the next (a stream that skipped, a camera moved by hand) and goes on from there. No
+    // frame may be reported tracked where the camera is not: neither left where it was, nor
+    // moved on by a velocity that repeats the jump.
+    SystemConfig config;
+    config.camera = test::test_camera();
+    config.deterministic = true;
+    System system(config);
+    const cv::Mat texture = test::make_texture(2400, 2400, 11);
+    Vec6 jump;
+    jump << 0.6, 0.0, 0.0, 0.0, 0.0, 0.0;
+    const auto truth = [&](int i) { return i < 30 ? true_T_w_c(i) : se3_exp(jump) * true_T_w_c(i); };
+    int tracked_after = 0;
+    for (int i = 0; i < 45; ++i) {
+        cv::Mat rgb, depth;
+        test::render_plane(texture, 500.0, 2.0, config.camera, truth(i).inverse(), rgb, depth);
+        const TrackResult r = system.track(i / 30.0, rgb, depth);
+        if (r.state != TrackingState::Ok) continue;
+        const SE3 err = truth(i).inverse() * r.T_w_c;
+        EXPECT_LT(err.translation().norm(), 0.03) << "frame " << i;
+        if (i >= 30) ++tracked_after;
+    }
+    EXPECT_GE(tracked_after, 10);  // found again in the same map, soon after the jump
+}
