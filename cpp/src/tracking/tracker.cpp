@@ -14,6 +14,10 @@ namespace {
 /// 3D-3D pairs that must agree on one motion for a pose from a keyframe's matches.
 constexpr int kMinRigidConsensus = 10;
 
+/// The farthest a wearer's camera gets in `seconds` (walking at most ~2 m/s), plus a quarter
+/// metre for a prediction's error: beyond it a pose is a wrong place, not a move.
+double wearer_reach(double seconds) { return 0.25 + 2.0 * std::max(0.0, seconds); }
+
 /// Adds one more cause to a frame's "why not tracked" text.
 void append_reason(std::string& reason, const std::string& cause) {
     reason += (reason.empty() ? "" : "; ") + cause;
@@ -193,8 +197,7 @@ TrackResult Tracker::track(Frame frame, StageTimings& timings, const MapperStatu
         else velocity_.reset();
         // Nor does a jump no wearer makes (the view jumped: the stream skipped, or the camera
         // was moved by hand): it would predict a second one.
-        if (velocity_ && velocity_->inverse().translation().norm() >
-                             0.25 + 2.0 * std::max(0.0, frame.timestamp - last_.timestamp))
+        if (velocity_ && velocity_->inverse().translation().norm() > wearer_reach(frame.timestamp - last_.timestamp))
             velocity_.reset();
         state_ = TrackingState::Ok;
         if (result.by_depth) {
@@ -279,7 +282,7 @@ bool Tracker::plausible_after(const Frame& frame, uint32_t map_before) const {
     // say the camera is in this one; merging is the mapping thread's, with its own checks).
     if (!reference_ || reference_->resolved_map_id() != map_before) return false;
     const double moved = (frame.T_c_w.inverse().translation() - predicted_T_c_w().inverse().translation()).norm();
-    return moved <= 0.25 + 2.0 * std::max(0.0, frame.timestamp - last_tracked_timestamp_);
+    return moved <= wearer_reach(frame.timestamp - last_tracked_timestamp_);
 }
 
 std::shared_ptr<const DepthSurface> Tracker::surface_of(Frame& frame) const {

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <functional>
+
 #include "../synthetic.hpp"
 #include "semnav/system/system.hpp"
 
@@ -22,7 +24,7 @@ struct SyntheticRun {
     RunStats stats;
 };
 
-SyntheticRun run_synthetic(int frames, int skip_step = 1) {
+SyntheticRun run_synthetic(int frames, int skip_step = 1, const std::function<SE3(int)>& truth = true_T_w_c) {
     SystemConfig config;
     config.camera = test::test_camera();
     config.deterministic = true;
@@ -31,7 +33,7 @@ SyntheticRun run_synthetic(int frames, int skip_step = 1) {
     SyntheticRun run;
     for (int i = 0; i < frames * skip_step; i += skip_step) {
         cv::Mat rgb, depth;
-        test::render_plane(texture, 500.0, 2.0, config.camera, true_T_w_c(i).inverse(), rgb, depth);
+        test::render_plane(texture, 500.0, 2.0, config.camera, truth(i).inverse(), rgb, depth);
         run.results.push_back(system.track(i / 30.0, rgb, depth));
     }
     run.trajectory = system.trajectory();
@@ -93,19 +95,13 @@ TEST(Tracking, AViewThatJumpsIsPosedWhereItJumpedToOrReportedLost) {
     // the next (a stream that skipped, a camera moved by hand) and goes on from there. No
     // frame may be reported tracked where the camera is not: neither left where it was, nor
     // moved on by a velocity that repeats the jump.
-    SystemConfig config;
-    config.camera = test::test_camera();
-    config.deterministic = true;
-    System system(config);
-    const cv::Mat texture = test::make_texture(2400, 2400, 11);
     Vec6 jump;
     jump << 0.6, 0.0, 0.0, 0.0, 0.0, 0.0;
     const auto truth = [&](int i) { return i < 30 ? true_T_w_c(i) : se3_exp(jump) * true_T_w_c(i); };
+    const SyntheticRun run = run_synthetic(45, 1, truth);
     int tracked_after = 0;
     for (int i = 0; i < 45; ++i) {
-        cv::Mat rgb, depth;
-        test::render_plane(texture, 500.0, 2.0, config.camera, truth(i).inverse(), rgb, depth);
-        const TrackResult r = system.track(i / 30.0, rgb, depth);
+        const TrackResult& r = run.results[i];
         if (r.state != TrackingState::Ok) continue;
         const SE3 err = truth(i).inverse() * r.T_w_c;
         EXPECT_LT(err.translation().norm(), 0.03) << "frame " << i;
