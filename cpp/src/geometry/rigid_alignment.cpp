@@ -23,6 +23,18 @@ bool align_rigid(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, SE3
     return true;
 }
 
+int rigid_inliers(const SE3& T_dst_src, const std::vector<Vec3>& src, const std::vector<Vec3>& dst,
+                  const std::vector<double>& tolerance, std::vector<int>* inliers) {
+    int count = 0;
+    for (size_t i = 0; i < src.size(); ++i) {
+        if ((dst[i] - T_dst_src * src[i]).norm() < tolerance[i]) {
+            ++count;
+            if (inliers) inliers->push_back(static_cast<int>(i));
+        }
+    }
+    return count;
+}
+
 RigidRansacResult ransac_rigid(const std::vector<Vec3>& src, const std::vector<Vec3>& dst,
                                const std::vector<double>& tolerance, int iterations,
                                int min_inliers, uint32_t seed) {
@@ -32,14 +44,7 @@ RigidRansacResult ransac_rigid(const std::vector<Vec3>& src, const std::vector<V
     std::mt19937 rng(seed);
     std::uniform_int_distribution<int> pick(0, n - 1);
     auto count_inliers = [&](const SE3& T, std::vector<int>* inliers) {
-        int count = 0;
-        for (int i = 0; i < n; ++i) {
-            if ((dst[i] - T * src[i]).norm() < tolerance[i]) {
-                ++count;
-                if (inliers) inliers->push_back(i);
-            }
-        }
-        return count;
+        return rigid_inliers(T, src, dst, tolerance, inliers);
     };
     int best_count = 0;
     SE3 best = SE3::Identity();

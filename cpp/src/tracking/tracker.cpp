@@ -731,10 +731,7 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
         optimize_pose(frame, camera_, pyramid_);
         if (discard_outliers(frame) < 10) return false;
         if (world.size() < static_cast<size_t>(kMinRigidConsensus)) return true;
-        int agreeing = 0;
-        for (size_t k = 0; k < world.size(); ++k)
-            if ((camera[k] - frame.T_c_w * world[k]).norm() < tolerance[k]) ++agreeing;
-        return agreeing >= kMinRigidConsensus;
+        return rigid_inliers(frame.T_c_w, world, camera, tolerance) >= kMinRigidConsensus;
     }
     // Keep the RANSAC-consistent matches. With few of them (large motion, low texture) the
     // pixel-level optimisation may reject too many; then the 3D-3D pose stands and the local

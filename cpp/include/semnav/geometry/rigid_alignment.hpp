@@ -10,6 +10,11 @@ namespace semnav {
 /// Needs at least 3 non-collinear pairs; returns false otherwise.
 bool align_rigid(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, SE3& T_dst_src);
 
+/// The pairs T carries within their tolerance, |dst_i - T src_i| < tolerance_i (their indices
+/// appended to `inliers` when given): what RANSAC counts, and what checks a pose found otherwise.
+int rigid_inliers(const SE3& T_dst_src, const std::vector<Vec3>& src, const std::vector<Vec3>& dst,
+                  const std::vector<double>& tolerance, std::vector<int>* inliers = nullptr);
+
 struct RigidRansacResult {
     bool success = false;
     SE3 T_dst_src = SE3::Identity();
