@@ -27,15 +27,15 @@ from slam import cpu_model, load_note  # noqa: E402
 SIZES = [25, 50, 100, 200, 300, 400, 800]
 
 
-def bench_binary() -> Path:
-    found = sorted(ROOT.glob("build/cp3*/cpp/semnav_bench_global_ba"))  # not the sanitizer builds
+def bench_binary(name: str = "semnav_bench_global_ba") -> Path:
+    found = sorted(ROOT.glob(f"build/cp3*/cpp/{name}"))  # not the sanitizer builds
     if not found:
-        sys.exit("semnav_bench_global_ba not built: run `make setup` first")
+        sys.exit(f"{name} not built: run `make setup` first")
     return found[0]
 
 
 def run(bench: Path) -> dict[str, dict]:
-    """Each benchmark's median of three runs by name, e.g.
+    """Each Google Benchmark's median of three runs by name, e.g.
     'BM_GlobalBa/sparse_schur/400/iterations:1'."""
     out = subprocess.run(
         [

@@ -53,7 +53,8 @@ if(SEMNAV_BUILD_TESTS)
 endif()
 
 # Google Benchmark micro-benchmarks of the ORB extractor's stages (benchmarks/orb_extractor.py
-# runs them and writes the table) and of the global bundle adjustment (benchmarks/global_ba.py).
+# runs them and writes the table), of the global bundle adjustment (benchmarks/global_ba.py)
+# and of the rigid RANSAC (benchmarks/rigid_ransac.py).
 option(SEMNAV_BUILD_BENCH "Build the Google Benchmark micro-benchmarks" ON)
 if(SEMNAV_BUILD_BENCH)
   find_package(benchmark REQUIRED)
@@ -62,6 +63,8 @@ if(SEMNAV_BUILD_BENCH)
   target_compile_definitions(semnav_bench_orb PRIVATE SEMNAV_SAMPLE_DIR="${PROJECT_SOURCE_DIR}/data/sample")
   add_executable(semnav_bench_global_ba bench/bench_global_ba.cpp)
   target_link_libraries(semnav_bench_global_ba PRIVATE semnav::optimization benchmark::benchmark)
+  add_executable(semnav_bench_rigid_ransac bench/bench_rigid_ransac.cpp)
+  target_link_libraries(semnav_bench_rigid_ransac PRIVATE semnav::geometry benchmark::benchmark)
   if(SEMNAV_BUILD_TESTS)  # keeps the benchmarks working; times nothing
     add_test(NAME Bench.GlobalBaCheckMode COMMAND semnav_bench_global_ba --check 30)
     add_test(NAME Bench.OrbExtractorProfileMode COMMAND semnav_bench_orb ${PROJECT_SOURCE_DIR}/data/sample --profile 3)

@@ -123,7 +123,11 @@ std::optional<MergeCandidate> verify_place(const Matcher& matcher, const Pinhole
         tolerance.push_back(0.03 + 0.02 * z);
         index.push_back(query_index);
     }
-    const RigidRansacResult ransac = ransac_rigid(in_match, in_query, tolerance, 300, 15, 7 + static_cast<uint32_t>(query->id()));
+    RigidRansacOptions ransac_options;
+    ransac_options.min_iterations = 300;
+    ransac_options.min_inliers = 15;
+    ransac_options.seed = 7 + static_cast<uint32_t>(query->id());
+    const RigidRansacResult ransac = ransac_rigid(in_match, in_query, tolerance, ransac_options);
     if (!ransac.success) return std::nullopt;
     std::vector<std::shared_ptr<MapPoint>> consistent(frame.size());
     for (int k : ransac.inliers) consistent[index[k]] = frame.points[index[k]];

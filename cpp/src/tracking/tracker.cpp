@@ -716,17 +716,21 @@ bool Tracker::track_reference_keyframe(Frame& frame, KeyFrame* keyframe, bool re
         camera.push_back(camera_.unproject(pt.x, pt.y, z));
         tolerance.push_back(0.03 + 0.02 * z);  // Kinect depth noise grows with distance
     }
-    const RigidRansacResult ransac = ransac_rigid(world, camera, tolerance, 200, kMinRigidConsensus, config_.seed + frame.id);
+    RigidRansacOptions ransac_options;
+    ransac_options.min_inliers = kMinRigidConsensus;
+    ransac_options.seed = config_.seed + static_cast<uint32_t>(frame.id);
+    const RigidRansacResult ransac = ransac_rigid(world, camera, tolerance, ransac_options);
     if (log_enabled(LogLevel::Debug))
         log(LogLevel::Debug, "frame " + std::to_string(frame.id) + ": keyframe " + std::to_string(keyframe->id()) + " " +
                                  std::to_string(matches) + " descriptor matches, " + std::to_string(world.size()) +
-                                 " with depth, RANSAC " + (ransac.success ? std::to_string(ransac.inliers.size()) : std::string("failed")));
+                                 " with depth, RANSAC " + (ransac.success ? std::to_string(ransac.inliers.size()) : std::string("failed")) +
+                                 " in " + std::to_string(ransac.draws) + " draws");
     if (!ransac.success) {
         if (relocalizing) return false;
-        // RANSAC's 200 samples can miss a consensus among many false matches, so the matches
-        // are fitted from the last pose instead. Where the view jumped, that fit can keep the
-        // camera where it was; so where enough pairs have depth, as many as RANSAC needs must
-        // agree with the fitted pose in 3D.
+        // Too few pairs with depth for a 3D consensus (or, rarely, RANSAC's draws missed it):
+        // the matches are fitted from the last pose instead. Where the view jumped, that fit can
+        // keep the camera where it was; so where enough pairs have depth, as many as RANSAC
+        // needs must agree with the fitted pose in 3D.
         frame.T_c_w = last_.T_c_w;
         optimize_pose(frame, camera_, pyramid_);
         if (discard_outliers(frame) < 10) return false;
