@@ -26,7 +26,7 @@ def test_blackout_relocalises_in_the_same_map(atlas, tmp_path: Path):
     assert r["lost"] == 200  # the black frames, and only them
     assert r["frames_to_pose_after"] <= 10 and r["map_after"] == 0
     assert r["main_map_frames"] == 800
-    assert r["ate_groundtruth_sfm.txt"] < 0.015  # measured 0.7-0.8 cm
+    assert sfm_ate(r) < 0.015  # measured 0.7-0.8 cm
 
 
 def test_jump_every_frame_has_a_pose_soon_after(atlas, tmp_path: Path):
@@ -37,7 +37,7 @@ def test_jump_every_frame_has_a_pose_soon_after(atlas, tmp_path: Path):
     # right, and every frame after the jump has a pose in some map.
     assert r["posed_any_map"] >= r["frames"] - 5
     assert r["main_map_frames"] >= 200
-    assert r["ate_groundtruth_sfm.txt"] < 0.05, how_it_went(r)
+    assert sfm_ate(r) < 0.05, how_it_went(r)
 
 
 def ate_over(work: Path, reference: str, keep) -> float:
@@ -66,6 +66,14 @@ def how_it_went(r: dict) -> str:
     )
 
 
+def sfm_ate(r: dict) -> float:
+    """The run's ATE against the SfM reference: a failed check naming the run, not a
+    TypeError, when there is none (a reference that did not read, no main-map frames)."""
+    ate = r.get("ate_groundtruth_sfm.txt")
+    assert ate is not None, "no ATE against groundtruth_sfm.txt: " + how_it_went(r)
+    return ate
+
+
 def test_forced_new_map_is_merged_when_the_start_is_seen_again(atlas, tmp_path: Path):
     r = atlas.run_case(atlas.cases()["revisit-merge"], "shipped", tmp_path)
     assert r["maps_merged"] >= 1, how_it_went(r)  # the revisit's new map joined the first
@@ -79,4 +87,4 @@ def test_forced_new_map_is_merged_when_the_start_is_seen_again(atlas, tmp_path: 
     # when tracking carries that map on to the revisit (the extractor of issue 13 does, the one
     # before lost track there and started a third map); what that map drifted before it met
     # the first one nothing corrects (it shares no view with the first map): 2.2 cm over all.
-    assert r["ate_groundtruth_sfm.txt"] < 0.03, how_it_went(r)
+    assert sfm_ate(r) < 0.03, how_it_went(r)
