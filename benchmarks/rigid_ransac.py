@@ -50,7 +50,10 @@ def write_table(runs: dict[str, dict], seconds: float, out: Path) -> None:
             )
     lines += [
         "",
-        "A row with no right pairs (or fewer than 10) has nothing to find: the adaptive "
+        "The '200 fixed' rows skip triples by distance too: their found counts are those of "
+        "the search before (the check never skips an all-inlier triple), their times lower "
+        "(it fitted every draw). A row with no right pairs (or fewer than 10) has nothing to "
+        "find: the adaptive "
         "search spends its whole bound there, which is the cost of a frame that cannot be "
         "posed. Where the consensus is strong the adaptive search stops at the 200 draws, as "
         "before (the rows of benchmarks/results/atlas.md that repeat run after run came out "

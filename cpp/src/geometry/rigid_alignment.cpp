@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 namespace semnav {
 
@@ -39,10 +41,11 @@ int rigid_inliers(const SE3& T_dst_src, const std::vector<Vec3>& src, const std:
 }
 
 int ransac_draws_needed(int consensus, int pairs, double confidence) {
+    if (!(confidence > 0.0 && confidence < 1.0))
+        throw std::invalid_argument("RANSAC confidence must lie in (0, 1), not " + std::to_string(confidence));
     if (consensus < 3 || pairs < 3) return std::numeric_limits<int>::max();
     const double m = std::min(consensus, pairs), n = pairs;
-    const double all_in = m * (m - 1) * (m - 2) / (n * n * n);
-    if (all_in >= 1.0) return 1;
+    const double all_in = m * (m - 1) * (m - 2) / (n * n * n);  // < 1: three distinct of n
     const double draws = std::log(1.0 - confidence) / std::log1p(-all_in);
     return draws >= std::numeric_limits<int>::max() ? std::numeric_limits<int>::max()
                                                      : static_cast<int>(std::ceil(draws));
@@ -60,12 +63,15 @@ RigidRansacResult ransac_rigid(const std::vector<Vec3>& src, const std::vector<V
     auto count_inliers = [&](const SE3& T, std::vector<int>* inliers) {
         return rigid_inliers(T, src, dst, tolerance, inliers);
     };
-    // Two inliers of one rigid motion keep their distance within the sum of their tolerances.
-    // Half as much again is allowed: a triple just beyond that can still give the best
-    // hypothesis (its fit spreads one noisy pair's error over three), and at 1.0 the cabinet
-    // keyframes of benchmarks/atlas.py came out 10.7 cm off instead of 5.9.
+    // Two inliers of one rigid motion keep their distance within the sum of their tolerances
+    // (the triangle inequality), so no all-inlier triple is skipped. Half as much again is
+    // allowed: a triple just beyond that can still give the best hypothesis (its fit spreads
+    // one noisy pair's error over three), and at 1.0 the cabinet keyframes of
+    // benchmarks/atlas.py came out 10.7 cm off instead of 5.9.
+    constexpr double kDistanceSlack = 1.5;
     auto may_both_be_inliers = [&](int a, int b) {
-        return std::abs((src[a] - src[b]).norm() - (dst[a] - dst[b]).norm()) < 1.5 * (tolerance[a] + tolerance[b]);
+        return std::abs((src[a] - src[b]).norm() - (dst[a] - dst[b]).norm()) <
+               kDistanceSlack * (tolerance[a] + tolerance[b]);
     };
     auto draws_for = [&](int best_count) {
         const int needed = ransac_draws_needed(std::max(best_count, min_inliers), n, options.confidence);

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <random>
+#include <stdexcept>
 
 #include "semnav/geometry/rigid_alignment.hpp"
 #include "../rigid_pairs.hpp"
@@ -45,6 +46,8 @@ TEST(RigidAlignment, DrawsNeededFollowTheChanceOfAnAllInlierTriple) {
     EXPECT_GT(ransac_draws_needed(10, 100, 0.999), draws);
     EXPECT_LT(ransac_draws_needed(40, 80, 0.999), 100);
     EXPECT_LT(ransac_draws_needed(10, 80, 0.99), draws);
+    EXPECT_THROW(ransac_draws_needed(10, 80, 1.0), std::invalid_argument);
+    EXPECT_THROW(ransac_draws_needed(10, 80, std::nan("")), std::invalid_argument);
 }
 
 TEST(RigidAlignment, FindsATenPairConsensusAmongSeventyFalsePairs) {

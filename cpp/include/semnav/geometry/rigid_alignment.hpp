@@ -33,7 +33,8 @@ struct RigidRansacOptions {
 /// RANSAC over minimal 3-point samples, refined on all inliers. A pair is an inlier when
 /// |dst_i - T src_i| < tolerance_i (per pair, so depth noise can grow with distance).
 /// The number of draws adapts: enough that a consensus as large as the best found so far, and
-/// at least min_inliers, is sampled with the given confidence (within the bounds). A triple
+/// at least min_inliers, is sampled with the given confidence, within the bounds (10 of up to
+/// ~100 pairs at 99.9 %; beyond, max_iterations binds: 10 of 150 pairs 88 %, of 200 59 %). A triple
 /// whose pairwise distances differ by far more than the tolerances allow is skipped before
 /// fitting, so the extra draws cost little. Deterministic for a given seed.
 RigidRansacResult ransac_rigid(const std::vector<Vec3>& src, const std::vector<Vec3>& dst,
@@ -41,6 +42,7 @@ RigidRansacResult ransac_rigid(const std::vector<Vec3>& src, const std::vector<V
 
 /// Draws needed to sample, with `confidence`, one triple of distinct pairs all from a consensus
 /// of `consensus` among `pairs` (ordered draws with replacement, as ransac_rigid draws).
+/// Throws std::invalid_argument unless 0 < confidence < 1.
 int ransac_draws_needed(int consensus, int pairs, double confidence);
 
 }  // namespace semnav
