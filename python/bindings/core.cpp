@@ -92,6 +92,8 @@ nb::dict stats_to_dict(const RunStats& s) {
     d["points_culled"] = s.mapping.points_culled;
     d["points_fused"] = s.mapping.points_fused;
     d["ba_outliers"] = s.mapping.ba_outliers;
+    d["ba_interrupted"] = s.mapping.ba_interrupted;
+    d["ba_skipped"] = s.mapping.ba_skipped;
     d["max_mapper_queue"] = s.max_queue;
     d["mapper_wait_timeouts"] = s.mapper_wait_timeouts;
     d["tracked_by_depth"] = s.tracked_by_depth;

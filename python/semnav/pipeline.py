@@ -421,6 +421,9 @@ class _RunState:
             "points_culled": stats["points_culled"],
             "points_fused": stats["points_fused"],
             "ba_outliers": stats["ba_outliers"],
+            # Local BAs cut short for a newer keyframe, and keyframes whose BA never started.
+            "ba_interrupted": stats["ba_interrupted"],
+            "ba_skipped": stats["ba_skipped"],
             "max_mapper_queue": stats["max_mapper_queue"],
             "mapper_wait_timeouts": stats["mapper_wait_timeouts"],
             # Poses optimised again after the final bundle adjustment (mapping.refine_frames)

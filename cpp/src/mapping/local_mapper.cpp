@@ -50,12 +50,18 @@ void LocalMapper::process(const std::shared_ptr<KeyFrame>& keyframe, const std::
         ScopedTimer timer(timings, "mapping_fuse");
         fuse_neighbours(*keyframe);
     }
-    if (!aborted() && config_.local_ba && map_->num_keyframes() > 2) {
-        ScopedTimer timer(timings, "local_ba");
-        const LocalBundleAdjustmentResult ba = local_bundle_adjustment(*map_, *keyframe, camera_, pyramid_, abort,
-                                                                            config_.ba_extra_keyframes);
-        std::lock_guard<std::mutex> lock(stats_mutex_);
-        stats_.ba_outliers += ba.outliers_removed;
+    if (config_.local_ba && map_->num_keyframes() > 2) {
+        if (aborted()) {
+            std::lock_guard<std::mutex> lock(stats_mutex_);
+            ++stats_.ba_skipped;
+        } else {
+            ScopedTimer timer(timings, "local_ba");
+            const LocalBundleAdjustmentResult ba = local_bundle_adjustment(*map_, *keyframe, camera_, pyramid_, abort,
+                                                                                config_.ba_extra_keyframes);
+            std::lock_guard<std::mutex> lock(stats_mutex_);
+            stats_.ba_outliers += ba.outliers_removed;
+            stats_.ba_interrupted += ba.aborted;
+        }
     }
     {
         ScopedTimer timer(timings, "mapping_cull_keyframes");

@@ -56,15 +56,22 @@ struct Observation {
     bool outlier = false;
 };
 
+/// Stops a solve when `abort` is set. An interrupted local BA (a newer keyframe waits) keeps
+/// what it solved, after at least one iteration; Ceres's SOLVER_ABORT would hand the
+/// parameters back as they were and the iterations would be lost. A global BA asked to stop
+/// leaves them so.
 class AbortCallback : public ceres::IterationCallback {
 public:
-    explicit AbortCallback(const std::atomic<bool>* abort) : abort_(abort) {}
-    ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
-        return abort_ && abort_->load() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+    AbortCallback(const std::atomic<bool>* abort, bool keep_progress) : abort_(abort), keep_progress_(keep_progress) {}
+    ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+        if (!abort_ || !abort_->load()) return ceres::SOLVER_CONTINUE;
+        if (!keep_progress_) return ceres::SOLVER_ABORT;
+        return summary.iteration >= 1 ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
     }
 
 private:
     const std::atomic<bool>* abort_;
+    bool keep_progress_;
 };
 
 std::array<double, 6> to_block(const SE3& T_c_w) {
@@ -202,7 +209,7 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         if (kf->is_origin()) problem.SetParameterBlockConstant(poses[kf].data());
     if (fixed.empty()) problem.SetParameterBlockConstant(poses.begin()->second.data());
 
-    AbortCallback callback(abort);
+    AbortCallback callback(abort, !whole_map);
     ceres::Solver::Options options;
     if (solver == BaLinearSolver::Automatic) solver = solver_for(window.size());
     options.linear_solver_type = solver == BaLinearSolver::SparseSchur ? ceres::SPARSE_SCHUR : ceres::DENSE_SCHUR;
@@ -212,7 +219,10 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
     ceres::Solver::Summary summary;
     options.max_num_iterations = 5;
     ceres::Solve(options, &problem, &summary);
-    result.aborted = summary.termination_type == ceres::USER_FAILURE;
+    const auto interrupted = [&summary] {
+        return summary.termination_type == ceres::USER_FAILURE || summary.termination_type == ceres::USER_SUCCESS;
+    };
+    result.aborted = interrupted();
     result.solver_used = summary.linear_solver_type_used == ceres::SPARSE_SCHUR ? BaLinearSolver::SparseSchur
                                                                                 : BaLinearSolver::DenseSchur;
     // A solve that failed outright (no usable solution) would judge outliers at its start.
@@ -222,7 +232,14 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         return result.failed;
     };
     if (failed()) return result;
-    if (!result.aborted) {
+    if (result.aborted) {
+        // A local BA cut short kept its progress: no second pass, but what the first one left
+        // gross is not written back as if it fitted (ORB-SLAM's outlier check after a forced
+        // stop). An aborted global BA changes nothing.
+        if (!whole_map)
+            for (Observation& o : observations)
+                if (is_outlier(problem, o) && !only_depth_disagrees(o)) o.outlier = true;
+    } else {
         for (Observation& o : observations) {
             if (!is_outlier(problem, o)) continue;
             const bool demote = only_depth_disagrees(o);
@@ -235,7 +252,7 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         }
         options.max_num_iterations = iterations;
         ceres::Solve(options, &problem, &summary);
-        result.aborted = summary.termination_type == ceres::USER_FAILURE;
+        result.aborted = interrupted();
         if (failed()) return result;
         for (Observation& o : observations)
             if (!o.outlier && is_outlier(problem, o) && !only_depth_disagrees(o)) o.outlier = true;

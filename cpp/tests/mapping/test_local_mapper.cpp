@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <atomic>
+
 #include "semnav/mapping/local_mapper.hpp"
 
 using namespace semnav;
@@ -90,6 +92,23 @@ TEST(LocalMapper, CullsAKeyframeWhosePointsOthersSee) {
     EXPECT_FALSE(kfs[0]->is_bad());
     EXPECT_GE(mapper.stats().keyframes_culled, 1u);
     EXPECT_EQ(fx.map->num_keyframes(), 5u - mapper.stats().keyframes_culled);
+}
+
+TEST(LocalMapper, CountsAKeyframeWhoseBaANewerKeyframeForestalled) {
+    // A newer keyframe waiting before the BA starts: the BA is skipped and counted as such.
+    Fixture fx;
+    fx.config.local_ba = true;
+    LocalMapper mapper(fx.map, fx.camera, fx.pyramid, fx.config);
+    std::shared_ptr<KeyFrame> kf;
+    for (int k = 0; k < 3; ++k) {
+        SE3 T = SE3::Identity();
+        T.translation() = Vec3(0.1 * k, 0, 0);
+        kf = fx.map->create_keyframe(k, 0.1 * k, T, features(10, true));
+    }
+    std::atomic<bool> newer_waits{true};
+    mapper.process(kf, &newer_waits);
+    EXPECT_EQ(mapper.stats().ba_skipped, 1u);
+    EXPECT_EQ(mapper.stats().ba_interrupted, 0u);
 }
 
 TEST(MappingConfig, RejectsBadValues) {

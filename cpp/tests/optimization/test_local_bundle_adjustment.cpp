@@ -147,12 +147,52 @@ TEST(LocalBundleAdjustment, RemovesGrossOutlierObservations) {
     EXPECT_EQ(s.keyframes[3]->point(index), nullptr);
 }
 
-TEST(LocalBundleAdjustment, AbortFlagStopsEarly) {
+TEST(LocalBundleAdjustment, AnInterruptedSolveKeepsItsFirstStep) {
+    // A newer keyframe waiting interrupts the local BA; what it solved by then is kept (Ceres's
+    // SOLVER_ABORT would hand the parameters back as they were), at least one step of it.
     BaScene s;
-    build(s, false, 0.3);
+    build(s, true, 0.0);
+    perturb(s, 0.01, 0.005);
+    const auto error = [&s] {
+        double sum = 0;
+        for (int k = 1; k < 5; ++k) sum += se3_log(s.keyframes[k]->T_c_w() * s.true_T_c_w[k].inverse()).norm();
+        return sum;
+    };
+    const double before = error();
     std::atomic<bool> abort{true};
     const auto result = local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid, &abort);
     EXPECT_TRUE(result.aborted);
+    EXPECT_LT(error(), 0.5 * before);
+}
+
+TEST(LocalBundleAdjustment, AnInterruptedSolveStillRemovesGrossOutliers) {
+    BaScene s;
+    build(s, true, 0.3, 7, 3);  // point 7 is seen 30 px off in keyframe 3
+    ASSERT_TRUE(s.corrupted && s.corrupted->observed_by(s.keyframes[3].get()));
+    std::atomic<bool> abort{true};
+    const auto result = local_bundle_adjustment(s.map, *s.keyframes[4], s.camera, s.pyramid, &abort);
+    EXPECT_TRUE(result.aborted);
+    EXPECT_GE(result.outliers_removed, 1);
+    EXPECT_FALSE(s.corrupted->observed_by(s.keyframes[3].get()));
+}
+
+TEST(LocalBundleAdjustment, AnAbortedGlobalSolveLeavesTheMapAsItWas) {
+    BaScene s;
+    build(s, true, 0.0);
+    perturb(s, 0.01, 0.005);
+    std::vector<SE3> before;
+    for (const auto& kf : s.keyframes) before.push_back(kf->T_c_w());
+    std::vector<Vec3> points_before;
+    for (const auto& p : s.points) points_before.push_back(p->position());
+    std::atomic<bool> abort{true};
+    GlobalBundleAdjustmentOptions options;
+    options.abort = &abort;
+    const auto result = global_bundle_adjustment(s.map, 0, s.camera, s.pyramid, options);
+    EXPECT_TRUE(result.aborted);
+    EXPECT_EQ(result.outliers_removed, 0);
+    for (size_t k = 0; k < s.keyframes.size(); ++k)
+        EXPECT_LT((se3_log(s.keyframes[k]->T_c_w() * before[k].inverse())).norm(), 1e-12) << "keyframe " << k;
+    for (size_t i = 0; i < s.points.size(); ++i) EXPECT_EQ(s.points[i]->position(), points_before[i]) << "point " << i;
 }
 
 TEST(LocalBundleAdjustment, AWrongDepthUnderTheNoiseModelKeepsItsPixel) {

@@ -52,6 +52,9 @@ struct MappingStats {
     size_t keyframes_processed = 0, keyframes_culled = 0;
     size_t points_triangulated = 0, points_culled = 0, points_fused = 0;
     size_t ba_outliers = 0;
+    /// Local BAs cut short for a newer keyframe (what they solved is kept), and keyframes
+    /// whose local BA never started for one.
+    size_t ba_interrupted = 0, ba_skipped = 0;
     /// Milliseconds per keyframe of each mapping stage (triangulate, fuse, local_ba, ...).
     std::map<std::string, std::vector<double>> stage_ms;
 };

@@ -25,6 +25,8 @@ struct LocalBundleAdjustmentResult {
     int outliers_removed = 0;
     /// Global BA: keyframes tracking made while it solved, moved with their parents.
     int keyframes_carried = 0;
+    /// Stopped by `abort`: a local BA keeps what it solved by then (first pass: its outliers
+    /// judged, no second pass); see GlobalBundleAdjustmentOptions::abort for the global one.
     bool aborted = false;
     /// The solve failed (Ceres found no usable solution): nothing was written to the map.
     bool failed = false;
@@ -42,7 +44,8 @@ struct LocalBundleAdjustmentResult {
 ///
 /// Locking: the problem is copied under a shared lock, solved with no lock held, and written
 /// back under the exclusive lock. `abort` (may be null) stops the solver early, e.g. when
-/// tracking has a new keyframe waiting.
+/// tracking has a new keyframe waiting; what it solved by then (at least one iteration) is
+/// kept and written back.
 LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe, const PinholeCamera& camera,
                                                     const ScalePyramid& pyramid,
                                                     const std::atomic<bool>* abort = nullptr,
@@ -54,7 +57,9 @@ LocalBundleAdjustmentResult local_bundle_adjustment(Map& map, KeyFrame& keyframe
 /// follow their spanning-tree parents, and their points them (`carry_unlisted_keyframes`).
 struct GlobalBundleAdjustmentOptions {
     int iterations = 20;                          ///< of the second pass (after outliers are dropped)
-    const std::atomic<bool>* abort = nullptr;     ///< set to stop the solve: poses and points stay where they were
+    /// Set to stop the solve. In the first pass poses and points stay where they were; in the
+    /// second, the first pass's result and the outliers it found are written.
+    const std::atomic<bool>* abort = nullptr;
     /// Runs under the exclusive lock right after the poses are written, with the carried
     /// keyframes in its record (the tracker follows the keyframes it tracks against).
     std::function<void(const KeyframeMoves&)> on_moved;
