@@ -232,14 +232,8 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         return result.failed;
     };
     if (failed()) return result;
-    if (result.aborted) {
-        // A local BA cut short kept its progress: no second pass, but what the first one left
-        // gross is not written back as if it fitted (ORB-SLAM's outlier check after a forced
-        // stop). An aborted global BA changes nothing.
-        if (!whole_map)
-            for (Observation& o : observations)
-                if (is_outlier(problem, o) && !only_depth_disagrees(o)) o.outlier = true;
-    } else {
+    const bool stopped_in_first_pass = result.aborted;
+    if (!stopped_in_first_pass) {
         for (Observation& o : observations) {
             if (!is_outlier(problem, o)) continue;
             const bool demote = only_depth_disagrees(o);
@@ -254,9 +248,13 @@ LocalBundleAdjustmentResult adjust(Map& map, const WindowSelector& select, const
         ceres::Solve(options, &problem, &summary);
         result.aborted = interrupted();
         if (failed()) return result;
+    }
+    // What the solution written back leaves gross is not kept as if it fitted; after a local BA
+    // cut short in its first pass too (it kept its progress; ORB-SLAM's outlier check after a
+    // forced stop). A global BA stopped then changes nothing.
+    if (!(stopped_in_first_pass && whole_map))
         for (Observation& o : observations)
             if (!o.outlier && is_outlier(problem, o) && !only_depth_disagrees(o)) o.outlier = true;
-    }
 
     std::unique_lock<std::shared_mutex> lock(map.update_mutex());
     for (Observation& o : observations) {

@@ -98,6 +98,12 @@ void perturb(BaScene& s, double pose_sigma, double point_sigma) {
     for (auto& p : s.points) p->set_position(p->position() + Vec3(point_noise(rng), point_noise(rng), point_noise(rng)));
 }
 
+std::vector<SE3> poses_of(const BaScene& s) {
+    std::vector<SE3> poses;
+    for (const auto& kf : s.keyframes) poses.push_back(kf->T_c_w());
+    return poses;
+}
+
 void expect_poses_within(const BaScene& s, double translation, double rotation) {
     for (int k = 1; k < 5; ++k) {
         const Vec6 err = se3_log(s.keyframes[k]->T_c_w() * s.true_T_c_w[k].inverse());
@@ -180,8 +186,7 @@ TEST(LocalBundleAdjustment, AnAbortedGlobalSolveLeavesTheMapAsItWas) {
     BaScene s;
     build(s, true, 0.0);
     perturb(s, 0.01, 0.005);
-    std::vector<SE3> before;
-    for (const auto& kf : s.keyframes) before.push_back(kf->T_c_w());
+    const std::vector<SE3> before = poses_of(s);
     std::vector<Vec3> points_before;
     for (const auto& p : s.points) points_before.push_back(p->position());
     std::atomic<bool> abort{true};
@@ -214,8 +219,7 @@ TEST(GlobalBundleAdjustment, ReportsEachKeyframeItMovedWithItsPosesBeforeAndAfte
     BaScene s;
     build(s, true, 0.0);
     perturb(s, 0.003, 0.005);
-    std::vector<SE3> before;
-    for (const auto& kf : s.keyframes) before.push_back(kf->T_c_w());
+    const std::vector<SE3> before = poses_of(s);
     int calls = 0;
     KeyframeMoves reported;
     GlobalBundleAdjustmentOptions options;
